@@ -1,0 +1,78 @@
+"""The SAC actor: a mean policy and a standard-deviation network as a squashed Gaussian (paper Eq. squashed_normal).
+
+    a^i = s tanh(mu^i + sigma^i xi),  xi ~ N(0, I),   log sigma^i = lo + (hi - lo) (tanh(o^i) + 1) / 2
+
+with s = ``action_scale``, [lo, hi] = [log_std_min, log_std_max] = [-5, 2] (Appendix B:
+sigma in [e^-5, e^2]). After training the mean action s tanh(mu^i) is used. Every architecture
+(pH-MARL and its ablations) is a (mean policy, std network) pair from :data:`ARCHITECTURES`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from controllers.architecture import PolicyArchitecture
+from controllers.gsa_policy import GSAPolicy
+from controllers.mlp_policy import MLPPolicy, MLPStdNetwork
+from controllers.msa_policy import MSAPolicy, MSAStdNetwork
+from controllers.phmarl_policy import PHMARLPolicy, PolicyOutput
+from controllers.std_network import AttentionStdNetwork
+
+ARCHITECTURES: dict[str, tuple[type[nn.Module], type[nn.Module]]] = {
+    "phmarl": (PHMARLPolicy, AttentionStdNetwork),
+    "gsa": (GSAPolicy, AttentionStdNetwork),
+    "mlp": (MLPPolicy, MLPStdNetwork),
+    "msa": (MSAPolicy, MSAStdNetwork),
+}
+"""kind -> (mean policy, standard-deviation network); both take (states, adjacency, ...)."""
+
+
+@dataclass
+class ActorOutput:
+    action: torch.Tensor
+    """Sampled (or, deterministic, mean) action in [-s, s], (..., n, 2)."""
+    log_prob: torch.Tensor
+    """log pi(a | s) of the whole team (the SAC agent), summed over robots and axes, (...)."""
+    mean_action: torch.Tensor
+    """s tanh(mu), the deployed action, (..., n, 2)."""
+    log_std: torch.Tensor
+    policy: PolicyOutput
+
+
+def tanh_log_jacobian(pre_tanh: torch.Tensor) -> torch.Tensor:
+    """log(1 - tanh(x)^2) computed stably as 2 (log 2 - x - softplus(-2 x))."""
+    return 2.0 * (math.log(2.0) - pre_tanh - F.softplus(-2.0 * pre_tanh))
+
+
+class SquashedGaussianActor(nn.Module):
+    def __init__(self, architecture: PolicyArchitecture):
+        super().__init__()
+        self.architecture = architecture
+        mean_class, std_class = ARCHITECTURES[architecture.kind]
+        self.mean = mean_class(architecture)
+        self.std = std_class(architecture)
+
+    def log_std(self, raw: torch.Tensor) -> torch.Tensor:
+        lo, hi = self.architecture.log_std_min, self.architecture.log_std_max
+        return lo + 0.5 * (hi - lo) * (torch.tanh(raw) + 1.0)
+
+    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, deterministic: bool = False,
+                create_graph: bool = False, generator: torch.Generator | None = None) -> ActorOutput:
+        policy = self.mean(states, adjacency, create_graph=create_graph)
+        log_std = self.log_std(self.std(states, adjacency, policy.mean))
+        scale = self.architecture.action_scale
+        if deterministic:
+            pre_tanh = policy.mean
+        else:
+            noise = torch.randn(policy.mean.shape, dtype=policy.mean.dtype, device=policy.mean.device, generator=generator)
+            pre_tanh = policy.mean + log_std.exp() * noise
+        gaussian = -0.5 * ((pre_tanh - policy.mean) / log_std.exp()).square() - log_std - 0.5 * math.log(2 * math.pi)
+        log_prob = (gaussian - tanh_log_jacobian(pre_tanh) - math.log(scale)).sum(dim=(-1, -2))
+        mean_action = scale * torch.tanh(policy.mean)
+        return ActorOutput(action=scale * torch.tanh(pre_tanh), log_prob=log_prob, mean_action=mean_action,
+                           log_std=log_std, policy=policy)

@@ -1,0 +1,94 @@
+"""The policy architecture: what a checkpoint must match, with the paper's Appendix A as defaults.
+
+State layout of one robot, shared by every implementation (torch, three rounds, numpy):
+
+    x^j = [q^j (2, m), p^j (2, kg m/s), g^j (2, m), c^j (n_extra)]
+
+(q, p) is the physical state the port-Hamiltonian terms act on (paper Eq. open_loop_intro_individual);
+g^j (the robot's goal, e.g. its landmark) and c^j are task context: constants for dH/dx, which is
+taken with respect to (q, p) through every place they enter (paper Eq. partial_partial).
+
+Token of neighbour j in robot i's sequence (paper Eq. R_layers; our choice, the paper leaves it open):
+
+    t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j]         (6 + n_extra features)
+
+which is invariant to translating the whole team and its goals. The quadratic form of H^i
+(paper Eq. Hestimate) is over the error state e^j = [q^j - g^j, p^j] (4 per neighbour), so that
+H^i has its minimum with every neighbour at rest on its goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from controllers.config import ConfigError, bounds, choices
+from controllers.dynamics import PHYSICAL_DIM, POSITION_DIM, VMAS_DRAG, VMAS_DT_S, VMAS_MASS_KG
+
+CONTEXT_BASE_DIM = POSITION_DIM
+"""The goal g^j in the state layout."""
+STATE_BASE_DIM = PHYSICAL_DIM + CONTEXT_BASE_DIM
+"""q, p, g: the fixed part of x^j before the scenario's extra context."""
+ACTION_DIM = POSITION_DIM
+"""n_u: a planar force per robot."""
+
+POLICY_KINDS = ("phmarl", "mlp", "msa", "gsa")
+
+
+@dataclass(frozen=True)
+class TrunkSizes:
+    """One self-attention trunk (paper Eq. R_layers): r_w (attention width) and d_w (layer output).
+
+    ``d_hidden`` are d_1..d_{W-1}; the last output size d_W is fixed by the trunk's role. h_1 is the
+    token size and h_{w+1} = d_w.
+    """
+
+    r: tuple[int, ...] = field(default=(8, 16, 8), metadata=bounds(1, 1024, min_length=1))
+    d_hidden: tuple[int, ...] = field(default=(16, 8), metadata=bounds(1, 1024))
+
+    def validate(self) -> None:
+        if len(self.d_hidden) != len(self.r) - 1:
+            raise ConfigError(
+                f"d_hidden: needs len(r) - 1 = {len(self.r) - 1} entries for {len(self.r)} layers, got {len(self.d_hidden)}"
+            )
+
+
+@dataclass(frozen=True)
+class PolicyArchitecture:
+    """Everything that fixes the shapes and the meaning of a policy's weights."""
+
+    kind: str = field(default="phmarl", metadata=choices(*POLICY_KINDS))
+    n_extra: int = field(default=0, metadata=bounds(0, 64))
+    """Scenario context features per robot beyond (q, p, g)."""
+    mass_kg: float = field(default=VMAS_MASS_KG, metadata=bounds(1e-6, None))
+    drag_per_step: float = field(default=VMAS_DRAG, metadata=bounds(0.0, 1.0))
+    dt_s: float = field(default=VMAS_DT_S, metadata=bounds(1e-6, 10.0))
+    action_scale: float = field(default=1.0, metadata=bounds(1e-6, None))
+    """a = action_scale * tanh(mu + sigma xi) (paper Sec. V-A, scaling the tanh)."""
+    log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))
+    log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
+    trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
+    trunk_J: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
+    trunk_M: TrunkSizes = TrunkSizes(r=(16, 8, 8), d_hidden=(16, 8))
+    trunk_U: TrunkSizes = TrunkSizes(r=(16, 8, 8), d_hidden=(16, 8))
+    u_outputs: int = field(default=25, metadata=bounds(1, 1024))
+    """d_W of the potential trunk: U^i sums all its outputs (Appendix A: d_W = 25 for H)."""
+    trunk_std: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
+    n_robots: int | None = field(default=None, metadata=bounds(1, 1024))
+    """Team size for the MLP and MSA ablations, whose weights depend on it; None for the others."""
+
+    def validate(self) -> None:
+        if self.log_std_min >= self.log_std_max:
+            raise ConfigError(f"log_std_min: {self.log_std_min} must be below log_std_max {self.log_std_max}")
+        if self.kind in ("mlp", "msa") and self.n_robots is None:
+            raise ConfigError(f"n_robots: required for kind {self.kind!r} (its weights depend on the team size)")
+        if self.kind in ("phmarl", "gsa") and self.n_robots is not None:
+            raise ConfigError(f"n_robots: kind {self.kind!r} runs any team size; leave n_robots unset")
+
+    @property
+    def state_dim(self) -> int:
+        return STATE_BASE_DIM + self.n_extra
+
+    @property
+    def token_dim(self) -> int:
+        """Size of t^{ij} (module docstring)."""
+        return STATE_BASE_DIM + self.n_extra

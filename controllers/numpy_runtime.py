@@ -1,0 +1,260 @@
+"""Pure-numpy runtime of the pH-MARL policy for one robot: what agents and Robotarium packages run.
+
+Self-contained on purpose: it imports nothing but numpy and the standard library, so that the
+Robotarium exporter can copy this file into a package as it is. It reads a policy from a ``.npz``
+(weights plus a ``__meta__`` JSON entry written by :mod:`controllers.checkpoint`), and computes the
+per-robot steps of the three-round protocol of paper Sec. IV-B, with dH/dx by its own reverse pass:
+
+1. ``neighbourhood_terms``: from the states x^j of N^i (round-1 messages), Z^R_ij, Z^J_ij, H^i and
+   dH^i/dx^j for every j in N^i (paper Eqs. R_layers, Restimate, Jestimate, Hestimate).
+2. ``port_blocks``: from the round-2 messages {dH^j/dx^i, Z^R_ji, Z^J_ji}, dH/dx^i (Eq. partial_partial)
+   and the blocks [R]_ij, [J]_ij.
+3. ``mean_action``: from the round-3 messages dH/dx^j, the IDA-PBC law mu^i
+   (Eq. open_loop_intro_controller_ind_distributed), and a^i = s tanh(mu^i).
+
+A neighbour whose message is missing in a round is left out of that round's sums. The state and
+token layouts are those of ``controllers/architecture.py`` (tests hold the copies below equal):
+
+    x^j = [q^j (2), p^j (2), g^j (2), c^j (n_extra)]     t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j]
+    e^j = [q^j - g^j, p^j]   (coordinates of the quadratic form of H^i)
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+FORMAT_VERSION = 1
+POSITION_DIM = 2
+PHYSICAL_DIM = 4
+STATE_BASE_DIM = 6
+ACTION_DIM = 2
+TRUNK_NAMES = ("trunk_R", "trunk_J", "trunk_M", "trunk_U")
+META_KEY = "__meta__"
+
+
+class RuntimeWeightsError(ValueError):
+    """The weights file does not hold a pH-MARL policy this runtime can run."""
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
+
+
+def _activate(name: str, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """psi(z) and psi'(z) for the trunk's last layer."""
+    if name == "swish":
+        s = _sigmoid(z)
+        return z * s, s * (1.0 + z * (1.0 - s))
+    if name == "softplus":
+        return np.logaddexp(0.0, z), _sigmoid(z)
+    if name == "identity":
+        return z, np.ones_like(z)
+    raise RuntimeWeightsError(f"unknown trunk activation {name!r}")
+
+
+class _Trunk:
+    """One attention trunk (paper Eq. R_layers) on a single neighbourhood (no padding, no mask)."""
+
+    def __init__(self, name: str, layers: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]], out_activation: str):
+        self.name = name
+        self.out_activation = out_activation
+        self.qkv = [np.ascontiguousarray(np.concatenate([a, b, c], axis=0).T) for a, b, c, _ in layers]
+        self.qkv_back = [np.ascontiguousarray(np.concatenate([a, b, c], axis=0)) for a, b, c, _ in layers]
+        self.width = [a.shape[0] for a, _, _, _ in layers]
+        self.d_t = [np.ascontiguousarray(d.T) for _, _, _, d in layers]
+        self.d = [np.ascontiguousarray(d) for _, _, _, d in layers]
+        _activate(out_activation, np.zeros(1))
+
+    def forward(self, tokens: np.ndarray) -> tuple[np.ndarray, list]:
+        """tokens (N, h_1) -> outputs (N, d_W) and the tape for :meth:`backward`."""
+        scale = 1.0 / np.sqrt(tokens.shape[0])
+        x = tokens
+        tape = []
+        last = len(self.qkv) - 1
+        for w, (qkv_t, d_t, r) in enumerate(zip(self.qkv, self.d_t, self.width)):
+            qkv = _sigmoid(x @ qkv_t)
+            q, k, v = qkv[:, :r], qkv[:, r:2 * r], qkv[:, 2 * r:]
+            logits = (q @ k.T) * scale
+            weights = np.exp(logits - logits.max(axis=1, keepdims=True))
+            weights /= weights.sum(axis=1, keepdims=True)
+            o = weights @ v
+            s_o = _sigmoid(o)
+            z = (o * s_o) @ d_t
+            if w < last:
+                s_z = _sigmoid(z)
+                x, dx_dz = z * s_z, s_z * (1.0 + z * (1.0 - s_z))
+            else:
+                x, dx_dz = _activate(self.out_activation, z)
+            tape.append((qkv, weights, o, s_o, dx_dz, scale, r))
+        return x, tape
+
+    def backward(self, tape: list, grad_out: np.ndarray) -> np.ndarray:
+        """d(sum grad_out * outputs)/d tokens, (N, h_1): the reverse pass of :meth:`forward`."""
+        grad = grad_out
+        for w in range(len(tape) - 1, -1, -1):
+            qkv, weights, o, s_o, dx_dz, scale, r = tape[w]
+            q, k, v = qkv[:, :r], qkv[:, r:2 * r], qkv[:, 2 * r:]
+            d_y = (grad * dx_dz) @ self.d[w]
+            d_o = d_y * (s_o * (1.0 + o * (1.0 - s_o)))
+            d_weights = d_o @ v.T
+            d_v = weights.T @ d_o
+            d_logits = weights * (d_weights - (d_weights * weights).sum(axis=1, keepdims=True)) * scale
+            d_q = d_logits @ k
+            d_k = d_logits.T @ q
+            d_qkv = np.concatenate([d_q, d_k, d_v], axis=1) * qkv * (1.0 - qkv)
+            grad = d_qkv @ self.qkv_back[w]
+        return grad
+
+
+@dataclass
+class NeighbourhoodTerms:
+    """Robot i's round-1 results, one row per neighbour (``ids[0]`` is i itself)."""
+
+    ids: tuple[int, ...]
+    z_r: np.ndarray  # (N, 4): diagonal of Z^R_ij
+    z_j: np.ndarray  # (N, 4, 4): Z^J_ij
+    hamiltonian: float  # H^i
+    dH_dx: np.ndarray  # (N, 4): dH^i/dx^j for (q^j, p^j)
+
+    def message_to(self, neighbour: int) -> "Round2Message":
+        """What robot i sends to neighbour j in round 2: {dH^i/dx^j, Z^R_ij, Z^J_ij}."""
+        row = self.ids.index(neighbour)
+        return Round2Message(dH_dx=self.dH_dx[row], z_r=self.z_r[row], z_j=self.z_j[row])
+
+
+@dataclass
+class Round2Message:
+    """Sent by robot j to robot i: dH^j/dx^i (4,), Z^R_ji (4,), Z^J_ji (4, 4)."""
+
+    dH_dx: np.ndarray
+    z_r: np.ndarray
+    z_j: np.ndarray
+
+
+@dataclass
+class PortBlocks:
+    """Robot i's round-2 results: dH/dx^i and its rows of J_theta and R_theta over the neighbours that answered."""
+
+    ids: tuple[int, ...]
+    dH_dx: np.ndarray  # (4,): dH_theta/dx^i, the round-3 message
+    j_blocks: np.ndarray  # (N, 4, 4): [J]_ij
+    r_blocks: np.ndarray  # (N, 4, 4): [R]_ij
+
+
+class PolicyRuntime:
+    """The pH-MARL mean policy of one robot, from a weights file."""
+
+    def __init__(self, arrays: Mapping[str, np.ndarray], meta: Mapping):
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise RuntimeWeightsError(f"format_version {meta.get('format_version')!r} is not {FORMAT_VERSION}")
+        architecture = meta.get("architecture", {})
+        if architecture.get("kind") != "phmarl":
+            raise RuntimeWeightsError(f"the numpy runtime runs kind 'phmarl', the file holds {architecture.get('kind')!r}")
+        self.n_extra = int(architecture["n_extra"])
+        self.mass_kg = float(architecture["mass_kg"])
+        self.damping_n_s_per_m = float(architecture["drag_per_step"]) * self.mass_kg / float(architecture["dt_s"])
+        self.action_scale = float(architecture["action_scale"])
+        self.state_dim = STATE_BASE_DIM + self.n_extra
+        expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_M": PHYSICAL_DIM, "trunk_U": None}
+        activations = meta.get("trunk_activations", {})
+        self.trunks = {}
+        for name in TRUNK_NAMES:
+            layers = self._layers(arrays, f"mean.{name}", self.state_dim)
+            if expected_out[name] is not None and layers[-1][3].shape[0] != expected_out[name]:
+                raise RuntimeWeightsError(f"mean.{name}: last layer has {layers[-1][3].shape[0]} outputs, expected {expected_out[name]}")
+            if f"mean.{name}" not in activations:
+                raise RuntimeWeightsError(f"{META_KEY}.trunk_activations: missing mean.{name}")
+            self.trunks[name] = _Trunk(name, layers, activations[f"mean.{name}"])
+
+    @staticmethod
+    def _layers(arrays: Mapping[str, np.ndarray], prefix: str, in_dim: int):
+        layers = []
+        h = in_dim
+        w = 0
+        while f"{prefix}.A.{w}" in arrays:
+            try:
+                a, b, c, d = (np.asarray(arrays[f"{prefix}.{m}.{w}"], dtype=np.float64) for m in "ABCD")
+            except KeyError as missing:
+                raise RuntimeWeightsError(f"{prefix}: layer {w} lacks {missing}") from None
+            r = a.shape[0]
+            for m, matrix, shape in (("A", a, (r, h)), ("B", b, (r, h)), ("C", c, (r, h)), ("D", d, (d.shape[0], r))):
+                if matrix.ndim != 2 or matrix.shape != shape:
+                    raise RuntimeWeightsError(f"{prefix}.{m}.{w}: shape {matrix.shape}, expected {shape}")
+            layers.append((a, b, c, d))
+            h = d.shape[0]
+            w += 1
+        if not layers:
+            raise RuntimeWeightsError(f"{prefix}: no layers in the weights file")
+        return layers
+
+    @classmethod
+    def load(cls, path: str | Path) -> "PolicyRuntime":
+        """Read a policy written by ``controllers.checkpoint`` (the ``weights.npz`` of a checkpoint)."""
+        with np.load(Path(path), allow_pickle=False) as data:
+            if META_KEY not in data.files:
+                raise RuntimeWeightsError(f"{path}: no {META_KEY} entry; not a policy weights file")
+            meta = json.loads(str(data[META_KEY]))
+            arrays = {key: data[key] for key in data.files if key != META_KEY}
+        return cls(arrays, meta)
+
+    def tokens(self, states: np.ndarray) -> np.ndarray:
+        """t^{ij} for the neighbourhood ``states`` (N, d) with robot i first."""
+        q = states[:, :POSITION_DIM]
+        return np.concatenate([q - q[0], states[:, POSITION_DIM:PHYSICAL_DIM], states[:, PHYSICAL_DIM:STATE_BASE_DIM] - q,
+                               states[:, STATE_BASE_DIM:]], axis=1)
+
+    def neighbourhood_terms(self, ids: Sequence[int], states: np.ndarray) -> NeighbourhoodTerms:
+        """Round 1 of robot ``ids[0]``: ``states`` (N, d) are the round-1 messages of ``ids``, itself first."""
+        states = np.asarray(states, dtype=np.float64)
+        if states.ndim != 2 or states.shape != (len(ids), self.state_dim):
+            raise ValueError(f"states must have shape ({len(ids)}, {self.state_dim}), got {states.shape}")
+        tokens = self.tokens(states)
+        z_r, _ = self.trunks["trunk_R"].forward(tokens)
+        z_j, _ = self.trunks["trunk_J"].forward(tokens)
+        z_m, tape_m = self.trunks["trunk_M"].forward(tokens)
+        z_u, tape_u = self.trunks["trunk_U"].forward(tokens)
+        error = np.concatenate([states[:, :POSITION_DIM] - states[:, PHYSICAL_DIM:STATE_BASE_DIM],
+                                states[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
+        hamiltonian = float((z_m * error * error).sum() + z_u.sum())
+        # Reverse pass: H^i depends on (q, p) through the tokens (both trunks) and the error state.
+        d_tokens = self.trunks["trunk_M"].backward(tape_m, error * error) + self.trunks["trunk_U"].backward(tape_u, np.ones_like(z_u))
+        d_error = 2.0 * z_m * error
+        dH_dx = np.empty((len(ids), PHYSICAL_DIM))
+        dH_dx[:, :POSITION_DIM] = d_tokens[:, :POSITION_DIM] - d_tokens[:, PHYSICAL_DIM:STATE_BASE_DIM] + d_error[:, :POSITION_DIM]
+        dH_dx[0, :POSITION_DIM] -= d_tokens[:, :POSITION_DIM].sum(axis=0)  # t^{ij} holds q^j - q^i
+        dH_dx[:, POSITION_DIM:] = d_tokens[:, POSITION_DIM:PHYSICAL_DIM] + d_error[:, POSITION_DIM:]
+        return NeighbourhoodTerms(ids=tuple(ids), z_r=z_r, z_j=z_j.reshape(-1, PHYSICAL_DIM, PHYSICAL_DIM),
+                                  hamiltonian=hamiltonian, dH_dx=dH_dx)
+
+    def port_blocks(self, terms: NeighbourhoodTerms, received: Mapping[int, Round2Message]) -> PortBlocks:
+        """Round 2 of robot i = ``terms.ids[0]``: ``received[j]`` from each neighbour j (i's own is computed here)."""
+        own = terms.ids[0]
+        rows = [0] + [row for row, j in enumerate(terms.ids) if row > 0 and j in received]
+        ids = tuple(terms.ids[row] for row in rows)
+        incoming = [terms.message_to(own)] + [received[j] for j in ids[1:]]
+        dH_dx = np.sum([m.dH_dx for m in incoming], axis=0)
+        z_r_pair = terms.z_r[rows] + np.array([m.z_r for m in incoming])  # Z^R_ij + Z^R_ji
+        z_r_pair[0] = 0.0
+        r_diag = np.zeros((len(ids), PHYSICAL_DIM))
+        r_diag[1:] = -z_r_pair[1:]
+        r_diag[0] = terms.z_r[0] + z_r_pair[1:].sum(axis=0)
+        r_blocks = r_diag[:, :, None] * np.eye(PHYSICAL_DIM)
+        j_blocks = terms.z_j[rows] - np.array([m.z_j for m in incoming]).transpose(0, 2, 1)
+        return PortBlocks(ids=ids, dH_dx=dH_dx, j_blocks=j_blocks, r_blocks=r_blocks)
+
+    def mean_action(self, own_state: np.ndarray, blocks: PortBlocks, received: Mapping[int, np.ndarray]) -> np.ndarray:
+        """Round 3 of robot i: pre-tanh mu^i (2,) from dH/dx^j of the neighbours that answered (``received[j]``)."""
+        rows = [0] + [row for row, j in enumerate(blocks.ids) if row > 0 and j in received]
+        gradients = np.array([blocks.dH_dx] + [received[blocks.ids[row]] for row in rows[1:]])
+        flow = np.einsum("nab,nb->a", blocks.j_blocks[rows] - blocks.r_blocks[rows], gradients)
+        momentum = np.asarray(own_state, dtype=np.float64)[POSITION_DIM:PHYSICAL_DIM]
+        return flow[POSITION_DIM:] + self.damping_n_s_per_m * momentum / self.mass_kg
+
+    def squash(self, mean: np.ndarray) -> np.ndarray:
+        """The deployed action s tanh(mu) (paper Sec. V-A)."""
+        return self.action_scale * np.tanh(mean)

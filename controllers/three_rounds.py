@@ -1,0 +1,99 @@
+"""The per-robot three-round computation of paper Sec. IV-B: messages in, messages and action out.
+
+:class:`RobotRounds` is what one agent process runs each tick, round by round, with whatever the bus
+delivered; :func:`team_rounds` wires a whole team in one process (tests, fast sweeps), with an
+optional ``deliver`` hook that sees every directed message and may drop or replace it (the
+impairment layer plugs in there). Both use :mod:`controllers.numpy_runtime` and never import torch.
+
+Round 1: i sends x^i; receives x^j from N^i.
+Round 2: i sends {dH^i/dx^j, Z^R_ij, Z^J_ij} to each j; receives {dH^j/dx^i, Z^R_ji, Z^J_ji}.
+Round 3: i sends dH/dx^i; receives dH/dx^j; computes its action.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers.numpy_runtime import NeighbourhoodTerms, PolicyRuntime, PortBlocks, Round2Message
+
+Deliver = Callable[[int, int, int, Any], Any]
+"""deliver(round, sender, receiver, payload) -> payload to hand over, or None for a lost message."""
+
+
+class RobotRounds:
+    """One robot's side of the protocol for one tick; call the methods in order."""
+
+    def __init__(self, runtime: PolicyRuntime, robot_id: int):
+        self.runtime = runtime
+        self.robot_id = robot_id
+        self._state: np.ndarray | None = None
+        self._terms: NeighbourhoodTerms | None = None
+        self._blocks: PortBlocks | None = None
+
+    def round1_message(self, state: np.ndarray) -> np.ndarray:
+        """Start a tick with this robot's state x^i; returns the round-1 message (x^i itself)."""
+        self._state = np.asarray(state, dtype=np.float64)
+        self._terms = self._blocks = None
+        return self._state
+
+    def round2_messages(self, received: Mapping[int, np.ndarray]) -> dict[int, Round2Message]:
+        """Round-1 messages of the neighbours (sender -> x^j) -> round-2 message for each of them."""
+        if self._state is None:
+            raise RuntimeError("round2_messages before round1_message")
+        neighbours = [j for j in sorted(received) if j != self.robot_id]
+        states = np.array([self._state] + [received[j] for j in neighbours])
+        self._terms = self.runtime.neighbourhood_terms([self.robot_id, *neighbours], states)
+        return {j: self._terms.message_to(j) for j in neighbours}
+
+    def round3_message(self, received: Mapping[int, Round2Message]) -> np.ndarray:
+        """Round-2 messages of the neighbours -> dH/dx^i, the round-3 message."""
+        if self._terms is None:
+            raise RuntimeError("round3_message before round2_messages")
+        self._blocks = self.runtime.port_blocks(self._terms, received)
+        return self._blocks.dH_dx
+
+    def mean_action(self, received: Mapping[int, np.ndarray]) -> np.ndarray:
+        """Round-3 messages of the neighbours -> pre-tanh mean mu^i (2,); squash with ``runtime.squash``."""
+        if self._blocks is None:
+            raise RuntimeError("mean_action before round3_message")
+        return self.runtime.mean_action(self._state, self._blocks, received)
+
+
+@dataclass
+class TeamRoundsResult:
+    mean: np.ndarray  # (n, 2) pre-tanh mu
+    action: np.ndarray  # (n, 2) s tanh(mu)
+    dH_dx: np.ndarray  # (n, 4)
+
+
+def team_rounds(runtime: PolicyRuntime, states: np.ndarray, adjacency: np.ndarray,
+                deliver: Deliver | None = None, robot_ids: Sequence[int] | None = None) -> TeamRoundsResult:
+    """Run the three rounds for a team in-process: ``states`` (n, d), symmetric bool ``adjacency`` (n, n)."""
+    n = len(states)
+    ids = list(range(n)) if robot_ids is None else list(robot_ids)
+    robots = [RobotRounds(runtime, robot_id) for robot_id in ids]
+    links = [[b for b in range(n) if b != a and adjacency[a, b]] for a in range(n)]
+
+    def exchange(round_index: int, outgoing: Callable[[int, int], Any]) -> list[dict[int, Any]]:
+        inboxes: list[dict[int, Any]] = [{} for _ in range(n)]
+        for a in range(n):
+            for b in links[a]:
+                payload = outgoing(a, b)
+                if deliver is not None:
+                    payload = deliver(round_index, ids[a], ids[b], payload)
+                if payload is not None:
+                    inboxes[b][ids[a]] = payload
+        return inboxes
+
+    round1 = [robot.round1_message(state) for robot, state in zip(robots, states)]
+    inbox = exchange(1, lambda a, b: round1[a])
+    round2 = [robot.round2_messages(received) for robot, received in zip(robots, inbox)]
+    inbox = exchange(2, lambda a, b: round2[a].get(ids[b]))
+    round3 = [robot.round3_message(received) for robot, received in zip(robots, inbox)]
+    inbox = exchange(3, lambda a, b: round3[a])
+    mean = np.array([robot.mean_action(received) for robot, received in zip(robots, inbox)])
+    return TeamRoundsResult(mean=mean, action=runtime.squash(mean), dH_dx=np.array(round3))
