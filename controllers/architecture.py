@@ -68,10 +68,9 @@ class PolicyArchitecture:
     log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
     trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
     trunk_J: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
-    trunk_M: TrunkSizes = TrunkSizes(r=(16, 8, 8), d_hidden=(16, 8))
-    trunk_U: TrunkSizes = TrunkSizes(r=(16, 8, 8), d_hidden=(16, 8))
-    u_outputs: int = field(default=25, metadata=bounds(1, 1024))
-    """d_W of the potential trunk: U^i sums all its outputs (Appendix A: d_W = 25 for H)."""
+    trunk_H: TrunkSizes = TrunkSizes(r=(16, 8, 8), d_hidden=(16, 8))
+    u_outputs: int = field(default=21, metadata=bounds(1, 1024))
+    """Outputs of the H trunk that U^i sums; the other 4 are diag M. Appendix A: d_W = 4 + 21 = 25 for H."""
     trunk_std: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
     n_robots: int | None = field(default=None, metadata=bounds(1, 1024))
     """Team size for the MLP and MSA ablations, whose weights depend on it; None for the others."""

@@ -4,7 +4,8 @@ Every robot i attends over the tokens of its neighbourhood N^i (itself included)
 layout every robot's sequence holds all n tokens and a boolean mask says which are neighbours; a
 non-neighbour is *absent*, not small:
 
-- its key is masked out of the softmax with -inf, so its attention weight is exactly 0;
+- its key's exponential is multiplied by 0 in the softmax, so its attention weight is exactly 0
+  (the softmax needs no max-shift: beta = sigmoid bounds every logit to [0, r_w / sqrt|N|]);
 - its own output row is multiplied by 0 after every layer;
 - the layers have no biases (the paper's matrices A, B, C, D), so nothing reaches a neighbour's
   token except through the masked attention weights.
@@ -68,16 +69,15 @@ class AttentionTrunk(nn.Module):
         """tokens (..., N, h_1) and mask (..., N) bool -> outputs (..., N, d_W), zero where masked."""
         keep = mask.to(tokens.dtype).unsqueeze(-1)
         scale = torch.rsqrt(keep.sum(dim=-2, keepdim=True).clamp_min(1.0))  # 1 / sqrt(|N^i|)
-        key_blocked = ~mask.unsqueeze(-2)
+        keep_key = keep.transpose(-1, -2)
         x = tokens * keep
         layers = len(self.A)
         for w in range(layers):
-            q = torch.sigmoid(x @ self.A[w].T)
-            k = torch.sigmoid(x @ self.B[w].T)
-            v = torch.sigmoid(x @ self.C[w].T)
-            logits = (q @ k.transpose(-1, -2)) * scale
-            weights = torch.softmax(logits.masked_fill(key_blocked, float("-inf")), dim=-1)
-            y = F.silu(weights @ v)
-            z = y @ self.D[w].T
+            r = self.A[w].shape[0]
+            qkv = torch.sigmoid(F.linear(x, torch.cat([self.A[w], self.B[w], self.C[w]])))
+            q, k, v = qkv[..., :r], qkv[..., r:2 * r], qkv[..., 2 * r:]
+            exponentials = torch.exp((q @ k.transpose(-1, -2)) * scale) * keep_key
+            weights = exponentials / exponentials.sum(dim=-1, keepdim=True)
+            z = F.linear(F.silu(weights @ v), self.D[w])
             x = (F.silu(z) if w < layers - 1 else output_activation(self.out_activation, z)) * keep
         return x

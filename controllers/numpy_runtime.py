@@ -6,7 +6,8 @@ Robotarium exporter can copy this file into a package as it is. It reads a polic
 per-robot steps of the three-round protocol of paper Sec. IV-B, with dH/dx by its own reverse pass:
 
 1. ``neighbourhood_terms``: from the states x^j of N^i (round-1 messages), Z^R_ij, Z^J_ij, H^i and
-   dH^i/dx^j for every j in N^i (paper Eqs. R_layers, Restimate, Jestimate, Hestimate).
+   dH^i/dx^j for every j in N^i (paper Eqs. R_layers, Restimate, Jestimate, Hestimate; the H trunk's
+   first 4 outputs per token are softplus -> diag Z^M, the rest swish -> Z^U).
 2. ``port_blocks``: from the round-2 messages {dH^j/dx^i, Z^R_ji, Z^J_ji}, dH/dx^i (Eq. partial_partial)
    and the blocks [R]_ij, [J]_ij.
 3. ``mean_action``: from the round-3 messages dH/dx^j, the IDA-PBC law mu^i
@@ -33,7 +34,7 @@ POSITION_DIM = 2
 PHYSICAL_DIM = 4
 STATE_BASE_DIM = 6
 ACTION_DIM = 2
-TRUNK_NAMES = ("trunk_R", "trunk_J", "trunk_M", "trunk_U")
+TRUNK_NAMES = ("trunk_R", "trunk_J", "trunk_H")
 META_KEY = "__meta__"
 
 
@@ -160,12 +161,12 @@ class PolicyRuntime:
         self.damping_n_s_per_m = float(architecture["drag_per_step"]) * self.mass_kg / float(architecture["dt_s"])
         self.action_scale = float(architecture["action_scale"])
         self.state_dim = STATE_BASE_DIM + self.n_extra
-        expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_M": PHYSICAL_DIM, "trunk_U": None}
+        expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_H": PHYSICAL_DIM + int(architecture["u_outputs"])}
         activations = meta.get("trunk_activations", {})
         self.trunks = {}
         for name in TRUNK_NAMES:
             layers = self._layers(arrays, f"mean.{name}", self.state_dim)
-            if expected_out[name] is not None and layers[-1][3].shape[0] != expected_out[name]:
+            if layers[-1][3].shape[0] != expected_out[name]:
                 raise RuntimeWeightsError(f"mean.{name}: last layer has {layers[-1][3].shape[0]} outputs, expected {expected_out[name]}")
             if f"mean.{name}" not in activations:
                 raise RuntimeWeightsError(f"{META_KEY}.trunk_activations: missing mean.{name}")
@@ -216,13 +217,15 @@ class PolicyRuntime:
         tokens = self.tokens(states)
         z_r, _ = self.trunks["trunk_R"].forward(tokens)
         z_j, _ = self.trunks["trunk_J"].forward(tokens)
-        z_m, tape_m = self.trunks["trunk_M"].forward(tokens)
-        z_u, tape_u = self.trunks["trunk_U"].forward(tokens)
+        z_h, tape_h = self.trunks["trunk_H"].forward(tokens)
+        z_m, dz_m = _activate("softplus", z_h[:, :PHYSICAL_DIM])  # diag Z^M > 0
+        z_u, dz_u = _activate("swish", z_h[:, PHYSICAL_DIM:])  # Z^U, bounded below
         error = np.concatenate([states[:, :POSITION_DIM] - states[:, PHYSICAL_DIM:STATE_BASE_DIM],
                                 states[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
-        hamiltonian = float((z_m * error * error).sum() + z_u.sum())
-        # Reverse pass: H^i depends on (q, p) through the tokens (both trunks) and the error state.
-        d_tokens = self.trunks["trunk_M"].backward(tape_m, error * error) + self.trunks["trunk_U"].backward(tape_u, np.ones_like(z_u))
+        squared_error = error * error
+        hamiltonian = float((z_m * squared_error).sum() + z_u.sum())
+        # Reverse pass: H^i depends on (q, p) through the tokens (H trunk) and the error state.
+        d_tokens = self.trunks["trunk_H"].backward(tape_h, np.concatenate([squared_error * dz_m, dz_u], axis=1))
         d_error = 2.0 * z_m * error
         dH_dx = np.empty((len(ids), PHYSICAL_DIM))
         dH_dx[:, :POSITION_DIM] = d_tokens[:, :POSITION_DIM] - d_tokens[:, PHYSICAL_DIM:STATE_BASE_DIM] + d_error[:, :POSITION_DIM]

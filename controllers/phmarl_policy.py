@@ -14,8 +14,10 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   The transpose makes full blocks skew (J_ji = -J_ij^T); for diagonal blocks it is the paper's
   formula. Full blocks are needed: a diagonal J cannot turn dH/dq into a force, and J_ii = Z_ii - Z_ii^T
   is the robot's own q-p coupling, J_ij (j != i) the inter-robot one.
-- H^i = e^T diag(vec Z^M_i) e + 1^T Z^U_i 1 over the neighbourhood's error states e^j (Eq. Hestimate),
-  Z^M > 0 (softplus), Z^U from swish (bounded below): H^i >= -0.2785 d_U |N^i|.
+- H^i = e^T diag(vec Z^M_i) e + 1^T Z^U_i 1 over the neighbourhood's error states e^j (Eq. Hestimate).
+  Appendix A sizes H as one trunk with d_W = 25: its first 4 outputs per token are diag Z^M (softplus,
+  > 0, so the quadratic form is PSD) and the other 21 are Z^U (swish, bounded below), whence
+  H^i >= -0.2785 * 21 |N^i|.
 - dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by autograd here.
 - mu^i = F^+ ( sum_j (J_ij - R_ij) dH/dx^j - (J^i - R^i) dH^i_open/dx^i )
   (Eq. open_loop_intro_controller_ind_distributed) with the damped double integrator of
@@ -28,13 +30,14 @@ from dataclasses import dataclass
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from controllers.architecture import PolicyArchitecture
 from controllers.attention import AttentionTrunk
 from controllers.dynamics import PHYSICAL_DIM, DampedDoubleIntegrator
 from controllers.neighbourhood import P, checked_adjacency, error_state, neighbourhood_tokens
 
-SWISH_MINIMUM = -0.27846454276107374
+SWISH_MINIMUM = -0.2784645427610738
 """min_x x sigmoid(x): the lower bound of every U output, hence of H^i per output and neighbour."""
 
 
@@ -74,16 +77,22 @@ class PHMARLPolicy(nn.Module):
         self.model = DampedDoubleIntegrator(a.mass_kg, a.drag_per_step, a.dt_s)
         self.trunk_R = AttentionTrunk(a.token_dim, a.trunk_R.r, (*a.trunk_R.d_hidden, PHYSICAL_DIM), "softplus")
         self.trunk_J = AttentionTrunk(a.token_dim, a.trunk_J.r, (*a.trunk_J.d_hidden, PHYSICAL_DIM**2), "swish")
-        self.trunk_M = AttentionTrunk(a.token_dim, a.trunk_M.r, (*a.trunk_M.d_hidden, PHYSICAL_DIM), "softplus")
-        self.trunk_U = AttentionTrunk(a.token_dim, a.trunk_U.r, (*a.trunk_U.d_hidden, a.u_outputs), "swish")
+        self.trunk_H = AttentionTrunk(a.token_dim, a.trunk_H.r, (*a.trunk_H.d_hidden, PHYSICAL_DIM + a.u_outputs), "identity")
 
-    def port_terms(self, physical: torch.Tensor, context: torch.Tensor, adjacency: torch.Tensor) -> PortTerms:
-        """Z^R, Z^J and H^i for every robot's neighbourhood (round 1 of the protocol, all robots at once)."""
+    def port_terms(self, physical: torch.Tensor, context: torch.Tensor, adjacency: torch.Tensor,
+                   differentiable_blocks: bool = True) -> PortTerms:
+        """Z^R, Z^J and H^i for every robot's neighbourhood (round 1 of the protocol, all robots at once).
+
+        ``differentiable_blocks=False`` computes Z^R and Z^J without recording their graph (inference).
+        """
         tokens = neighbourhood_tokens(physical, context)
-        z_r = self.trunk_R(tokens, adjacency)
-        z_j = self.trunk_J(tokens, adjacency).unflatten(-1, (PHYSICAL_DIM, PHYSICAL_DIM))
-        z_m = self.trunk_M(tokens, adjacency)
-        z_u = self.trunk_U(tokens, adjacency)
+        with torch.set_grad_enabled(torch.is_grad_enabled() and differentiable_blocks):
+            z_r = self.trunk_R(tokens, adjacency)
+            z_j = self.trunk_J(tokens, adjacency).unflatten(-1, (PHYSICAL_DIM, PHYSICAL_DIM))
+        z_h = self.trunk_H(tokens, adjacency)
+        keep = adjacency.to(z_h.dtype).unsqueeze(-1)
+        z_m = F.softplus(z_h[..., :PHYSICAL_DIM]) * keep
+        z_u = F.silu(z_h[..., PHYSICAL_DIM:]) * keep
         error = error_state(physical, context).unsqueeze(-3)  # [..., i, j] = e^j
         hamiltonians = (z_m * error.square()).sum(dim=(-1, -2)) + z_u.sum(dim=(-1, -2))
         return PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, adjacency=adjacency)
@@ -94,7 +103,7 @@ class PHMARLPolicy(nn.Module):
         with torch.enable_grad():
             if not physical.requires_grad:
                 physical = physical.detach().requires_grad_(True)
-            terms = self.port_terms(physical, context, adjacency)
+            terms = self.port_terms(physical, context, adjacency, differentiable_blocks=create_graph)
             (dH_dx,) = torch.autograd.grad(terms.hamiltonians.sum(), physical, create_graph=create_graph)
         return terms, dH_dx
 
