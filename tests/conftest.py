@@ -1,0 +1,63 @@
+"""Shared fixtures: float64 policies with random weights, random teams and random interaction graphs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from controllers.actor import SquashedGaussianActor
+from controllers.architecture import PolicyArchitecture
+from controllers.checkpoint import save_checkpoint
+from controllers.numpy_runtime import PolicyRuntime
+
+
+@pytest.fixture
+def float64():
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float64)
+    yield
+    torch.set_default_dtype(previous)
+
+
+def random_actor(kind: str = "phmarl", seed: int = 0, **architecture) -> SquashedGaussianActor:
+    torch.manual_seed(seed)
+    return SquashedGaussianActor(PolicyArchitecture(kind=kind, **architecture)).to(torch.float64)
+
+
+def random_states(n_robots: int, batch: int = 1, seed: int = 0, n_extra: int = 0, half_width_m: float = 1.0) -> torch.Tensor:
+    """(batch, n, 6 + n_extra) states: positions and goals in the square, momenta ~ N(0, 0.5^2)."""
+    generator = torch.Generator().manual_seed(seed)
+    q = (torch.rand(batch, n_robots, 2, generator=generator, dtype=torch.float64) * 2 - 1) * half_width_m
+    p = 0.5 * torch.randn(batch, n_robots, 2, generator=generator, dtype=torch.float64)
+    g = (torch.rand(batch, n_robots, 2, generator=generator, dtype=torch.float64) * 2 - 1) * half_width_m
+    c = torch.randn(batch, n_robots, n_extra, generator=generator, dtype=torch.float64)
+    return torch.cat([q, p, g, c], dim=-1)
+
+
+def random_graph(n_robots: int, batch: int = 1, seed: int = 0, edge_probability: float = 0.35,
+                 isolated: tuple[int, ...] = ()) -> torch.Tensor:
+    """Symmetric bool adjacency (batch, n, n) with self loops; robots in ``isolated`` have no neighbours."""
+    generator = torch.Generator().manual_seed(seed + 1000)
+    upper = torch.rand(batch, n_robots, n_robots, generator=generator) < edge_probability
+    upper = torch.triu(upper, diagonal=1)
+    adjacency = upper | upper.transpose(-1, -2)
+    for robot in isolated:
+        adjacency[:, robot, :] = False
+        adjacency[:, :, robot] = False
+    return adjacency | torch.eye(n_robots, dtype=torch.bool)
+
+
+@pytest.fixture
+def actor(float64) -> SquashedGaussianActor:
+    return random_actor()
+
+
+@pytest.fixture
+def runtime(actor, tmp_path) -> PolicyRuntime:
+    save_checkpoint(tmp_path / "checkpoint", actor)
+    return PolicyRuntime.load(tmp_path / "checkpoint" / "weights.npz")
+
+
+def to_numpy(tensor: torch.Tensor) -> np.ndarray:
+    return tensor.detach().cpu().numpy()

@@ -1,0 +1,59 @@
+"""Config files are validated on load: unknown keys, wrong types and out-of-range values name the key."""
+
+import pytest
+
+from controllers.architecture import PolicyArchitecture
+from controllers.config import ConfigError, from_mapping, load_toml, to_mapping
+
+
+def test_defaults_follow_appendix_a():
+    a = PolicyArchitecture()
+    assert a.trunk_R.r == (8, 16, 8) and a.trunk_R.d_hidden == (16, 8)
+    assert a.trunk_H.r == (16, 8, 8) and 4 + a.u_outputs == 25
+    assert (a.log_std_min, a.log_std_max) == (-5.0, 2.0)
+
+
+def test_unknown_key_is_named_with_the_allowed_keys():
+    with pytest.raises(ConfigError, match=r"^trunk_R.width: unknown key \(allowed keys: d_hidden, r\)"):
+        from_mapping(PolicyArchitecture, {"trunk_R": {"width": 3}})
+
+
+def test_out_of_range_value_names_the_key_and_the_range():
+    with pytest.raises(ConfigError, match=r"^n_extra: 100 is outside the allowed range \[0, 64\]"):
+        from_mapping(PolicyArchitecture, {"n_extra": 100})
+
+
+def test_wrong_type_names_the_key():
+    with pytest.raises(ConfigError, match=r"^mass_kg: expected float, got 'heavy'"):
+        from_mapping(PolicyArchitecture, {"mass_kg": "heavy"})
+
+
+def test_unknown_choice_lists_the_choices():
+    with pytest.raises(ConfigError, match=r"^kind: 'cnn' is not one of 'phmarl', 'mlp', 'msa', 'gsa'"):
+        from_mapping(PolicyArchitecture, {"kind": "cnn"})
+
+
+def test_layer_lists_must_agree():
+    with pytest.raises(ConfigError, match=r"d_hidden: needs len\(r\) - 1 = 2 entries"):
+        from_mapping(PolicyArchitecture, {"trunk_J": {"r": [8, 8, 8], "d_hidden": [8]}})
+
+
+def test_fixed_size_ablation_needs_its_team_size():
+    with pytest.raises(ConfigError, match=r"^n_robots: required for kind 'mlp'"):
+        from_mapping(PolicyArchitecture, {"kind": "mlp"})
+
+
+def test_toml_file_round_trips(tmp_path):
+    architecture = PolicyArchitecture(n_extra=2, trunk_J=PolicyArchitecture().trunk_R)
+    text = "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in to_mapping(architecture).items() if not isinstance(v, dict))
+    tables = [f"[{k}]\nr = {v['r']}\nd_hidden = {v['d_hidden']}" for k, v in to_mapping(architecture).items() if isinstance(v, dict)]
+    path = tmp_path / "policy.toml"
+    path.write_text(text + "\n" + "\n".join(tables) + "\n")
+    assert load_toml(PolicyArchitecture, path) == architecture
+
+
+def test_invalid_toml_names_the_file(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("kind = \n")
+    with pytest.raises(ConfigError, match="broken.toml: not valid TOML"):
+        load_toml(PolicyArchitecture, path)

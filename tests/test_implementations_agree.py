@@ -1,0 +1,81 @@
+"""Batched torch, per-robot three rounds and the numpy runtime give one answer (1e-5, float64)."""
+
+import numpy as np
+import pytest
+import torch
+
+from controllers.neighbourhood import error_state, neighbourhood_tokens
+from controllers.phmarl_policy import split_state
+from controllers.three_rounds import RobotRounds, team_rounds
+from tests.conftest import random_graph, random_states, to_numpy
+
+TOLERANCE = 1e-5
+CASES = [(4, (3,)), (9, (0, 8)), (16, (5,))]
+
+
+def per_robot_hamiltonian_jacobian(actor, states, adjacency):
+    """[i, j] = dH^i/dx^j from the batched torch policy, by autograd."""
+    physical, context = split_state(states[0])
+
+    def hamiltonians(phys):
+        return actor.mean.port_terms(phys.unsqueeze(0), context.unsqueeze(0), adjacency).hamiltonians[0]
+
+    return torch.autograd.functional.jacobian(hamiltonians, physical)
+
+
+@pytest.mark.parametrize("n_robots,isolated", CASES)
+def test_three_round_actions_equal_the_batched_policy(actor, runtime, n_robots, isolated):
+    states = random_states(n_robots, seed=n_robots)
+    adjacency = random_graph(n_robots, seed=n_robots, isolated=isolated)
+    batched = actor(states, adjacency, deterministic=True)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(rounds.action, to_numpy(batched.mean_action[0]), rtol=0, atol=TOLERANCE)
+
+
+@pytest.mark.parametrize("n_robots,isolated", CASES)
+def test_three_round_hamiltonian_gradient_equals_the_batched_policy(actor, runtime, n_robots, isolated):
+    states = random_states(n_robots, seed=n_robots + 1)
+    adjacency = random_graph(n_robots, seed=n_robots + 1, isolated=isolated)
+    batched = actor.mean(states, adjacency)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.dH_dx[0]), rtol=0, atol=TOLERANCE)
+
+
+@pytest.mark.parametrize("n_robots,isolated", CASES)
+def test_numpy_neighbourhood_terms_equal_the_batched_policy(actor, runtime, n_robots, isolated):
+    states = random_states(n_robots, seed=n_robots + 2)
+    adjacency = random_graph(n_robots, seed=n_robots + 2, isolated=isolated)
+    physical, context = split_state(states)
+    terms = actor.mean.port_terms(physical, context, adjacency)
+    jacobian = per_robot_hamiltonian_jacobian(actor, states, adjacency)
+    for i in range(n_robots):
+        neighbours = [i] + [j for j in range(n_robots) if j != i and adjacency[0, i, j]]
+        local = runtime.neighbourhood_terms(neighbours, to_numpy(states[0, neighbours]))
+        np.testing.assert_allclose(local.z_r, to_numpy(terms.z_r[0, i, neighbours]), rtol=0, atol=TOLERANCE)
+        np.testing.assert_allclose(local.z_j, to_numpy(terms.z_j[0, i, neighbours]), rtol=0, atol=TOLERANCE)
+        assert abs(local.hamiltonian - terms.hamiltonians[0, i].item()) < TOLERANCE
+        np.testing.assert_allclose(local.dH_dx, to_numpy(jacobian[i, neighbours]), rtol=0, atol=TOLERANCE,
+                                   err_msg=f"dH^{i}/dx^j of the numpy reverse pass")
+
+
+def test_numpy_runtime_tokens_and_error_state_follow_the_shared_layout(actor, runtime):
+    states = random_states(5, seed=11, n_extra=0)
+    physical, context = split_state(states[0])
+    torch_tokens = neighbourhood_tokens(physical, context)
+    for i in range(5):
+        order = [i] + [j for j in range(5) if j != i]
+        np.testing.assert_array_equal(runtime.tokens(to_numpy(states[0, order])), to_numpy(torch_tokens[i, order]))
+    assert error_state(physical, context).shape == (5, 4)
+
+
+def test_a_lost_round2_message_removes_that_neighbour_from_the_sums(runtime):
+    states = to_numpy(random_states(3, seed=2)[0])
+    robots = [RobotRounds(runtime, i) for i in range(3)]
+    round1 = [robot.round1_message(state) for robot, state in zip(robots, states)]
+    round2 = [robot.round2_messages({j: round1[j] for j in range(3) if j != i}) for i, robot in enumerate(robots)]
+    full = robots[0].round3_message({1: round2[1][0], 2: round2[2][0]})
+    partial = robots[0].round3_message({1: round2[1][0]})
+    own = runtime.neighbourhood_terms([0, 1, 2], states).dH_dx[0]
+    np.testing.assert_allclose(full - partial, round2[2][0].dH_dx, atol=1e-12)
+    np.testing.assert_allclose(partial - own, round2[1][0].dH_dx, atol=1e-12)
