@@ -1,8 +1,8 @@
 """The masked self-attention trunk of paper Eq. R_layers, batched over environments and robots.
 
 Every robot i attends over the tokens of its neighbourhood N^i (itself included). In the batched
-layout every robot's sequence holds all n tokens and a boolean mask says which are neighbours; a
-non-neighbour is *absent*, not small:
+layout (:class:`controllers.neighbourhood.Neighbourhoods`) every robot's sequence has K = max |N^i|
+slots, and a boolean mask says which hold a neighbour; a padding slot is *absent*, not small:
 
 - its key's exponential is multiplied by 0 in the softmax, so its attention weight is exactly 0
   (the softmax needs no max-shift: beta = sigmoid bounds every logit to [0, r_w / sqrt|N|]);

@@ -12,7 +12,7 @@ from torch import nn
 
 from controllers.architecture import ACTION_DIM, PolicyArchitecture
 from controllers.attention import AttentionTrunk
-from controllers.neighbourhood import checked_adjacency, neighbourhood_tokens
+from controllers.neighbourhood import checked_adjacency, neighbourhood_tokens, neighbourhoods
 from controllers.phmarl_policy import PolicyOutput, split_state
 from controllers.std_network import own_token
 
@@ -24,6 +24,6 @@ class GSAPolicy(nn.Module):
         self.trunk = AttentionTrunk(architecture.token_dim, sizes.r, (*sizes.d_hidden, ACTION_DIM), "identity")
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False) -> PolicyOutput:
-        adjacency = checked_adjacency(adjacency, states.shape[-2])
-        tokens = neighbourhood_tokens(*split_state(states))
-        return PolicyOutput(mean=own_token(self.trunk(tokens, adjacency)))
+        hoods = neighbourhoods(checked_adjacency(adjacency, states))
+        tokens = neighbourhood_tokens(*split_state(states), hoods)
+        return PolicyOutput(mean=own_token(self.trunk(tokens, hoods.valid)))

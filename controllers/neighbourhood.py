@@ -7,6 +7,8 @@ defined in :mod:`controllers.architecture`.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
 from controllers.architecture import STATE_BASE_DIM
@@ -24,31 +26,83 @@ def adjacency_from_positions(positions_m: torch.Tensor, r_comm_m: float) -> torc
     return adjacency | torch.eye(positions_m.shape[-2], dtype=torch.bool, device=positions_m.device)
 
 
-def checked_adjacency(adjacency: torch.Tensor, n_robots: int) -> torch.Tensor:
-    """Validate a given adjacency (bool, symmetric, (..., n, n)) and put every robot in its own neighbourhood."""
-    if adjacency.shape[-2:] != (n_robots, n_robots):
-        raise ValueError(f"adjacency must end in ({n_robots}, {n_robots}), got {tuple(adjacency.shape)}")
+def checked_adjacency(adjacency: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
+    """Validate states (B, n, d) and a given adjacency (B, n, n), bool and symmetric; add the self loops."""
+    if states.ndim != 3:
+        raise ValueError(f"states must have shape (batch, robots, features), got {tuple(states.shape)}")
+    batch, n_robots = states.shape[:2]
+    if adjacency.shape != (batch, n_robots, n_robots):
+        raise ValueError(f"adjacency must have shape ({batch}, {n_robots}, {n_robots}), got {tuple(adjacency.shape)}")
     adjacency = adjacency.to(torch.bool)
     if not torch.equal(adjacency, adjacency.transpose(-1, -2)):
         raise ValueError("adjacency must be symmetric: the interaction graph is undirected (paper Sec. III)")
     return adjacency | torch.eye(n_robots, dtype=torch.bool, device=adjacency.device)
 
 
-def neighbourhood_tokens(physical: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
-    """Tokens t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j] for every ego i and robot j.
+@dataclass
+class Neighbourhoods:
+    """Every robot's sequence N^i in K = max |N^i| slots: slot 0 is i itself, then its neighbours.
 
-    physical (..., n, 4) = (q, p); context (..., n, 2 + n_extra) = (g, c). Returns (..., n, n, 6 + n_extra),
-    indexed [..., i, j, :].
+    index[b, i, k] is the robot in slot k of robot i's sequence; valid says which slots hold a
+    neighbour (the rest pad to K); reverse[b, i, k] is the slot that robot i holds in the sequence of
+    robot index[b, i, k] (where Z_ji lives), valid because the graph is undirected.
+    """
+
+    index: torch.Tensor  # (B, n, K) long
+    valid: torch.Tensor  # (B, n, K) bool
+    reverse: torch.Tensor  # (B, n, K) long
+
+    @property
+    def others(self) -> torch.Tensor:
+        """valid without slot 0: the neighbours j != i."""
+        others = self.valid.clone()
+        others[..., 0] = False
+        return others
+
+
+def neighbourhoods(adjacency: torch.Tensor) -> Neighbourhoods:
+    """(B, n, n) symmetric bool adjacency with self loops -> the slot layout of :class:`Neighbourhoods`."""
+    n = adjacency.shape[-1]
+    eye = torch.eye(n, dtype=torch.int8, device=adjacency.device)
+    score = adjacency.to(torch.int8) * 2 + eye  # self 3, neighbour 2, others 0
+    slots = int(adjacency.sum(dim=-1).max())
+    index = torch.sort(score, dim=-1, descending=True, stable=True).indices[..., :slots]
+    valid = torch.gather(adjacency, -1, index)
+    slot_of = torch.zeros(adjacency.shape, dtype=torch.long, device=adjacency.device)
+    slot_of.scatter_(-1, index, torch.arange(slots, device=adjacency.device).expand_as(index))
+    reverse = torch.gather(slot_of.transpose(-1, -2), -1, index)  # slot_of[b, index[b, i, k], i]
+    return Neighbourhoods(index=index, valid=valid, reverse=reverse)
+
+
+def gather_robots(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """values (B, n, *f) per robot -> (B, n, K, *f): the value of the robot in every slot."""
+    batch, n, slots = index.shape
+    flat = values.flatten(2)
+    gathered = flat.gather(1, index.reshape(batch, n * slots, 1).expand(-1, -1, flat.shape[-1]))
+    return gathered.reshape(batch, n, slots, *values.shape[2:])
+
+
+def gather_reverse(values: torch.Tensor, hoods: Neighbourhoods) -> torch.Tensor:
+    """values (B, n, K, *f) per slot -> (B, n, K, *f) with [b, i, k] = values[b, j, slot of i], j = index[b, i, k]."""
+    batch, n, slots = hoods.index.shape
+    flat = values.flatten(3).flatten(1, 2)
+    where = (hoods.index * slots + hoods.reverse).reshape(batch, n * slots, 1).expand(-1, -1, flat.shape[-1])
+    return flat.gather(1, where).reshape(values.shape)
+
+
+def neighbourhood_tokens(physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods) -> torch.Tensor:
+    """Tokens t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j] for every robot i and slot j, (B, n, K, 6 + n_extra).
+
+    physical (B, n, 4) = (q, p); context (B, n, 2 + n_extra) = (g, c).
     """
     q = physical[..., Q]
     per_robot = torch.cat([physical[..., P], context[..., :POSITION_DIM] - q, context[..., POSITION_DIM:]], dim=-1)
-    relative_q = q.unsqueeze(-3) - q.unsqueeze(-2)  # [..., i, j] = q^j - q^i
-    n = physical.shape[-2]
-    return torch.cat([relative_q, per_robot.unsqueeze(-3).expand(*per_robot.shape[:-2], n, *per_robot.shape[-2:])], dim=-1)
+    relative_q = gather_robots(q, hoods.index) - q.unsqueeze(-2)
+    return torch.cat([relative_q, gather_robots(per_robot, hoods.index)], dim=-1)
 
 
 def error_state(physical: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
-    """e^j = [q^j - g^j, p^j], the coordinates of the quadratic form of H^i (paper Eq. Hestimate), (..., n, 4)."""
+    """e^j = [q^j - g^j, p^j] per robot, the coordinates of the quadratic form of H^i (paper Eq. Hestimate), (B, n, 4)."""
     return torch.cat([physical[..., Q] - context[..., :POSITION_DIM], physical[..., P]], dim=-1)
 
 

@@ -158,7 +158,9 @@ class PolicyRuntime:
             raise RuntimeWeightsError(f"the numpy runtime runs kind 'phmarl', the file holds {architecture.get('kind')!r}")
         self.n_extra = int(architecture["n_extra"])
         self.mass_kg = float(architecture["mass_kg"])
-        self.damping_n_s_per_m = float(architecture["drag_per_step"]) * self.mass_kg / float(architecture["dt_s"])
+        self.drag_per_step = float(architecture["drag_per_step"])
+        self.dt_s = float(architecture["dt_s"])
+        self.damping_n_s_per_m = self.drag_per_step * self.mass_kg / self.dt_s  # see controllers/dynamics.py
         self.action_scale = float(architecture["action_scale"])
         self.state_dim = STATE_BASE_DIM + self.n_extra
         expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_H": PHYSICAL_DIM + int(architecture["u_outputs"])}

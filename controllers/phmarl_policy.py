@@ -35,7 +35,8 @@ from torch.nn import functional as F
 from controllers.architecture import PolicyArchitecture
 from controllers.attention import AttentionTrunk
 from controllers.dynamics import PHYSICAL_DIM, DampedDoubleIntegrator
-from controllers.neighbourhood import P, checked_adjacency, error_state, neighbourhood_tokens
+from controllers.neighbourhood import (P, Neighbourhoods, checked_adjacency, error_state, gather_reverse, gather_robots,
+                                       neighbourhood_tokens, neighbourhoods)
 
 SWISH_MINIMUM = -0.2784645427610738
 """min_x x sigmoid(x): the lower bound of every U output, hence of H^i per output and neighbour."""
@@ -54,12 +55,12 @@ class PolicyOutput:
 
 @dataclass
 class PortTerms:
-    """The neighbourhood encodings of paper Eqs. Restimate, Jestimate and Hestimate, indexed [..., i, j]."""
+    """The neighbourhood encodings of paper Eqs. Restimate, Jestimate and Hestimate, per robot i and slot k."""
 
-    z_r: torch.Tensor  # (..., n, n, 4): diagonal of Z^R_ij
-    z_j: torch.Tensor  # (..., n, n, 4, 4): Z^J_ij
-    hamiltonians: torch.Tensor  # (..., n): H^i
-    adjacency: torch.Tensor  # (..., n, n) bool, self included
+    z_r: torch.Tensor  # (B, n, K, 4): diagonal of Z^R_ij, j = hoods.index[b, i, k]
+    z_j: torch.Tensor  # (B, n, K, 4, 4): Z^J_ij
+    hamiltonians: torch.Tensor  # (B, n): H^i
+    hoods: Neighbourhoods
 
 
 def split_state(states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -79,63 +80,63 @@ class PHMARLPolicy(nn.Module):
         self.trunk_J = AttentionTrunk(a.token_dim, a.trunk_J.r, (*a.trunk_J.d_hidden, PHYSICAL_DIM**2), "swish")
         self.trunk_H = AttentionTrunk(a.token_dim, a.trunk_H.r, (*a.trunk_H.d_hidden, PHYSICAL_DIM + a.u_outputs), "identity")
 
-    def port_terms(self, physical: torch.Tensor, context: torch.Tensor, adjacency: torch.Tensor,
+    def port_terms(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
                    differentiable_blocks: bool = True) -> PortTerms:
         """Z^R, Z^J and H^i for every robot's neighbourhood (round 1 of the protocol, all robots at once).
 
         ``differentiable_blocks=False`` computes Z^R and Z^J without recording their graph (inference).
         """
-        tokens = neighbourhood_tokens(physical, context)
+        tokens = neighbourhood_tokens(physical, context, hoods)
         with torch.set_grad_enabled(torch.is_grad_enabled() and differentiable_blocks):
-            z_r = self.trunk_R(tokens, adjacency)
-            z_j = self.trunk_J(tokens, adjacency).unflatten(-1, (PHYSICAL_DIM, PHYSICAL_DIM))
-        z_h = self.trunk_H(tokens, adjacency)
-        keep = adjacency.to(z_h.dtype).unsqueeze(-1)
+            z_r = self.trunk_R(tokens, hoods.valid)
+            z_j = self.trunk_J(tokens, hoods.valid).unflatten(-1, (PHYSICAL_DIM, PHYSICAL_DIM))
+        z_h = self.trunk_H(tokens, hoods.valid)
+        keep = hoods.valid.to(z_h.dtype).unsqueeze(-1)
         z_m = F.softplus(z_h[..., :PHYSICAL_DIM]) * keep
         z_u = F.silu(z_h[..., PHYSICAL_DIM:]) * keep
-        error = error_state(physical, context).unsqueeze(-3)  # [..., i, j] = e^j
+        error = gather_robots(error_state(physical, context), hoods.index)  # e^j in every slot
         hamiltonians = (z_m * error.square()).sum(dim=(-1, -2)) + z_u.sum(dim=(-1, -2))
-        return PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, adjacency=adjacency)
+        return PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
 
-    def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, adjacency: torch.Tensor,
+    def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
                              create_graph: bool) -> tuple[PortTerms, torch.Tensor]:
         """Port terms and dH_theta/dx (Eq. partial_partial) for H_theta = sum_i H^i (Eq. individual_Hi)."""
         with torch.enable_grad():
             if not physical.requires_grad:
                 physical = physical.detach().requires_grad_(True)
-            terms = self.port_terms(physical, context, adjacency, differentiable_blocks=create_graph)
+            terms = self.port_terms(physical, context, hoods, differentiable_blocks=create_graph)
             (dH_dx,) = torch.autograd.grad(terms.hamiltonians.sum(), physical, create_graph=create_graph)
         return terms, dH_dx
 
     @staticmethod
     def dissipation_weights(terms: PortTerms) -> tuple[torch.Tensor, torch.Tensor]:
-        """(diag Z^R_ii (..., n, 4), diag(Z^R_ij + Z^R_ji) for neighbours j != i (..., n, n, 4)): Eq. Restimate."""
-        adjacency = terms.adjacency.to(terms.z_r.dtype)
-        eye = torch.eye(adjacency.shape[-1], dtype=adjacency.dtype, device=adjacency.device)
-        pair = (terms.z_r + terms.z_r.transpose(-2, -3)) * (adjacency * (1 - eye)).unsqueeze(-1)
-        own = torch.diagonal(terms.z_r, dim1=-3, dim2=-2).transpose(-1, -2)
-        return own, pair
+        """(diag Z^R_ii (B, n, 4), diag(Z^R_ij + Z^R_ji) per slot, zero at i itself and padding (B, n, K, 4)): Eq. Restimate."""
+        pair = (terms.z_r + gather_reverse(terms.z_r, terms.hoods)) * terms.hoods.others.unsqueeze(-1).to(terms.z_r.dtype)
+        return terms.z_r[:, :, 0], pair
 
     @staticmethod
     def interconnection_blocks(terms: PortTerms) -> torch.Tensor:
-        """J_ij = Z^J_ij - (Z^J_ji)^T for neighbours, 0 elsewhere, (..., n, n, 4, 4): Eq. Jestimate."""
-        adjacency = terms.adjacency.to(terms.z_j.dtype)
-        return (terms.z_j - terms.z_j.transpose(-3, -4).transpose(-1, -2)) * adjacency[..., None, None]
+        """J_ij = Z^J_ij - (Z^J_ji)^T per slot, zero in padding, (B, n, K, 4, 4): Eq. Jestimate."""
+        valid = terms.hoods.valid.to(terms.z_j.dtype)[..., None, None]
+        return (terms.z_j - gather_reverse(terms.z_j, terms.hoods).transpose(-1, -2)) * valid
 
     @classmethod
     def closed_loop_flow(cls, terms: PortTerms, dH_dx: torch.Tensor) -> torch.Tensor:
         """sum_j (J_ij - R_ij) dH/dx^j for every robot i, without assembling the dense matrices."""
         own, pair = cls.dissipation_weights(terms)
-        difference = dH_dx.unsqueeze(-2) - dH_dx.unsqueeze(-3)  # [..., i, j] = dH/dx^i - dH/dx^j
-        r_flow = own * dH_dx + (pair * difference).sum(dim=-2)
-        j_flow = (cls.interconnection_blocks(terms) @ dH_dx.unsqueeze(-3).unsqueeze(-1)).squeeze(-1).sum(dim=-2)
+        neighbour_gradients = gather_robots(dH_dx, terms.hoods.index)
+        r_flow = own * dH_dx + (pair * (dH_dx.unsqueeze(-2) - neighbour_gradients)).sum(dim=-2)
+        j_flow = (cls.interconnection_blocks(terms) @ neighbour_gradients.unsqueeze(-1)).squeeze(-1).sum(dim=-2)
         return j_flow - r_flow
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False) -> PolicyOutput:
-        """states (..., n, 6 + n_extra), adjacency (..., n, n) -> mean action mu (..., n, 2) and port terms."""
-        adjacency = checked_adjacency(adjacency, states.shape[-2])
+        """states (B, n, 6 + n_extra), adjacency (B, n, n) -> mean action mu (B, n, 2) and port terms.
+
+        ``create_graph=True`` keeps dH/dx differentiable in the weights (training); False is inference.
+        """
+        hoods = neighbourhoods(checked_adjacency(adjacency, states))
         physical, context = split_state(states)
-        terms, dH_dx = self.hamiltonian_gradient(physical, context, adjacency, create_graph)
+        terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph)
         flow = self.closed_loop_flow(terms, dH_dx)
         momentum = physical[..., P]
         cancelled = -self.model.damping_n_s_per_m * momentum / self.model.mass_kg  # F^+ (J^i - R^i) dH^i/dx^i
@@ -143,18 +144,19 @@ class PHMARLPolicy(nn.Module):
         return PolicyOutput(mean=mean, dH_dx=dH_dx, hamiltonians=terms.hamiltonians)
 
     def port_matrices(self, states: torch.Tensor, adjacency: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The dense J_theta and R_theta of the team, (..., 4n, 4n), for inspection and tests."""
-        adjacency = checked_adjacency(adjacency, states.shape[-2])
-        physical, context = split_state(states)
-        terms = self.port_terms(physical, context, adjacency)
-        n = states.shape[-2]
-        eye = torch.eye(n, dtype=states.dtype, device=states.device)
+        """The dense J_theta and R_theta of the team, (B, 4n, 4n), for inspection and tests."""
+        hoods = neighbourhoods(checked_adjacency(adjacency, states))
+        terms = self.port_terms(*split_state(states), hoods)
+        batch, n, slots = hoods.index.shape
         own, pair = self.dissipation_weights(terms)
-        r_diag_blocks = torch.diag_embed(own + pair.sum(dim=-2)).unsqueeze(-3)  # (..., n, 1, 4, 4)
-        r_blocks = -torch.diag_embed(pair) + eye[..., None, None] * r_diag_blocks
-        j_blocks = self.interconnection_blocks(terms)
+        r_slots = -torch.diag_embed(pair)
+        r_slots[:, :, 0] = torch.diag_embed(own + pair.sum(dim=-2))
 
         def dense(blocks: torch.Tensor) -> torch.Tensor:
-            return blocks.transpose(-2, -3).reshape(*blocks.shape[:-4], n * PHYSICAL_DIM, n * PHYSICAL_DIM)
+            full = blocks.new_zeros(batch, n, n, PHYSICAL_DIM * PHYSICAL_DIM)
+            where = hoods.index.unsqueeze(-1).expand(-1, -1, -1, PHYSICAL_DIM * PHYSICAL_DIM)
+            full.scatter_(2, where, blocks.flatten(-2))
+            full = full.unflatten(-1, (PHYSICAL_DIM, PHYSICAL_DIM))
+            return full.transpose(-2, -3).reshape(batch, n * PHYSICAL_DIM, n * PHYSICAL_DIM)
 
-        return dense(j_blocks), dense(r_blocks)
+        return dense(self.interconnection_blocks(terms)), dense(r_slots)

@@ -13,13 +13,13 @@ from torch import nn
 
 from controllers.architecture import ACTION_DIM, PolicyArchitecture
 from controllers.attention import AttentionTrunk
-from controllers.neighbourhood import checked_adjacency, neighbourhood_tokens
+from controllers.neighbourhood import checked_adjacency, neighbourhood_tokens, neighbourhoods
 from controllers.phmarl_policy import split_state
 
 
 def own_token(outputs: torch.Tensor) -> torch.Tensor:
-    """(..., n, n, d) outputs indexed [i, j] -> (..., n, d): the output at robot i's own token."""
-    return torch.diagonal(outputs, dim1=-3, dim2=-2).transpose(-1, -2)
+    """(B, n, K, d) outputs per slot -> (B, n, d): the output at robot i's own token (slot 0)."""
+    return outputs[:, :, 0]
 
 
 class AttentionStdNetwork(nn.Module):
@@ -31,8 +31,7 @@ class AttentionStdNetwork(nn.Module):
         self.trunk = AttentionTrunk(architecture.token_dim + ACTION_DIM, sizes.r, (*sizes.d_hidden, ACTION_DIM), "identity")
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
-        adjacency = checked_adjacency(adjacency, states.shape[-2])
-        physical, context = split_state(states)
-        tokens = neighbourhood_tokens(physical, context)
-        own_mean = mean.unsqueeze(-2).expand(*mean.shape[:-1], states.shape[-2], ACTION_DIM)
-        return own_token(self.trunk(torch.cat([tokens, own_mean], dim=-1), adjacency))
+        hoods = neighbourhoods(checked_adjacency(adjacency, states))
+        tokens = neighbourhood_tokens(*split_state(states), hoods)
+        own_mean = mean.unsqueeze(-2).expand(*tokens.shape[:-1], ACTION_DIM)
+        return own_token(self.trunk(torch.cat([tokens, own_mean], dim=-1), hoods.valid))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from controllers.neighbourhood import error_state, neighbourhood_tokens
+from controllers.neighbourhood import error_state, neighbourhood_tokens, neighbourhoods
 from controllers.phmarl_policy import split_state
 from controllers.three_rounds import RobotRounds, team_rounds
 from tests.conftest import random_graph, random_states, to_numpy
@@ -18,7 +18,7 @@ def per_robot_hamiltonian_jacobian(actor, states, adjacency):
     physical, context = split_state(states[0])
 
     def hamiltonians(phys):
-        return actor.mean.port_terms(phys.unsqueeze(0), context.unsqueeze(0), adjacency).hamiltonians[0]
+        return actor.mean.port_terms(phys.unsqueeze(0), context.unsqueeze(0), neighbourhoods(adjacency)).hamiltonians[0]
 
     return torch.autograd.functional.jacobian(hamiltonians, physical)
 
@@ -46,27 +46,30 @@ def test_three_round_hamiltonian_gradient_equals_the_batched_policy(actor, runti
 def test_numpy_neighbourhood_terms_equal_the_batched_policy(actor, runtime, n_robots, isolated):
     states = random_states(n_robots, seed=n_robots + 2)
     adjacency = random_graph(n_robots, seed=n_robots + 2, isolated=isolated)
-    physical, context = split_state(states)
-    terms = actor.mean.port_terms(physical, context, adjacency)
+    hoods = neighbourhoods(adjacency)
+    terms = actor.mean.port_terms(*split_state(states), hoods)
     jacobian = per_robot_hamiltonian_jacobian(actor, states, adjacency)
     for i in range(n_robots):
         neighbours = [i] + [j for j in range(n_robots) if j != i and adjacency[0, i, j]]
+        slots = slice(0, len(neighbours))
+        assert hoods.index[0, i, slots].tolist() == neighbours
         local = runtime.neighbourhood_terms(neighbours, to_numpy(states[0, neighbours]))
-        np.testing.assert_allclose(local.z_r, to_numpy(terms.z_r[0, i, neighbours]), rtol=0, atol=TOLERANCE)
-        np.testing.assert_allclose(local.z_j, to_numpy(terms.z_j[0, i, neighbours]), rtol=0, atol=TOLERANCE)
+        np.testing.assert_allclose(local.z_r, to_numpy(terms.z_r[0, i, slots]), rtol=0, atol=TOLERANCE)
+        np.testing.assert_allclose(local.z_j, to_numpy(terms.z_j[0, i, slots]), rtol=0, atol=TOLERANCE)
         assert abs(local.hamiltonian - terms.hamiltonians[0, i].item()) < TOLERANCE
         np.testing.assert_allclose(local.dH_dx, to_numpy(jacobian[i, neighbours]), rtol=0, atol=TOLERANCE,
                                    err_msg=f"dH^{i}/dx^j of the numpy reverse pass")
 
 
 def test_numpy_runtime_tokens_and_error_state_follow_the_shared_layout(actor, runtime):
-    states = random_states(5, seed=11, n_extra=0)
-    physical, context = split_state(states[0])
-    torch_tokens = neighbourhood_tokens(physical, context)
+    states = random_states(5, seed=11)
+    physical, context = split_state(states)
+    complete = torch.ones(1, 5, 5, dtype=torch.bool)
+    torch_tokens = neighbourhood_tokens(physical, context, neighbourhoods(complete))
     for i in range(5):
         order = [i] + [j for j in range(5) if j != i]
-        np.testing.assert_array_equal(runtime.tokens(to_numpy(states[0, order])), to_numpy(torch_tokens[i, order]))
-    assert error_state(physical, context).shape == (5, 4)
+        np.testing.assert_array_equal(runtime.tokens(to_numpy(states[0, order])), to_numpy(torch_tokens[0, i]))
+    np.testing.assert_array_equal(to_numpy(error_state(physical, context)[0, :, :2]), to_numpy(states[0, :, :2] - states[0, :, 4:6]))
 
 
 def test_a_lost_round2_message_removes_that_neighbour_from_the_sums(runtime):

@@ -38,7 +38,7 @@ def test_discrete_step_matches_a_real_vmas_agent():
     model = DampedDoubleIntegrator()
     for step in range(30):
         u = np.array([0.6 * np.cos(step / 5), -0.3 + 0.05 * step]).clip(-1, 1)
-        env.step([torch.tensor([u], dtype=torch.float32)])
+        env.step([torch.tensor(u[None], dtype=torch.float32)])
         q, v = model.step(q, v, u)
     np.testing.assert_allclose(agent.state.pos[0].numpy(), q, atol=1e-5)
     np.testing.assert_allclose(agent.state.vel[0].numpy(), v, atol=1e-5)

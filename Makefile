@@ -1,0 +1,27 @@
+# Two commands on a fresh clone (Python 3.11 and the package registries only):
+#   make demo   set up .venv and run the main job
+#   make test   set up .venv and run the default test suite
+PYTHON ?= python3.11
+VENV := .venv
+STAMP := $(VENV)/.installed
+
+.PHONY: setup demo test test-slow bench
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+demo: setup
+	$(VENV)/bin/phmarl rollout --robots 4 --steps 100
+
+test: setup
+	$(VENV)/bin/python -m pytest
+
+test-slow: setup
+	$(VENV)/bin/python -m pytest -m slow
+
+bench: setup
+	$(VENV)/bin/python benchmarks/policy_inference.py

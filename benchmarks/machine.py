@@ -1,0 +1,18 @@
+"""One line saying which machine a benchmark figure comes from."""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+
+
+def describe_machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    return f"{cpu}; {os.cpu_count()} logical cores; {platform.system()} {platform.release()}; Python {platform.python_version()}"

@@ -1,0 +1,32 @@
+"""The slot layout of neighbourhoods: self first, neighbours after, reverse slots point back."""
+
+import torch
+
+from controllers.neighbourhood import adjacency_from_positions, neighbourhoods
+from tests.conftest import random_graph
+
+
+def test_slot_zero_is_the_robot_itself_and_valid_slots_are_its_neighbours():
+    adjacency = random_graph(10, batch=3, seed=2, isolated=(4,))
+    hoods = neighbourhoods(adjacency)
+    assert torch.equal(hoods.index[..., 0], torch.arange(10).expand(3, 10))
+    assert hoods.index.shape[-1] == int(adjacency.sum(-1).max())
+    for b in range(3):
+        for i in range(10):
+            listed = set(hoods.index[b, i][hoods.valid[b, i]].tolist())
+            assert listed == set(torch.nonzero(adjacency[b, i]).flatten().tolist())
+
+
+def test_reverse_slot_holds_the_robot_in_its_neighbours_sequence():
+    adjacency = random_graph(12, batch=2, seed=5, edge_probability=0.5)
+    hoods = neighbourhoods(adjacency)
+    j = hoods.index
+    back = torch.gather(hoods.index.flatten(1), 1, (j * j.shape[-1] + hoods.reverse).flatten(1)).reshape(j.shape)
+    expected = torch.arange(12).view(1, 12, 1).expand_as(back)
+    assert torch.equal(back[hoods.valid], expected[hoods.valid])
+
+
+def test_adjacency_from_positions_uses_a_strict_radius_and_self_loops():
+    positions = torch.tensor([[[0.0, 0.0], [0.45, 0.0], [0.44, 0.0]]])
+    adjacency = adjacency_from_positions(positions, 0.45)
+    assert adjacency[0].tolist() == [[True, False, True], [False, True, True], [True, True, True]]
