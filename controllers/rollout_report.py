@@ -19,6 +19,7 @@ import torch
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import WEIGHTS_FILE, load_checkpoint, save_checkpoint
+from controllers.neighbourhood import adjacency_from_positions
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.rollout import GOAL_REACHED_M, random_team, rollout
 
@@ -56,7 +57,7 @@ def report_rollout(checkpoint: Path | None, robots: int, steps: int, seed: int, 
     per_robot_tick_ms = 1e3 * (time.perf_counter() - started) / (steps * robots)
 
     visited = torch.from_numpy(result.states[:-1])
-    adjacency = torch.cdist(visited[..., 0:2], visited[..., 0:2]) < r_comm_m
+    adjacency = adjacency_from_positions(visited[..., 0:2], r_comm_m)
     batched = actor(visited, adjacency, deterministic=True)
     action_gap = float(np.abs(batched.mean_action.detach().numpy() - result.actions).max())
     gradient_gap = float(np.abs(batched.policy.dH_dx.detach().numpy() - result.hamiltonian_gradients).max())

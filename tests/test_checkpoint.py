@@ -55,20 +55,22 @@ def test_wrong_shape_is_named(actor, tmp_path):
         load_checkpoint(tmp_path)
 
 
+def edit_architecture(directory, key, value):
+    record = json.loads((directory / CHECKPOINT_FILE).read_text())
+    record["architecture"][key] = value
+    (directory / CHECKPOINT_FILE).write_text(json.dumps(record))
+
+
 def test_architecture_disagreeing_with_the_weights_is_refused(actor, tmp_path):
     save_checkpoint(tmp_path, actor)
-    record = json.loads((tmp_path / CHECKPOINT_FILE).read_text())
-    record["architecture"]["n_extra"] = 2
-    (tmp_path / CHECKPOINT_FILE).write_text(json.dumps(record))
+    edit_architecture(tmp_path, "n_extra", 2)
     with pytest.raises(CheckpointError, match="architecture differs"):
         load_checkpoint(tmp_path)
 
 
 def test_out_of_range_architecture_value_is_named(actor, tmp_path):
     save_checkpoint(tmp_path, actor)
-    record = json.loads((tmp_path / CHECKPOINT_FILE).read_text())
-    record["architecture"]["drag_per_step"] = 1.5
-    (tmp_path / CHECKPOINT_FILE).write_text(json.dumps(record))
+    edit_architecture(tmp_path, "drag_per_step", 1.5)
     with pytest.raises(CheckpointError, match=r"architecture.drag_per_step: 1.5 is outside the allowed range \[0.0, 1.0\]"):
         load_checkpoint(tmp_path)
 

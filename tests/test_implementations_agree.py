@@ -82,3 +82,22 @@ def test_a_lost_round2_message_removes_that_neighbour_from_the_sums(runtime):
     own = runtime.neighbourhood_terms([0, 1, 2], states).dH_dx[0]
     np.testing.assert_allclose(full - partial, round2[2][0].dH_dx, atol=1e-12)
     np.testing.assert_allclose(partial - own, round2[1][0].dH_dx, atol=1e-12)
+
+
+def test_context_features_reach_all_three_implementations_alike(float64, tmp_path):
+    from controllers.checkpoint import save_checkpoint
+    from controllers.numpy_runtime import PolicyRuntime
+    from tests.conftest import random_actor
+
+    actor = random_actor(n_extra=3, seed=4)
+    save_checkpoint(tmp_path, actor)
+    runtime = PolicyRuntime.load(tmp_path / "weights.npz")
+    states = random_states(6, seed=8, n_extra=3)
+    adjacency = random_graph(6, seed=8, edge_probability=0.5)
+    batched = actor.mean(states, adjacency)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.mean[0]), rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.dH_dx[0]), rtol=0, atol=TOLERANCE)
+    changed = states.clone()
+    changed[0, :, 6:] += 1.0
+    assert not torch.allclose(actor.mean(changed, adjacency).mean, batched.mean), "context must matter"
