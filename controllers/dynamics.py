@@ -68,9 +68,8 @@ class DampedDoubleIntegrator:
         momentum = np.asarray(momentum, dtype=float)
         return np.concatenate([np.zeros_like(momentum), momentum / self.mass_kg], axis=-1)
 
-    def open_loop_force(self, momentum: np.ndarray) -> np.ndarray:
-        """F^+ (J^i - R^i) dH^i/dx^i, the term IDA-PBC cancels (= -b p / m), shape (..., 2)."""
-        momentum = np.asarray(momentum, dtype=float)
+    def open_loop_force(self, momentum):
+        """F^+ (J^i - R^i) dH^i/dx^i, the term IDA-PBC cancels (= -b p / m), shape (..., 2); numpy or torch."""
         return -self.damping_n_s_per_m * momentum / self.mass_kg
 
     def step(self, position_m: np.ndarray, velocity_m_s: np.ndarray, force_n: np.ndarray):

@@ -138,9 +138,7 @@ class PHMARLPolicy(nn.Module):
         physical, context = split_state(states)
         terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph)
         flow = self.closed_loop_flow(terms, dH_dx)
-        momentum = physical[..., P]
-        cancelled = -self.model.damping_n_s_per_m * momentum / self.model.mass_kg  # F^+ (J^i - R^i) dH^i/dx^i
-        mean = flow[..., P] - cancelled
+        mean = flow[..., P] - self.model.open_loop_force(physical[..., P])
         return PolicyOutput(mean=mean, dH_dx=dH_dx, hamiltonians=terms.hamiltonians)
 
     def port_matrices(self, states: torch.Tensor, adjacency: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

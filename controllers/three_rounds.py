@@ -18,21 +18,61 @@ from typing import Any
 
 import numpy as np
 
-from controllers.numpy_runtime import NeighbourhoodTerms, PolicyRuntime, PortBlocks, Round2Message
+from controllers.numpy_runtime import PHYSICAL_DIM, NeighbourhoodTerms, PolicyRuntime, PortBlocks, Round2Message
 
 Deliver = Callable[[int, int, int, Any], Any]
 """deliver(round, sender, receiver, payload) -> payload to hand over, or None for a lost message."""
 
 
+@dataclass(frozen=True)
+class RejectedMessage:
+    round: int
+    sender: int
+    reason: str
+
+
 class RobotRounds:
-    """One robot's side of the protocol for one tick; call the methods in order."""
+    """One robot's side of the protocol for one tick; call the methods in order.
+
+    A received message of the wrong shape or with non-finite values is dropped (that neighbour is left
+    out of the round, as if the message were lost) and recorded in ``rejected``; it never raises.
+    """
 
     def __init__(self, runtime: PolicyRuntime, robot_id: int):
         self.runtime = runtime
         self.robot_id = robot_id
+        self.rejected: list[RejectedMessage] = []
         self._state: np.ndarray | None = None
         self._terms: NeighbourhoodTerms | None = None
         self._blocks: PortBlocks | None = None
+
+    def _accepted(self, round_index: int, received: Mapping[int, Any], check: Callable[[Any], str | None]) -> dict[int, Any]:
+        accepted = {}
+        for sender, payload in received.items():
+            if sender == self.robot_id:
+                continue
+            reason = check(payload)
+            if reason is None:
+                accepted[sender] = payload
+            else:
+                self.rejected.append(RejectedMessage(round_index, sender, reason))
+        return accepted
+
+    @staticmethod
+    def _array_problem(value: Any, shape: tuple[int, ...], what: str) -> str | None:
+        array = np.asarray(value)
+        if array.shape != shape or array.dtype.kind not in "fiu":
+            return f"{what} has shape {array.shape} and dtype {array.dtype}, expected numbers of shape {shape}"
+        if not np.all(np.isfinite(array)):
+            return f"{what} holds non-finite values"
+        return None
+
+    def _round2_problem(self, message: Any) -> str | None:
+        if not isinstance(message, Round2Message):
+            return f"expected a Round2Message, got {type(message).__name__}"
+        return (self._array_problem(message.dH_dx, (PHYSICAL_DIM,), "dH_dx")
+                or self._array_problem(message.z_r, (PHYSICAL_DIM,), "z_r")
+                or self._array_problem(message.z_j, (PHYSICAL_DIM, PHYSICAL_DIM), "z_j"))
 
     def round1_message(self, state: np.ndarray) -> np.ndarray:
         """Start a tick with this robot's state x^i; returns the round-1 message (x^i itself)."""
@@ -44,8 +84,9 @@ class RobotRounds:
         """Round-1 messages of the neighbours (sender -> x^j) -> round-2 message for each of them."""
         if self._state is None:
             raise RuntimeError("round2_messages before round1_message")
-        neighbours = [j for j in sorted(received) if j != self.robot_id]
-        states = np.array([self._state] + [received[j] for j in neighbours])
+        received = self._accepted(1, received, lambda x: self._array_problem(x, (self.runtime.state_dim,), "state"))
+        neighbours = sorted(received)
+        states = np.array([self._state] + [received[j] for j in neighbours], dtype=np.float64)
         self._terms = self.runtime.neighbourhood_terms([self.robot_id, *neighbours], states)
         return {j: self._terms.message_to(j) for j in neighbours}
 
@@ -53,13 +94,14 @@ class RobotRounds:
         """Round-2 messages of the neighbours -> dH/dx^i, the round-3 message."""
         if self._terms is None:
             raise RuntimeError("round3_message before round2_messages")
-        self._blocks = self.runtime.port_blocks(self._terms, received)
+        self._blocks = self.runtime.port_blocks(self._terms, self._accepted(2, received, self._round2_problem))
         return self._blocks.dH_dx
 
     def mean_action(self, received: Mapping[int, np.ndarray]) -> np.ndarray:
         """Round-3 messages of the neighbours -> pre-tanh mean mu^i (2,); squash with ``runtime.squash``."""
         if self._blocks is None:
             raise RuntimeError("mean_action before round3_message")
+        received = self._accepted(3, received, lambda g: self._array_problem(g, (PHYSICAL_DIM,), "dH_dx"))
         return self.runtime.mean_action(self._state, self._blocks, received)
 
 
@@ -68,6 +110,7 @@ class TeamRoundsResult:
     mean: np.ndarray  # (n, 2) pre-tanh mu
     action: np.ndarray  # (n, 2) s tanh(mu)
     dH_dx: np.ndarray  # (n, 4)
+    rejected: dict[int, list[RejectedMessage]]  # receiver id -> messages it dropped as malformed
 
 
 def team_rounds(runtime: PolicyRuntime, states: np.ndarray, adjacency: np.ndarray,
@@ -96,4 +139,5 @@ def team_rounds(runtime: PolicyRuntime, states: np.ndarray, adjacency: np.ndarra
     round3 = [robot.round3_message(received) for robot, received in zip(robots, inbox)]
     inbox = exchange(3, lambda a, b: round3[a])
     mean = np.array([robot.mean_action(received) for robot, received in zip(robots, inbox)])
-    return TeamRoundsResult(mean=mean, action=runtime.squash(mean), dH_dx=np.array(round3))
+    return TeamRoundsResult(mean=mean, action=runtime.squash(mean), dH_dx=np.array(round3),
+                            rejected={robot.robot_id: robot.rejected for robot in robots if robot.rejected})

@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 import torch
 
+from controllers.checkpoint import save_checkpoint
 from controllers.neighbourhood import error_state, neighbourhood_tokens, neighbourhoods
+from controllers.numpy_runtime import PolicyRuntime
 from controllers.phmarl_policy import split_state
 from controllers.three_rounds import RobotRounds, team_rounds
-from tests.conftest import random_graph, random_states, to_numpy
+from tests.conftest import random_actor, random_graph, random_states, to_numpy
 
 TOLERANCE = 1e-5
 CASES = [(4, (3,)), (9, (0, 8)), (16, (5,))]
@@ -85,10 +87,6 @@ def test_a_lost_round2_message_removes_that_neighbour_from_the_sums(runtime):
 
 
 def test_context_features_reach_all_three_implementations_alike(float64, tmp_path):
-    from controllers.checkpoint import save_checkpoint
-    from controllers.numpy_runtime import PolicyRuntime
-    from tests.conftest import random_actor
-
     actor = random_actor(n_extra=3, seed=4)
     save_checkpoint(tmp_path, actor)
     runtime = PolicyRuntime.load(tmp_path / "weights.npz")
@@ -101,3 +99,21 @@ def test_context_features_reach_all_three_implementations_alike(float64, tmp_pat
     changed = states.clone()
     changed[0, :, 6:] += 1.0
     assert not torch.allclose(actor.mean(changed, adjacency).mean, batched.mean), "context must matter"
+
+
+@pytest.mark.parametrize("round_index,bad", [(1, np.full(6, np.nan)), (1, np.zeros(3)), (2, "garbage"), (3, np.zeros(5))])
+def test_a_malformed_message_is_dropped_and_recorded_like_a_lost_one(runtime, round_index, bad):
+    states = to_numpy(random_states(3, seed=6)[0])
+    complete = np.ones((3, 3), dtype=bool)
+
+    def corrupt(round_seen, sender, receiver, payload):
+        return bad if (round_seen, sender, receiver) == (round_index, 2, 0) else payload
+
+    def lose(round_seen, sender, receiver, payload):
+        return None if (round_seen, sender, receiver) == (round_index, 2, 0) else payload
+
+    corrupted = team_rounds(runtime, states, complete, deliver=corrupt)
+    lost = team_rounds(runtime, states, complete, deliver=lose)
+    np.testing.assert_array_equal(corrupted.mean, lost.mean)
+    assert [(r.round, r.sender) for r in corrupted.rejected[0]] == [(round_index, 2)]
+    assert set(corrupted.rejected) == {0} and not lost.rejected
