@@ -84,10 +84,6 @@ class PolicyArchitecture:
             raise ConfigError(f"n_robots: kind {self.kind!r} runs any team size; leave n_robots unset")
 
     @property
-    def state_dim(self) -> int:
-        return STATE_BASE_DIM + self.n_extra
-
-    @property
     def token_dim(self) -> int:
         """Size of t^{ij} (module docstring)."""
         return STATE_BASE_DIM + self.n_extra

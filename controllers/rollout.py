@@ -47,7 +47,6 @@ class Rollout:
     states: np.ndarray  # (T + 1, n, 6): x^i every step, momentum p = m v
     actions: np.ndarray  # (T, n, 2)
     hamiltonian_gradients: np.ndarray  # (T, n, 4)
-    neighbour_counts: np.ndarray  # (T, n): |N^i| - 1
 
     def goal_distances_m(self) -> np.ndarray:
         """(T + 1, n) distance of every robot to its goal."""
@@ -63,7 +62,7 @@ def rollout(runtime: PolicyRuntime, initial_states: np.ndarray, steps: int, r_co
     """
     model = model or DampedDoubleIntegrator(runtime.mass_kg, runtime.drag_per_step, runtime.dt_s)
     states = [np.asarray(initial_states, dtype=np.float64).copy()]
-    actions, gradients, counts = [], [], []
+    actions, gradients = [], []
     for step in range(steps):
         x = states[-1]
         adjacency = adjacency_within(x[:, 0:2], r_comm_m)
@@ -74,8 +73,6 @@ def rollout(runtime: PolicyRuntime, initial_states: np.ndarray, steps: int, r_co
         states.append(following)
         actions.append(result.action)
         gradients.append(result.dH_dx)
-        counts.append(adjacency.sum(axis=1) - 1)
         if on_step is not None:
             on_step(step, following)
-    return Rollout(states=np.array(states), actions=np.array(actions), hamiltonian_gradients=np.array(gradients),
-                   neighbour_counts=np.array(counts))
+    return Rollout(states=np.array(states), actions=np.array(actions), hamiltonian_gradients=np.array(gradients))

@@ -18,7 +18,7 @@ import torch
 
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
-from controllers.checkpoint import WEIGHTS_FILE, load_checkpoint, save_checkpoint
+from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.neighbourhood import adjacency_from_positions
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.rollout import GOAL_REACHED_M, random_team, rollout
@@ -33,7 +33,7 @@ def _policy(checkpoint: Path | None, seed: int, workdir: Path) -> tuple[Squashed
     else:
         label = f"checkpoint {checkpoint}"
     loaded = load_checkpoint(checkpoint, dtype=torch.float64)
-    return loaded.actor, PolicyRuntime.load(Path(checkpoint) / WEIGHTS_FILE), label
+    return loaded.actor, PolicyRuntime.load(loaded.weights_path), label
 
 
 def report_rollout(checkpoint: Path | None, robots: int, steps: int, seed: int, r_comm_m: float,

@@ -24,3 +24,12 @@ def test_numpy_runtime_imports_only_numpy_and_the_standard_library():
     imported |= {node.module.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
     outside = imported - {"numpy", "json", "dataclasses", "pathlib", "typing", "__future__"}
     assert not outside, f"the numpy runtime must be copyable as it is; it imports {sorted(outside)}"
+
+
+def test_numpy_runtime_layout_constants_equal_the_shared_ones():
+    import controllers.architecture as architecture
+    import controllers.dynamics as dynamics
+    import controllers.numpy_runtime as runtime
+
+    assert (runtime.POSITION_DIM, runtime.PHYSICAL_DIM) == (dynamics.POSITION_DIM, dynamics.PHYSICAL_DIM)
+    assert (runtime.STATE_BASE_DIM, runtime.ACTION_DIM) == (architecture.STATE_BASE_DIM, architecture.ACTION_DIM)
