@@ -12,7 +12,7 @@ from controllers.three_rounds import RobotRounds, team_rounds
 from tests.conftest import random_actor, random_graph, random_states, to_numpy
 
 TOLERANCE = 1e-5
-CASES = [(4, (3,)), (9, (0, 8)), (16, (5,))]
+CASES = [(n, isolated, seed) for n, isolated in ((4, (3,)), (9, (0, 8)), (16, (5,))) for seed in range(3)]
 
 
 def per_robot_hamiltonian_jacobian(actor, states, adjacency):
@@ -25,29 +25,29 @@ def per_robot_hamiltonian_jacobian(actor, states, adjacency):
     return torch.autograd.functional.jacobian(hamiltonians, physical)
 
 
-@pytest.mark.parametrize("n_robots,isolated", CASES)
-def test_three_round_actions_equal_the_batched_policy(actor, runtime, n_robots, isolated):
-    states = random_states(n_robots, seed=n_robots)
-    adjacency = random_graph(n_robots, seed=n_robots, isolated=isolated)
+@pytest.mark.parametrize("n_robots,isolated,seed", CASES)
+def test_three_round_actions_equal_the_batched_policy(actor, runtime, n_robots, isolated, seed):
+    states = random_states(n_robots, seed=10 * n_robots + seed)
+    adjacency = random_graph(n_robots, seed=10 * n_robots + seed, isolated=isolated)
     batched = actor(states, adjacency, deterministic=True)
     rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
     np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
     np.testing.assert_allclose(rounds.action, to_numpy(batched.mean_action[0]), rtol=0, atol=TOLERANCE)
 
 
-@pytest.mark.parametrize("n_robots,isolated", CASES)
-def test_three_round_hamiltonian_gradient_equals_the_batched_policy(actor, runtime, n_robots, isolated):
-    states = random_states(n_robots, seed=n_robots + 1)
-    adjacency = random_graph(n_robots, seed=n_robots + 1, isolated=isolated)
+@pytest.mark.parametrize("n_robots,isolated,seed", CASES)
+def test_three_round_hamiltonian_gradient_equals_the_batched_policy(actor, runtime, n_robots, isolated, seed):
+    states = random_states(n_robots, seed=10 * n_robots + seed + 100)
+    adjacency = random_graph(n_robots, seed=10 * n_robots + seed + 100, isolated=isolated)
     batched = actor.mean(states, adjacency)
     rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
     np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.dH_dx[0]), rtol=0, atol=TOLERANCE)
 
 
-@pytest.mark.parametrize("n_robots,isolated", CASES)
-def test_numpy_neighbourhood_terms_equal_the_batched_policy(actor, runtime, n_robots, isolated):
-    states = random_states(n_robots, seed=n_robots + 2)
-    adjacency = random_graph(n_robots, seed=n_robots + 2, isolated=isolated)
+@pytest.mark.parametrize("n_robots,isolated,seed", CASES)
+def test_numpy_neighbourhood_terms_equal_the_batched_policy(actor, runtime, n_robots, isolated, seed):
+    states = random_states(n_robots, seed=10 * n_robots + seed + 200)
+    adjacency = random_graph(n_robots, seed=10 * n_robots + seed + 200, isolated=isolated)
     hoods = neighbourhoods(adjacency)
     terms = actor.mean.port_terms(*split_state(states), hoods)
     jacobian = per_robot_hamiltonian_jacobian(actor, states, adjacency)

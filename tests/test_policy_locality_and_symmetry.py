@@ -81,3 +81,11 @@ def test_asymmetric_adjacency_is_rejected(actor):
     adjacency[0, 0, 1] = True
     with pytest.raises(ValueError, match="symmetric"):
         actor.mean(random_states(3), adjacency)
+
+
+def test_an_isolated_robot_acts_as_a_team_of_one(actor):
+    states = random_states(6, seed=12)
+    team = actor.mean(states, random_graph(6, seed=12, isolated=(4,)))
+    alone = actor.mean(states[:, 4:5], torch.ones(1, 1, 1, dtype=torch.bool))
+    torch.testing.assert_close(team.mean[:, 4], alone.mean[:, 0], rtol=0, atol=1e-12)
+    torch.testing.assert_close(team.dH_dx[:, 4], alone.dH_dx[:, 0], rtol=0, atol=1e-12)
