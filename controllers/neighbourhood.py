@@ -21,7 +21,8 @@ G = slice(PHYSICAL_DIM, STATE_BASE_DIM)
 
 def adjacency_from_positions(positions_m: torch.Tensor, r_comm_m: float) -> torch.Tensor:
     """(..., n, 2) positions -> (..., n, n) bool adjacency: distance strictly below r_comm_m, self included."""
-    distance = torch.cdist(positions_m, positions_m)
+    # The direct formula is exactly symmetric; the matmul shortcut cdist takes for > 25 points is not.
+    distance = torch.cdist(positions_m, positions_m, compute_mode="donot_use_mm_for_euclid_dist")
     adjacency = distance < r_comm_m
     return adjacency | torch.eye(positions_m.shape[-2], dtype=torch.bool, device=positions_m.device)
 

@@ -30,3 +30,9 @@ def test_adjacency_from_positions_uses_a_strict_radius_and_self_loops():
     positions = torch.tensor([[[0.0, 0.0], [0.45, 0.0], [0.44, 0.0]]])
     adjacency = adjacency_from_positions(positions, 0.45)
     assert adjacency[0].tolist() == [[True, False, True], [False, True, True], [True, True, True]]
+
+
+def test_adjacency_from_positions_is_symmetric_for_large_teams():
+    positions = torch.rand(16, 200, 2, generator=torch.Generator().manual_seed(0)) * 4 - 2
+    adjacency = adjacency_from_positions(positions, 0.45)
+    assert torch.equal(adjacency, adjacency.transpose(-1, -2))
