@@ -1,8 +1,10 @@
 """The slot layout of neighbourhoods: self first, neighbours after, reverse slots point back."""
 
+import numpy as np
 import torch
 
 from controllers.neighbourhood import adjacency_from_positions, neighbourhoods
+from controllers.rollout import adjacency_within
 from tests.conftest import random_graph
 
 
@@ -32,7 +34,10 @@ def test_adjacency_from_positions_uses_a_strict_radius_and_self_loops():
     assert adjacency[0].tolist() == [[True, False, True], [False, True, True], [True, True, True]]
 
 
-def test_adjacency_from_positions_is_symmetric_for_large_teams():
-    positions = torch.rand(16, 200, 2, generator=torch.Generator().manual_seed(0)) * 4 - 2
-    adjacency = adjacency_from_positions(positions, 0.45)
+def test_torch_and_numpy_graphs_agree_on_a_grid_with_pairs_exactly_at_the_radius():
+    """The batched policy's graph and the robots' graph: strictly inside r_comm, symmetric, for > 25 robots."""
+    grid = torch.stack(torch.meshgrid(torch.arange(8.0), torch.arange(8.0), indexing="ij"), dim=-1).reshape(1, 64, 2) * 0.25
+    adjacency = adjacency_from_positions(grid.to(torch.float64), 0.5)
     assert torch.equal(adjacency, adjacency.transpose(-1, -2))
+    np.testing.assert_array_equal(adjacency[0].numpy(), adjacency_within(grid[0].double().numpy(), 0.5))
+    assert adjacency[0].sum(dim=-1).max() == 9, "grid neighbours at 0.25 and 0.354 m count; those at 0.5 m do not"
