@@ -13,6 +13,7 @@ Round 3: i sends dH/dx^i; receives dH/dx^j; computes its action.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -60,10 +61,10 @@ class RobotRounds:
 
     @staticmethod
     def _array_problem(value: Any, shape: tuple[int, ...], what: str) -> str | None:
-        array = np.asarray(value)
+        array = value if isinstance(value, np.ndarray) else np.asarray(value)
         if array.shape != shape or array.dtype.kind not in "fiu":
             return f"{what} has shape {array.shape} and dtype {array.dtype}, expected numbers of shape {shape}"
-        if not np.all(np.isfinite(array)):
+        if not math.isfinite(array.sum()):  # NaN or inf anywhere (or a sum too large to be a real state)
             return f"{what} holds non-finite values"
         return None
 
