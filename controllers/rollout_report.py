@@ -21,7 +21,7 @@ from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.neighbourhood import adjacency_from_positions
 from controllers.numpy_runtime import PolicyRuntime
-from controllers.rollout import GOAL_REACHED_M, random_team, rollout
+from controllers.rollout import GOAL_REACHED_M, adjacency_within, random_team, rollout
 
 
 def _policy(checkpoint: Path | None, seed: int, workdir: Path) -> tuple[SquashedGaussianActor, PolicyRuntime, str]:
@@ -49,7 +49,7 @@ def report_rollout(checkpoint: Path | None, robots: int, steps: int, seed: int, 
         if (step + 1) % every == 0 or step + 1 == steps:
             distance = np.linalg.norm(states[:, 0:2] - states[:, 4:6], axis=1).mean()
             speed = np.linalg.norm(states[:, 2:4], axis=1).mean() / runtime.mass_kg
-            neighbours = ((np.linalg.norm(states[:, None, 0:2] - states[None, :, 0:2], axis=-1) < r_comm_m).sum(1) - 1).mean()
+            neighbours = (adjacency_within(states[:, 0:2], r_comm_m).sum(axis=1) - 1).mean()
             print(f"{step + 1:>6} {distance:>19.3f} {speed:>17.3f} {neighbours:>16.2f}", file=out)
 
     started = time.perf_counter()
