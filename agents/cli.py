@@ -1,7 +1,7 @@
 """The ``phmarl`` console script: each subcommand parses its arguments and calls one function of the owner.
 
-Subcommands arrive with the issues that build them (train, eval, cosim, sweep, export, rehearse,
-replay); today: ``rollout``.
+Subcommands arrive with the issues that build them (cosim, sweep, export, rehearse, replay are to
+come); today: ``rollout``, ``train`` and ``eval``.
 """
 
 from __future__ import annotations
@@ -36,6 +36,36 @@ def _rollout(args: argparse.Namespace) -> int:
     return 0
 
 
+def _robot_list(text: str) -> list[int]:
+    try:
+        robots = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected team sizes like 4,8,12,16, got {text!r}") from None
+    if not robots or min(robots) < 1:
+        raise argparse.ArgumentTypeError(f"expected positive team sizes like 4,8,12,16, got {text!r}")
+    return robots
+
+
+def _train(args: argparse.Namespace) -> int:
+    from controllers.training import train_from_file
+
+    result = train_from_file(args.config, args.run_dir)
+    print(json.dumps({"run_dir": str(result.run_dir), "steps": result.steps, "updates": result.updates,
+                      "wall_minutes": round(result.wall_minutes, 2), "stopped_because": result.stopped_because,
+                      "last_evaluation": result.evaluations[-1] if result.evaluations else None}))
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from controllers.eval_report import evaluate_checkpoint
+
+    report = evaluate_checkpoint(args.checkpoint, args.robots, args.episodes, seed=args.seed, scenario=args.scenario,
+                                 out_dir=args.out, out=sys.stderr if args.json else sys.stdout)
+    if args.json:
+        print(json.dumps(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -47,6 +77,21 @@ def build_parser() -> argparse.ArgumentParser:
     rollout.add_argument("--r-comm", type=_positive_float, default=0.45, help="communication radius in m (paper: 0.45)")
     rollout.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     rollout.set_defaults(handler=_rollout)
+
+    train = commands.add_parser("train", help="train a policy with SAC from a TOML config (resumes an interrupted run)")
+    train.add_argument("config", type=Path, help="training config, e.g. experiments/train/robotarium_navigation.toml")
+    train.add_argument("--run-dir", type=Path, default=None, help="run folder (default runs/train/<config name>)")
+    train.set_defaults(handler=_train)
+
+    evaluation = commands.add_parser("eval", help="evaluate a checkpoint at several team sizes")
+    evaluation.add_argument("checkpoint", type=Path)
+    evaluation.add_argument("--robots", type=_robot_list, default=[4, 8, 12, 16], help="team sizes, e.g. 4,8,12,16")
+    evaluation.add_argument("--episodes", type=_positive_int, default=10)
+    evaluation.add_argument("--seed", type=int, default=20_251_212, help="seeds the episodes' starts and goals")
+    evaluation.add_argument("--scenario", default=None, help="default: the checkpoint's training scenario")
+    evaluation.add_argument("--out", type=Path, default=None, help="folder for eval.json and eval.png")
+    evaluation.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
+    evaluation.set_defaults(handler=_eval)
     return parser
 
 

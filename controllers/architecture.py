@@ -62,6 +62,8 @@ class PolicyArchitecture:
     mass_kg: float = field(default=VMAS_MASS_KG, metadata=bounds(1e-6, None))
     drag_per_step: float = field(default=VMAS_DRAG, metadata=bounds(0.0, 1.0))
     dt_s: float = field(default=VMAS_DT_S, metadata=bounds(1e-6, 10.0))
+    max_speed_m_s: float | None = field(default=None, metadata=bounds(1e-6, None))
+    """Speed cap of the robot model after each step (VMAS ``max_speed``); None: uncapped."""
     action_scale: float = field(default=1.0, metadata=bounds(1e-6, None))
     """a = action_scale * tanh(mu + sigma xi) (paper Sec. V-A, scaling the tanh)."""
     log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))

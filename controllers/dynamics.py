@@ -41,6 +41,8 @@ class DampedDoubleIntegrator:
     mass_kg: float = VMAS_MASS_KG
     drag_per_step: float = VMAS_DRAG
     dt_s: float = VMAS_DT_S
+    max_speed_m_s: float | None = None
+    """VMAS's ``max_speed``: after the velocity update |v| is scaled down to at most this."""
 
     @property
     def damping_n_s_per_m(self) -> float:
@@ -73,6 +75,9 @@ class DampedDoubleIntegrator:
         return -self.damping_n_s_per_m * momentum / self.mass_kg
 
     def step(self, position_m: np.ndarray, velocity_m_s: np.ndarray, force_n: np.ndarray):
-        """One VMAS step: velocity first (drag, then force), then position with the new velocity."""
+        """One VMAS step: velocity first (drag, then force, then the speed cap), then position with the new velocity."""
         velocity_m_s = (1.0 - self.drag_per_step) * np.asarray(velocity_m_s) + self.dt_s * np.asarray(force_n) / self.mass_kg
+        if self.max_speed_m_s is not None:
+            speed = np.linalg.norm(velocity_m_s, axis=-1, keepdims=True)
+            velocity_m_s = velocity_m_s * np.minimum(1.0, self.max_speed_m_s / np.maximum(speed, 1e-300))
         return np.asarray(position_m) + self.dt_s * velocity_m_s, velocity_m_s

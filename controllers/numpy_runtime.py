@@ -160,6 +160,8 @@ class PolicyRuntime:
         self.mass_kg = float(architecture["mass_kg"])
         self.drag_per_step = float(architecture["drag_per_step"])
         self.dt_s = float(architecture["dt_s"])
+        speed = architecture.get("max_speed_m_s")
+        self.max_speed_m_s = None if speed is None else float(speed)
         self.damping_n_s_per_m = self.drag_per_step * self.mass_kg / self.dt_s  # see controllers/dynamics.py
         self.action_scale = float(architecture["action_scale"])
         self.state_dim = STATE_BASE_DIM + self.n_extra

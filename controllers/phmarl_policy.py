@@ -75,7 +75,7 @@ class PHMARLPolicy(nn.Module):
         super().__init__()
         self.architecture = architecture
         a = architecture
-        self.model = DampedDoubleIntegrator(a.mass_kg, a.drag_per_step, a.dt_s)
+        self.model = DampedDoubleIntegrator(a.mass_kg, a.drag_per_step, a.dt_s, a.max_speed_m_s)
         self.trunk_R = AttentionTrunk(a.token_dim, a.trunk_R.r, (*a.trunk_R.d_hidden, PHYSICAL_DIM), "softplus")
         self.trunk_J = AttentionTrunk(a.token_dim, a.trunk_J.r, (*a.trunk_J.d_hidden, PHYSICAL_DIM**2), "swish")
         self.trunk_H = AttentionTrunk(a.token_dim, a.trunk_H.r, (*a.trunk_H.d_hidden, PHYSICAL_DIM + a.u_outputs), "identity")

@@ -58,9 +58,9 @@ def rollout(runtime: PolicyRuntime, initial_states: np.ndarray, steps: int, r_co
             on_step: Callable[[int, np.ndarray], None] | None = None) -> Rollout:
     """Roll the team forward ``steps`` steps with the deterministic (mean) action.
 
-    ``model`` defaults to the open-loop model the policy was built for (its architecture's mass, drag, dt).
+    ``model`` defaults to the open-loop model the policy was built for (its architecture's mass, drag, dt, speed cap).
     """
-    model = model or DampedDoubleIntegrator(runtime.mass_kg, runtime.drag_per_step, runtime.dt_s)
+    model = model or DampedDoubleIntegrator(runtime.mass_kg, runtime.drag_per_step, runtime.dt_s, runtime.max_speed_m_s)
     states = [np.asarray(initial_states, dtype=np.float64).copy()]
     actions, gradients = [], []
     for step in range(steps):

@@ -1,0 +1,86 @@
+"""``phmarl eval``: a checkpoint on its scenario at several team sizes, as a table, a JSON object and a plot."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import TextIO
+
+from controllers.checkpoint import CheckpointError, load_checkpoint
+from controllers.evaluation import RBAR_DEFINITION, evaluate
+from controllers.rollout import GOAL_REACHED_M
+from world.scenarios import SCENARIOS
+
+EVAL_SEED = 20_251_212
+
+
+def checkpoint_scenario(config: dict, path: Path) -> str:
+    try:
+        name = config["train"]["scenario"]["name"]
+    except (KeyError, TypeError):
+        raise CheckpointError(f"{path}: its checkpoint.json names no training scenario (config.train.scenario.name); "
+                              f"pass --scenario") from None
+    return name
+
+
+def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int = EVAL_SEED, scenario: str | None = None,
+                        out_dir: Path | None = None, out: TextIO = sys.stdout) -> dict:
+    checkpoint = load_checkpoint(path)
+    scenario = scenario or checkpoint_scenario(checkpoint.config, path)
+    if scenario not in SCENARIOS:
+        raise ValueError(f"--scenario: {scenario!r} is not one of {', '.join(sorted(SCENARIOS))}")
+    if checkpoint.architecture.n_robots is not None and robots != [checkpoint.architecture.n_robots]:
+        raise ValueError(f"--robots: kind {checkpoint.architecture.kind!r} runs only its training team size "
+                         f"{checkpoint.architecture.n_robots}")
+    print(f"{path}: {checkpoint.architecture.kind} on {scenario}, {episodes} episodes per team size, mean action", file=out)
+    print(RBAR_DEFINITION, file=out)
+    print(f"success: robots on their goal at the end (navigation: within {GOAL_REACHED_M} m of their own); "
+          f"collisions: contacts begun per episode", file=out)
+    print(f"{'robots':>6} {'R-bar mean':>11} {'R-bar std':>10} {'success':>8} {'team ok':>8} {'collisions':>10} {'final d (m)':>11}",
+          file=out)
+    results = []
+    for n in robots:
+        result = evaluate(checkpoint.actor, scenario, n, episodes, seed=seed + n)
+        results.append(result.as_dict())
+        print(f"{n:>6} {result.rbar_mean:>11.2f} {result.rbar_std:>10.2f} {_cell(result.success_rate, 8)} "
+              f"{_cell(result.team_success_rate, 8)} {result.collisions:>10.2f} {_cell(result.final_distance_mean_m, 11)}",
+              file=out, flush=True)
+    report = {"checkpoint": str(path), "scenario": scenario, "rbar_definition": RBAR_DEFINITION, "seed": seed,
+              "results": results}
+    out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "eval" / Path(path).name
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
+    plot_evaluation(results, out_dir / "eval.png", f"{Path(path).name} ({scenario})")
+    report["plot"] = str(out_dir / "eval.png")
+    print(f"wrote {out_dir / 'eval.json'} and {out_dir / 'eval.png'}", file=out)
+    return report
+
+
+def _cell(value: float | None, width: int) -> str:
+    return f"{'-':>{width}}" if value is None else f"{value:>{width}.3f}"
+
+
+def plot_evaluation(results: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot
+
+    robots = [r["robots"] for r in results]
+    figure, (left, middle, right) = pyplot.subplots(1, 3, figsize=(12, 3.4))
+    left.errorbar(robots, [r["rbar_mean"] for r in results], yerr=[r["rbar_std"] for r in results], marker="o", capsize=3)
+    left.set_ylabel("R-bar (mean, std)")
+    middle.plot(robots, [r["success_rate"] if r["success_rate"] is not None else float("nan") for r in results],
+                marker="o", color="tab:green")
+    middle.set_ylim(-0.02, 1.02)
+    middle.set_ylabel("success rate")
+    right.plot(robots, [r["collisions"] for r in results], marker="o", color="tab:red")
+    right.set_ylabel("collisions per episode")
+    for axis in (left, middle, right):
+        axis.set_xlabel("robots")
+        axis.set_xticks(robots)
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    pyplot.close(figure)

@@ -1,0 +1,126 @@
+"""Soft actor-critic whose single agent is the whole team (paper Sec. V, Appendix B).
+
+One update, in the order the math happens:
+
+1. critic: y = sum_i r^i + gamma (1 - terminated) (min_k Q'_k(s', a') - alpha log pi(a' | s')), a' ~ pi(s'),
+   computed without gradients; loss sum_k mean (Q_k(s, a) - y)^2. A truncated transition (time limit)
+   bootstraps like any other: truncation is not terminal.
+2. actor: loss mean (alpha log pi(a~ | s) - min_k Q_k(s, a~)), a~ ~ pi(s) reparameterised; for pH-MARL the
+   action goes through dH/dx, so the actor's forward keeps that gradient's graph (create_graph).
+3. temperature: loss -log alpha (log pi(a~ | s) + H_target), H_target = -n 2 x target_entropy_per_action
+   sign-adjusted (SAC's -dim(a)); after each Adam step log alpha is projected onto
+   [log alpha_min, log alpha_max]. Projection keeps the gradient alive at the bounds, so alpha can
+   leave a bound again (the authors' clamp of alpha itself froze it there for good).
+4. targets: theta' <- (1 - rho) theta' + rho theta.
+
+The time of each part is measured on every update (``UpdateStats``), for the throughput benchmark.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+
+import torch
+
+from controllers.actor import SquashedGaussianActor
+from controllers.critic import TwinCritic
+from controllers.replay_buffer import Transitions
+from controllers.training_config import SACConfig
+
+
+@dataclass
+class UpdateStats:
+    critic_loss: float
+    actor_loss: float
+    alpha: float
+    entropy: float
+    """-log pi(a~ | s) of the team, averaged over the batch."""
+    q_mean: float
+    critic_s: float
+    actor_s: float
+    temperature_s: float
+
+
+class SoftActorCritic:
+    def __init__(self, actor: SquashedGaussianActor, n_robots: int, config: SACConfig):
+        self.config = config
+        self.actor = actor
+        architecture = actor.architecture
+        self.critic = TwinCritic(n_robots, architecture.token_dim, 2, config.critic_hidden)
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        self.log_alpha = torch.tensor(math.log(config.alpha_initial), requires_grad=True)
+        self.target_entropy = config.target_entropy_per_action * n_robots * 2
+        self.actor_optimizer = torch.optim.Adam(actor.parameters(), lr=config.lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
+        self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr)
+        self.log_alpha_bounds = (math.log(config.alpha_min), math.log(config.alpha_max))
+        self.updates = 0
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.detach().exp())
+
+    def critic_target(self, batch: Transitions, alpha: float) -> torch.Tensor:
+        with torch.no_grad():
+            following = self.actor(batch.next_states, batch.next_adjacency)
+            q_next = self.target_critic(batch.next_states, following.action).min(dim=0).values
+            soft_value = q_next - alpha * following.log_prob
+            continuing = (~batch.terminated).to(soft_value.dtype)
+            return batch.rewards.sum(dim=-1) + self.config.gamma * continuing * soft_value
+
+    def update(self, batch: Transitions) -> UpdateStats:
+        alpha = self.alpha
+        started = time.perf_counter()
+        target = self.critic_target(batch, alpha)
+        q = self.critic(batch.states, batch.actions)
+        critic_loss = (q - target).square().mean(dim=-1).sum()
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimizer.step()
+        critic_done = time.perf_counter()
+
+        self.critic.requires_grad_(False)
+        sampled = self.actor(batch.states, batch.adjacency, create_graph=True)
+        q_sampled = self.critic(batch.states, sampled.action).min(dim=0).values
+        actor_loss = (alpha * sampled.log_prob - q_sampled).mean()
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optimizer.step()
+        self.critic.requires_grad_(True)
+        actor_done = time.perf_counter()
+
+        log_prob = sampled.log_prob.detach()
+        alpha_loss = -(self.log_alpha * (log_prob + self.target_entropy)).mean()
+        self.alpha_optimizer.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_optimizer.step()
+        with torch.no_grad():
+            self.log_alpha.clamp_(*self.log_alpha_bounds)
+            for target_p, p in zip(self.target_critic.parameters(), self.critic.parameters()):
+                target_p.lerp_(p, self.config.rho)
+        finished = time.perf_counter()
+        self.updates += 1
+        return UpdateStats(critic_loss=float(critic_loss.detach()), actor_loss=float(actor_loss.detach()), alpha=self.alpha,
+                           entropy=float(-log_prob.mean()), q_mean=float(q.detach().mean()),
+                           critic_s=critic_done - started, actor_s=actor_done - critic_done,
+                           temperature_s=finished - actor_done)
+
+    def state_dict(self) -> dict:
+        return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                "target_critic": self.target_critic.state_dict(), "log_alpha": self.log_alpha.detach().clone(),
+                "actor_optimizer": self.actor_optimizer.state_dict(), "critic_optimizer": self.critic_optimizer.state_dict(),
+                "alpha_optimizer": self.alpha_optimizer.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.target_critic.load_state_dict(state["target_critic"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])
+        self.updates = state["updates"]

@@ -1,0 +1,304 @@
+"""``phmarl train``: the soft actor-critic loop on a scenario's parallel environments, with its run folder.
+
+The loop, per batched step: act (uniform random for the first ``random_steps``, then sampled from
+the policy), step every environment, store the transitions with their graphs, then
+``updates_per_step`` SAC updates (:mod:`controllers.sac`). Every ``eval_interval`` steps the mean
+policy is evaluated on fixed episodes (:mod:`controllers.evaluation`); every
+``checkpoint_interval`` steps the whole training state is saved, so that an interrupted run resumes
+where it stopped (``phmarl train`` on the same run folder).
+
+The run folder:
+
+- ``config.toml`` (the file given) and ``config.json`` (every value, defaults included);
+- ``train_log.csv`` (losses, alpha, entropy, steps/s, recent training R-bar) and ``eval_log.csv``;
+- ``training_curve.png``: evaluation R-bar and success rate against steps and wall-clock minutes;
+- ``checkpoints/latest`` and ``checkpoints/best`` (policy checkpoints, best by success then R-bar);
+- ``training_state.pt``: critics, optimisers, temperature, replay buffer, counters and RNG state.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shutil
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+import torch
+
+from controllers.actor import SquashedGaussianActor
+from controllers.architecture import PolicyArchitecture
+from controllers.checkpoint import save_checkpoint
+from controllers.config import ConfigError, from_mapping, to_mapping
+from controllers.evaluation import EvaluationResult, evaluate
+from controllers.replay_buffer import ReplayBuffer, Transitions
+from controllers.sac import SoftActorCritic, UpdateStats
+from controllers.training_config import TrainConfig
+from world.scenarios import SCENARIOS
+
+TRAINING_STATE_FILE = "training_state.pt"
+EVAL_SEED_OFFSET = 1_000_003
+TRAIN_LOG_COLUMNS = ("step", "transitions", "updates", "wall_minutes", "steps_per_s", "updates_per_s", "critic_loss",
+                     "actor_loss", "alpha", "entropy", "q_mean", "train_rbar_recent")
+EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "rbar_mean", "rbar_std", "success_rate", "team_success_rate",
+                    "collisions", "final_distance_mean_m")
+
+
+def policy_architecture(config: TrainConfig) -> PolicyArchitecture:
+    """The configured architecture with the scenario's robot model; a conflicting dynamics value is an error."""
+    model = SCENARIOS[config.scenario.name].robot_model
+    scenario_values = {"mass_kg": model.mass_kg, "drag_per_step": model.drag_per_step, "dt_s": model.dt_s,
+                       "max_speed_m_s": model.max_speed_m_s, "action_scale": model.u_range_n}
+    defaults = PolicyArchitecture()
+    for key, value in scenario_values.items():
+        given = getattr(config.architecture, key)
+        if given != getattr(defaults, key) and given != value:
+            raise ConfigError(f"architecture.{key}: {given!r} differs from scenario {config.scenario.name!r}'s {value!r}; "
+                              f"leave it out (the robots' dynamics come from the scenario)")
+    given_robots = config.architecture.n_robots
+    if given_robots is not None and given_robots != config.scenario.n_robots:
+        raise ConfigError(f"architecture.n_robots: {given_robots} differs from scenario.n_robots {config.scenario.n_robots}")
+    return dataclasses.replace(config.architecture, **scenario_values)
+
+
+@dataclass
+class TrainingResult:
+    run_dir: Path
+    steps: int
+    updates: int
+    wall_minutes: float
+    evaluations: list[dict]
+    stopped_because: str
+
+
+class _CsvLog:
+    def __init__(self, path: Path, columns: tuple[str, ...]):
+        self.path, self.columns = path, columns
+        if not path.exists():
+            with path.open("w", newline="") as handle:
+                csv.writer(handle).writerow(columns)
+
+    def append(self, row: dict) -> None:
+        with self.path.open("a", newline="") as handle:
+            csv.writer(handle).writerow([_format(row.get(c)) for c in self.columns])
+
+    def rows(self) -> list[dict]:
+        with self.path.open() as handle:
+            return list(csv.DictReader(handle))
+
+
+def _format(value) -> str:
+    if value is None:
+        return ""
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+class Trainer:
+    def __init__(self, config: TrainConfig, run_dir: Path, config_text: str | None = None, out: TextIO = sys.stderr):
+        self.config, self.run_dir, self.out = config, Path(run_dir), out
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self._write_config(config_text)
+        torch.set_num_threads(config.run.threads)
+        torch.manual_seed(config.run.seed)
+        self.architecture = policy_architecture(config)
+        n = config.scenario.n_robots
+        self.actor = SquashedGaussianActor(self.architecture)
+        self.sac = SoftActorCritic(self.actor, n, config.sac)
+        self.buffer = ReplayBuffer(config.sac.replay_size, n, self.architecture.token_dim)
+        self.train_log = _CsvLog(self.run_dir / "train_log.csv", TRAIN_LOG_COLUMNS)
+        self.eval_log = _CsvLog(self.run_dir / "eval_log.csv", EVAL_LOG_COLUMNS)
+        self.step, self.wall_s_before, self.best = 0, 0.0, None
+        self.recent_rbar: deque[float] = deque(maxlen=100)
+        self._resume()
+        from world.team_env import TeamEnv  # after seeding: VMAS seeds the global RNG from the run's seed
+
+        self.env = TeamEnv(config.scenario.name, n, config.sac.num_envs, seed=config.run.seed + self.step,
+                           episode_steps=config.scenario.episode_steps)
+
+    # ----- run folder ----------------------------------------------------------------------------
+    def _write_config(self, config_text: str | None) -> None:
+        resolved = to_mapping(self.config)
+        recorded = self.run_dir / "config.json"
+        if recorded.exists() and json.loads(recorded.read_text()) != resolved:
+            raise ConfigError(f"{self.run_dir}: holds a run with another configuration (config.json); "
+                              f"use a new run folder or the same configuration to resume")
+        recorded.write_text(json.dumps(resolved, indent=2, sort_keys=True) + "\n")
+        if config_text is not None:
+            (self.run_dir / "config.toml").write_text(config_text)
+
+    def _resume(self) -> None:
+        path = self.run_dir / TRAINING_STATE_FILE
+        if not path.exists():
+            return
+        state = torch.load(path, weights_only=False)
+        self.sac.load_state_dict(state["sac"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.step, self.wall_s_before, self.best = state["step"], state["wall_s"], state["best"]
+        self.recent_rbar.extend(state["recent_rbar"])
+        torch.set_rng_state(state["rng"])
+        print(f"resuming {self.run_dir} at step {self.step} ({self.sac.updates} updates, "
+              f"{self.wall_s_before / 60:.1f} min so far)", file=self.out)
+
+    def _save_state(self, wall_s: float) -> None:
+        state = {"sac": self.sac.state_dict(), "buffer": self.buffer.state_dict(), "step": self.step, "wall_s": wall_s,
+                 "best": self.best, "recent_rbar": list(self.recent_rbar), "rng": torch.get_rng_state()}
+        partial = self.run_dir / (TRAINING_STATE_FILE + ".partial")
+        torch.save(state, partial)
+        partial.replace(self.run_dir / TRAINING_STATE_FILE)  # never a half-written state
+
+    def _save_policy(self, name: str, evaluation: EvaluationResult | None) -> Path:
+        config = {"train": to_mapping(self.config), "step": self.step, "updates": self.sac.updates}
+        target = self.run_dir / "checkpoints" / name
+        partial = target.with_name(name + ".partial")
+        shutil.rmtree(partial, ignore_errors=True)
+        save_checkpoint(partial, self.actor, config=config, evaluation=evaluation.as_dict() if evaluation else None)
+        shutil.rmtree(target, ignore_errors=True)
+        partial.replace(target)
+        return target
+
+    # ----- the loop ------------------------------------------------------------------------------
+    def evaluate(self) -> EvaluationResult:
+        return evaluate(self.actor, self.config.scenario.name, self.config.scenario.n_robots, self.config.run.eval_episodes,
+                        seed=self.config.run.seed + EVAL_SEED_OFFSET, episode_steps=self.config.run.eval_episode_steps)
+
+    def run(self) -> TrainingResult:
+        started = time.perf_counter()
+
+        def wall_s() -> float:
+            return self.wall_s_before + time.perf_counter() - started
+
+        try:
+            return self._loop(started, wall_s)
+        except KeyboardInterrupt:
+            self._save_state(wall_s())
+            print(f"\ninterrupted at step {self.step}; the training state is saved: run the same command to resume",
+                  file=self.out)
+            raise
+
+    def _loop(self, started: float, wall_s) -> TrainingResult:
+        sac_config, run = self.config.sac, self.config.run
+        batch = self.env.reset()
+        episode_return = torch.zeros(sac_config.num_envs)
+        last_log, steps_at_log, updates_at_log = started, self.step, self.sac.updates
+        stats: UpdateStats | None = None
+        stopped = "total_steps reached"
+        evaluations = []
+        while self.step < sac_config.total_steps:
+            if self.step < sac_config.random_steps:
+                scale = self.architecture.action_scale
+                actions = (torch.rand(sac_config.num_envs, self.config.scenario.n_robots, 2) * 2 - 1) * scale
+            else:
+                with torch.no_grad():
+                    actions = self.actor(batch.states, batch.adjacency).action
+            result = self.env.step(actions)
+            self.buffer.add(Transitions(batch.states, batch.adjacency, actions, result.rewards, result.states,
+                                        result.adjacency, result.terminated, result.truncated))
+            episode_return += result.rewards.sum(dim=-1)
+            ended = result.terminated | result.truncated
+            for value in (episode_return[ended] / self.config.scenario.n_robots).tolist():
+                self.recent_rbar.append(value)
+            episode_return[ended] = 0.0
+            batch = result.next_start
+            self.step += 1
+
+            if self.step > sac_config.random_steps and self.buffer.size >= sac_config.batch_size:
+                for _ in range(sac_config.updates_per_step):
+                    stats = self.sac.update(self.buffer.sample(sac_config.batch_size))
+
+            now = time.perf_counter()
+            if now - last_log >= run.log_interval_s or self.step == sac_config.total_steps:
+                elapsed = max(now - last_log, 1e-9)
+                row = {"step": self.step, "transitions": self.step * sac_config.num_envs, "updates": self.sac.updates,
+                       "wall_minutes": wall_s() / 60, "steps_per_s": (self.step - steps_at_log) / elapsed,
+                       "updates_per_s": (self.sac.updates - updates_at_log) / elapsed,
+                       "train_rbar_recent": sum(self.recent_rbar) / len(self.recent_rbar) if self.recent_rbar else None,
+                       "alpha": self.sac.alpha}
+                if stats is not None:
+                    row.update(critic_loss=stats.critic_loss, actor_loss=stats.actor_loss, entropy=stats.entropy,
+                               q_mean=stats.q_mean)
+                self.train_log.append(row)
+                self._progress(row)
+                last_log, steps_at_log, updates_at_log = now, self.step, self.sac.updates
+
+            if self.step % run.eval_interval == 0 or self.step == sac_config.total_steps:
+                evaluation = self.evaluate()
+                evaluations.append(self._record_evaluation(evaluation, wall_s()))
+                if run.stop_success_rate is not None and evaluation.success_rate >= run.stop_success_rate:
+                    stopped = f"success rate {evaluation.success_rate:.3f} >= stop_success_rate {run.stop_success_rate}"
+            if self.step % run.checkpoint_interval == 0 or stopped != "total_steps reached" or self.step == sac_config.total_steps:
+                self._save_state(wall_s())
+            if stopped != "total_steps reached":
+                break
+            if run.max_minutes is not None and wall_s() >= 60 * run.max_minutes:
+                evaluation = self.evaluate()
+                evaluations.append(self._record_evaluation(evaluation, wall_s()))
+                self._save_state(wall_s())
+                stopped = f"max_minutes {run.max_minutes} reached"
+                break
+        print(f"\nstopped at step {self.step}: {stopped}", file=self.out)
+        return TrainingResult(run_dir=self.run_dir, steps=self.step, updates=self.sac.updates, wall_minutes=wall_s() / 60,
+                              evaluations=evaluations, stopped_because=stopped)
+
+    def _record_evaluation(self, evaluation: EvaluationResult, wall_s: float) -> dict:
+        row = {"step": self.step, "updates": self.sac.updates, "wall_minutes": wall_s / 60, **evaluation.as_dict()}
+        self.eval_log.append(row)
+        self._save_policy("latest", evaluation)
+        score = (evaluation.success_rate, evaluation.rbar_mean)
+        if self.best is None or score > tuple(self.best):
+            self.best = score
+            self._save_policy("best", evaluation)
+        plot_training_curve(self.eval_log.rows(), self.run_dir / "training_curve.png", self.config.scenario.name)
+        print(f"\neval at step {self.step} ({wall_s / 60:.1f} min): R-bar {evaluation.rbar_mean:.2f} +/- {evaluation.rbar_std:.2f}, "
+              f"success {evaluation.success_rate:.3f}, collisions {evaluation.collisions:.2f}, "
+              f"final distance {evaluation.final_distance_mean_m:.3f} m", file=self.out)
+        return row
+
+    def _progress(self, row: dict) -> None:
+        total = self.config.sac.total_steps
+        recent = row.get("train_rbar_recent")
+        line = (f"step {row['step']}/{total} ({100 * row['step'] / total:.1f}%) | {row['steps_per_s']:.1f} steps/s, "
+                f"{row['updates_per_s']:.1f} updates/s | R-bar (recent episodes) {'-' if recent is None else f'{recent:.2f}'} "
+                f"| alpha {row['alpha']:.3f} | {row['wall_minutes']:.1f} min")
+        end = "\r" if self.out.isatty() else "\n"
+        print(line, end=end, file=self.out, flush=True)
+
+
+def plot_training_curve(rows: list[dict], path: Path, scenario: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot
+
+    steps = [int(r["step"]) for r in rows]
+    minutes = [float(r["wall_minutes"]) for r in rows]
+    figure, (left, right) = pyplot.subplots(1, 2, figsize=(10, 3.6))
+    left.plot(steps, [float(r["rbar_mean"]) for r in rows], marker="o")
+    left.set_xlabel("batched environment steps")
+    left.set_ylabel("evaluation R-bar")
+    left.set_title(f"{scenario}: averaged cumulative reward")
+    right.plot(minutes, [float(r["success_rate"]) for r in rows], marker="o", color="tab:green")
+    right.set_xlabel("wall-clock minutes on this machine")
+    right.set_ylabel("success rate (robots within 0.075 m)")
+    right.set_ylim(-0.02, 1.02)
+    right.set_title("success rate")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    pyplot.close(figure)
+
+
+def train_from_file(config_path: Path, run_dir: Path | None = None, out: TextIO = sys.stderr) -> TrainingResult:
+    import tomllib
+
+    text = Path(config_path).read_text()
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{config_path}: not valid TOML: {error}") from error
+    config = from_mapping(TrainConfig, data)
+    run_dir = run_dir or Path("runs") / "train" / Path(config_path).stem
+    return Trainer(config, run_dir, config_text=text, out=out).run()

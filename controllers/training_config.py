@@ -1,0 +1,84 @@
+"""``phmarl train CONFIG.toml``: every value of the paper's Appendix B as a field with the paper's default.
+
+Tables: ``[scenario]``, ``[sac]``, ``[run]`` and ``[architecture]`` (the policy, see
+:mod:`controllers.architecture`). The robots' dynamics in the architecture (mass_kg, drag_per_step,
+dt_s, max_speed_m_s) come from the scenario; giving other values is an error that names the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from controllers.architecture import PolicyArchitecture
+from controllers.config import ConfigError, bounds, choices
+
+SCENARIO_NAMES = ("navigation", "robotarium_navigation")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    name: str = field(default="robotarium_navigation", metadata=choices(*SCENARIO_NAMES))
+    n_robots: int = field(default=4, metadata=bounds(1, 64))
+    """Team size during training (Appendix B: 4 for navigation, transport, sampling)."""
+    episode_steps: int | None = field(default=None, metadata=bounds(1, 100_000))
+    """Time limit in steps; None: the scenario's (Appendix B: 400; robotarium_navigation 600)."""
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """Soft actor-critic (paper Sec. V, Appendix B); one 'step' is one batched step of all environments."""
+
+    num_envs: int = field(default=96, metadata=bounds(1, 100_000))
+    total_steps: int = field(default=2_000_000, metadata=bounds(1, None))
+    """Batched environment steps (Appendix B '# training steps': 2e6)."""
+    random_steps: int = field(default=1000, metadata=bounds(0, None))
+    """Initial batched steps with uniform random actions (Appendix B: 1e3)."""
+    updates_per_step: int = field(default=1, metadata=bounds(1, 1000))
+    """Gradient updates per batched environment step (Appendix B: 1)."""
+    batch_size: int = field(default=1024, metadata=bounds(1, None))
+    replay_size: int = field(default=2_000_000, metadata=bounds(1, None))
+    gamma: float = field(default=0.99, metadata=bounds(0.0, 1.0))
+    rho: float = field(default=0.005, metadata=bounds(0.0, 1.0))
+    """Target networks: theta' <- (1 - rho) theta' + rho theta."""
+    lr: float = field(default=1e-4, metadata=bounds(0.0, 1.0))
+    """Adam learning rate of the actor and the critics."""
+    alpha_lr: float = field(default=1e-5, metadata=bounds(0.0, 1.0))
+    alpha_initial: float = field(default=5.0, metadata=bounds(1e-8, None))
+    alpha_min: float = field(default=0.1, metadata=bounds(1e-8, None))
+    alpha_max: float = field(default=10.0, metadata=bounds(1e-8, None))
+    target_entropy_per_action: float = field(default=-1.0, metadata=bounds(None, None))
+    """Target entropy per action dimension: the team's target is this times n 2 (SAC's -dim(a))."""
+    critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
+    """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
+
+    def validate(self) -> None:
+        if not self.alpha_min <= self.alpha_initial <= self.alpha_max:
+            raise ConfigError(f"sac.alpha_initial: {self.alpha_initial} must lie in [alpha_min, alpha_max] = "
+                              f"[{self.alpha_min}, {self.alpha_max}]")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
+    threads: int = field(default=2, metadata=bounds(1, 256))
+    """torch intra-op threads of the trainer (the machine has 2 cores)."""
+    eval_interval: int = field(default=10_000, metadata=bounds(1, None))
+    """Batched steps between evaluations (Appendix B: 1e4)."""
+    eval_episodes: int = field(default=10, metadata=bounds(1, 10_000))
+    eval_episode_steps: int | None = field(default=None, metadata=bounds(1, 100_000))
+    """Time limit of evaluation episodes; None: the scenario's (training episodes may be shorter)."""
+    checkpoint_interval: int = field(default=5_000, metadata=bounds(1, None))
+    """Batched steps between checkpoints of the whole training state (for resuming)."""
+    log_interval_s: float = field(default=10.0, metadata=bounds(0.0, None))
+    stop_success_rate: float | None = field(default=None, metadata=bounds(0.0, 1.0))
+    """Stop as soon as an evaluation reaches this success rate (the time-to-quality runs)."""
+    max_minutes: float | None = field(default=None, metadata=bounds(0.0, None))
+    """Stop (after a final evaluation) once this much wall-clock time has passed."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    scenario: ScenarioConfig = ScenarioConfig()
+    sac: SACConfig = SACConfig()
+    run: RunConfig = RunConfig()
+    architecture: PolicyArchitecture = PolicyArchitecture()

@@ -1,0 +1,89 @@
+"""The navigation scenarios' rewards, observations and placement, on hand-computed cases with real VMAS."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from world.scenarios.goal_team import sample_separated
+from world.team_env import TeamEnv
+
+
+def placed(scenario: str, starts: list, goals: list) -> TeamEnv:
+    env = TeamEnv(scenario, n_robots=len(starts), num_envs=1, seed=0)
+    env.place(torch.tensor([starts], dtype=torch.float32), torch.tensor([goals], dtype=torch.float32))
+    return env
+
+
+def test_navigation_reward_is_coverage_minus_five_per_overlap():
+    # Robots 0 and 1 overlap (0.2 m apart, radius 0.15); robot 2 is far away.
+    env = placed("navigation", [[0.0, 0.0], [0.2, 0.0], [1.0, 1.0]], [[0.0, 0.3], [0.2, -0.4], [1.0, 0.5]])
+    # closest robot to each landmark: 0 at 0.3, 1 at 0.4, 2 at 0.5
+    coverage = -(0.3 + 0.4 + 0.5)
+    assert env.scenario.team_reward()[0].tolist() == pytest.approx([coverage - 5, coverage - 5, coverage], abs=1e-6)
+
+
+def test_navigation_coverage_counts_the_closest_robot_not_the_owner():
+    env = placed("navigation", [[0.0, 0.0], [2.0, 0.0]], [[2.0, 0.1], [0.0, 0.2]])
+    assert env.scenario.team_reward()[0].tolist() == pytest.approx([-0.3, -0.3], abs=1e-6)
+
+
+def test_robotarium_navigation_reward_is_own_goal_distance_minus_five_per_overlap():
+    env = placed("robotarium_navigation", [[0.0, 0.0], [0.15, 0.0], [1.0, 0.5]], [[0.0, 0.3], [0.55, 0.3], [1.0, 0.1]])
+    assert env.scenario.team_reward()[0].tolist() == pytest.approx([-0.3 - 5, -0.5 - 5, -0.4], abs=1e-6)
+
+
+def test_step_reward_is_the_reward_of_the_state_reached():
+    env = placed("robotarium_navigation", [[0.0, 0.0], [1.0, 0.0]], [[0.5, 0.0], [1.0, 0.6]])
+    step = env.step(torch.tensor([[[1.0, 0.0], [0.0, 0.0]]]))
+    assert step.rewards[0].tolist() == pytest.approx([-(0.5 - 0.033**2), -0.6], abs=1e-6)
+
+
+def test_observation_is_the_policy_state_with_momentum():
+    env = placed("robotarium_navigation", [[0.5, -0.2], [-0.5, 0.3]], [[1.0, 0.0], [0.0, 0.0]])
+    step = env.step(torch.tensor([[[1.0, 0.0], [0.0, -1.0]]]))
+    # one step from rest: v = dt u / m = 0.033 m/s, q += dt v
+    dt = 0.033
+    expected = torch.tensor([[0.5 + dt * dt, -0.2, dt, 0.0, 1.0, 0.0], [-0.5, 0.3 - dt * dt, 0.0, -dt, 0.0, 0.0]])
+    assert torch.allclose(step.states[0], expected, atol=1e-6)
+
+
+def test_robotarium_speed_is_capped_at_0_15_m_s():
+    env = placed("robotarium_navigation", [[-1.0, 0.0]], [[1.0, 0.0]])
+    for _ in range(40):
+        step = env.step(torch.tensor([[[1.0, 0.0]]]))
+    assert float(step.states[0, 0, 2]) == pytest.approx(0.15, abs=1e-6)
+
+
+def test_robotarium_walls_keep_robot_bodies_inside_the_arena():
+    env = placed("robotarium_navigation", [[1.3, 0.0]], [[1.4, 0.0]])
+    for _ in range(200):
+        step = env.step(torch.tensor([[[1.0, 0.0]]]))
+    assert float(step.states[0, 0, 0]) == pytest.approx(1.6 - 0.11, abs=1e-6)
+
+
+def test_disc_graph_links_robots_strictly_within_r_comm():
+    env = placed("robotarium_navigation", [[0.0, 0.0], [0.74, 0.0], [0.0, 0.76]], [[0.0, 0.3], [0.5, 0.0], [1.0, 0.1]])
+    adjacency = env.observe().adjacency[0]
+    assert adjacency.tolist() == [[True, True, False], [True, True, False], [False, False, True]]
+
+
+def test_sampled_points_respect_the_minimum_separation_and_the_box():
+    points = sample_separated(64, 16, (1.4, 0.7), 0.25, generator=torch.Generator().manual_seed(3))
+    distance = torch.cdist(points, points) + torch.eye(16) * 10
+    assert float(distance.min()) >= 0.25
+    assert float(points[..., 0].abs().max()) <= 1.4 and float(points[..., 1].abs().max()) <= 0.7
+
+
+def test_time_limit_is_a_truncation_and_every_environment_restarts():
+    env = TeamEnv("navigation", n_robots=2, num_envs=3, seed=1, episode_steps=5)
+    env.reset()
+    flags = [env.step(torch.zeros(3, 2, 2)) for _ in range(5)]
+    assert [bool(s.truncated.any()) for s in flags] == [False] * 4 + [True]
+    assert not any(bool(s.terminated.any()) for s in flags)
+    last = flags[-1]
+    assert not torch.equal(last.states, last.next_start.states)
+    assert float(last.next_start.states[..., 2:4].abs().max()) == 0.0  # restarted at rest
+    assert math.isfinite(float(last.rewards.sum()))

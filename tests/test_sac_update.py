@@ -1,0 +1,107 @@
+"""The soft actor-critic update: its target, its temperature and its target networks."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+import torch
+
+from controllers.actor import SquashedGaussianActor
+from controllers.architecture import PolicyArchitecture
+from controllers.replay_buffer import ReplayBuffer, Transitions
+from controllers.sac import SoftActorCritic
+from controllers.training_config import SACConfig
+
+N_ROBOTS = 3
+
+
+def transitions(count: int, seed: int = 0, terminated: bool = False, truncated: bool = False) -> Transitions:
+    generator = torch.Generator().manual_seed(seed)
+    states = torch.randn(count, N_ROBOTS, 6, generator=generator)
+    following = torch.randn(count, N_ROBOTS, 6, generator=generator)
+    full = torch.ones(count, N_ROBOTS, N_ROBOTS, dtype=torch.bool)
+    return Transitions(states=states, adjacency=full, actions=torch.rand(count, N_ROBOTS, 2, generator=generator) * 2 - 1,
+                       rewards=torch.randn(count, N_ROBOTS, generator=generator), next_states=following, next_adjacency=full,
+                       terminated=torch.full((count,), terminated), truncated=torch.full((count,), truncated))
+
+
+def make_sac(**config) -> SoftActorCritic:
+    torch.manual_seed(0)
+    actor = SquashedGaussianActor(PolicyArchitecture())
+    return SoftActorCritic(actor, N_ROBOTS, SACConfig(critic_hidden=(32, 32), **config))
+
+
+def test_truncated_transitions_bootstrap_like_continuing_ones():
+    sac = make_sac()
+    torch.manual_seed(1)
+    continuing = sac.critic_target(transitions(8), alpha=1.0)
+    torch.manual_seed(1)
+    truncated = sac.critic_target(transitions(8, truncated=True), alpha=1.0)
+    assert torch.equal(continuing, truncated)
+
+
+def test_terminal_transitions_target_only_the_team_reward():
+    sac = make_sac()
+    batch = transitions(8, terminated=True)
+    assert torch.allclose(sac.critic_target(batch, alpha=1.0), batch.rewards.sum(dim=-1))
+
+
+def test_temperature_leaves_the_lower_bound_when_entropy_is_below_target():
+    sac = make_sac(alpha_initial=0.1, alpha_lr=1e-2, target_entropy_per_action=50.0)
+    for _ in range(3):
+        stats = sac.update(transitions(16))
+    assert stats.alpha > 0.1 * 1.01
+
+
+def test_temperature_leaves_the_upper_bound_when_entropy_is_above_target():
+    sac = make_sac(alpha_initial=10.0, alpha_lr=1e-2, target_entropy_per_action=-50.0)
+    for _ in range(3):
+        stats = sac.update(transitions(16))
+    assert stats.alpha < 10.0 / 1.01
+
+
+def test_temperature_stays_within_its_bounds():
+    sac = make_sac(alpha_initial=0.1, alpha_lr=0.5, target_entropy_per_action=-50.0)
+    for _ in range(5):
+        stats = sac.update(transitions(16))
+    assert stats.alpha == pytest.approx(0.1, rel=1e-6)
+
+
+def test_target_critic_moves_by_rho_towards_the_critic():
+    sac = make_sac(rho=0.25)
+    before = [p.detach().clone() for p in sac.target_critic.parameters()]
+    sac.update(transitions(16))
+    for old, target, online in zip(before, sac.target_critic.parameters(), sac.critic.parameters()):
+        assert torch.allclose(target, 0.75 * old + 0.25 * online.detach(), atol=1e-7)
+
+
+def test_update_changes_actor_and_critic_and_reports_finite_losses():
+    sac = make_sac()
+    actor_before = [p.detach().clone() for p in sac.actor.parameters()]
+    critic_before = [p.detach().clone() for p in sac.critic.parameters()]
+    stats = sac.update(transitions(16))
+    assert all(math.isfinite(v) for v in dataclasses.astuple(stats))
+    assert any(not torch.equal(a, b) for a, b in zip(actor_before, sac.actor.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(critic_before, sac.critic.parameters()))
+
+
+def test_replay_buffer_wraps_around_and_keeps_the_newest():
+    buffer = ReplayBuffer(capacity=10, n_robots=N_ROBOTS, state_dim=6)
+    buffer.add(transitions(7, seed=1))
+    newest = transitions(6, seed=2)
+    buffer.add(newest)
+    assert buffer.size == 10 and buffer.cursor == 3
+    assert torch.equal(buffer.storage.states[7:10], newest.states[:3])
+    assert torch.equal(buffer.storage.states[0:3], newest.states[3:])
+
+
+def test_replay_buffer_state_round_trips():
+    buffer = ReplayBuffer(capacity=10, n_robots=N_ROBOTS, state_dim=6)
+    buffer.add(transitions(4, seed=3, truncated=True))
+    restored = ReplayBuffer(capacity=10, n_robots=N_ROBOTS, state_dim=6)
+    restored.load_state_dict(buffer.state_dict())
+    assert restored.size == 4
+    for name in ("states", "adjacency", "actions", "rewards", "truncated"):
+        assert torch.equal(getattr(restored.storage, name)[:4], getattr(buffer.storage, name)[:4])

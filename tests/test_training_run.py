@@ -1,0 +1,122 @@
+"""Short real trainings: every architecture on every scenario, checkpoints, resuming, the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import pytest
+import torch
+
+from agents.cli import main
+from controllers.checkpoint import load_checkpoint
+from controllers.config import ConfigError, from_mapping
+from controllers.training import Trainer
+from controllers.training_config import SCENARIO_NAMES, TrainConfig
+
+TINY = {"sac": {"num_envs": 4, "total_steps": 40, "random_steps": 10, "batch_size": 32, "critic_hidden": [32]},
+        "run": {"threads": 1, "eval_interval": 20, "eval_episodes": 2, "checkpoint_interval": 10, "log_interval_s": 0.0}}
+
+
+def tiny_config(scenario: str = "robotarium_navigation", kind: str = "phmarl", **sac) -> TrainConfig:
+    data = json.loads(json.dumps(TINY))
+    data["scenario"] = {"name": scenario, "n_robots": 3, "episode_steps": 15}
+    data["architecture"] = {"kind": kind, **({"n_robots": 3} if kind in ("mlp", "msa") else {})}
+    data["sac"].update(sac)
+    return from_mapping(TrainConfig, data)
+
+
+def finite_losses(run_dir) -> list[dict]:
+    with (run_dir / "train_log.csv").open() as handle:
+        rows = [r for r in csv.DictReader(handle) if r["critic_loss"]]
+    assert rows, "no update was logged"
+    assert all(math.isfinite(float(r[c])) for r in rows for c in ("critic_loss", "actor_loss", "alpha", "entropy"))
+    return rows
+
+
+@pytest.mark.parametrize("scenario", SCENARIO_NAMES)
+@pytest.mark.parametrize("kind", ["phmarl", "mlp", "msa", "gsa"])
+def test_short_training_has_finite_losses_and_its_checkpoint_round_trips(tmp_path, scenario, kind):
+    result = Trainer(tiny_config(scenario, kind), tmp_path, out=open("/dev/null", "w")).run()
+    assert result.steps == 40 and result.updates == 30
+    finite_losses(tmp_path)
+    checkpoint = load_checkpoint(tmp_path / "checkpoints" / "latest")
+    assert checkpoint.config["train"]["scenario"]["name"] == scenario
+    states = torch.randn(2, 3, 6)
+    adjacency = torch.ones(2, 3, 3, dtype=torch.bool)
+    reloaded = checkpoint.actor(states, adjacency, deterministic=True).action
+    assert torch.isfinite(reloaded).all()
+    assert checkpoint.evaluation["robots"] == 3
+
+
+def test_checkpoint_holds_the_trained_weights(tmp_path):
+    trainer = Trainer(tiny_config(), tmp_path, out=open("/dev/null", "w"))
+    trainer.run()
+    checkpoint = load_checkpoint(tmp_path / "checkpoints" / "latest")
+    for name, tensor in trainer.actor.state_dict().items():
+        assert torch.equal(checkpoint.actor.state_dict()[name], tensor), name
+
+
+def test_interrupted_training_resumes_where_it_was_saved(tmp_path):
+    config = tiny_config()
+    first = Trainer(config, tmp_path, out=open("/dev/null", "w"))
+    real_step = first.env.step
+
+    def interrupt_after_25(actions):
+        if first.step == 25:
+            raise KeyboardInterrupt
+        return real_step(actions)
+
+    first.env.step = interrupt_after_25
+    with pytest.raises(KeyboardInterrupt):
+        first.run()
+    second = Trainer(config, tmp_path, out=open("/dev/null", "w"))
+    assert second.step == 25 and second.sac.updates == 15 and second.buffer.size == 25 * 4
+    result = second.run()
+    assert result.steps == 40 and result.updates == 30
+
+
+def test_a_run_folder_refuses_another_configuration(tmp_path):
+    Trainer(tiny_config(), tmp_path, out=open("/dev/null", "w"))
+    with pytest.raises(ConfigError, match="another configuration"):
+        Trainer(tiny_config(batch_size=16), tmp_path, out=open("/dev/null", "w"))
+
+
+def test_dynamics_come_from_the_scenario(tmp_path):
+    trainer = Trainer(tiny_config(), tmp_path, out=open("/dev/null", "w"))
+    assert (trainer.architecture.dt_s, trainer.architecture.max_speed_m_s) == (0.033, 0.15)
+    assert trainer.architecture.drag_per_step == pytest.approx(0.0825)
+
+
+def test_conflicting_dynamics_name_the_key(tmp_path):
+    data = json.loads(json.dumps(TINY))
+    data["architecture"] = {"dt_s": 0.05}
+    with pytest.raises(ConfigError, match="architecture.dt_s"):
+        Trainer(from_mapping(TrainConfig, data), tmp_path, out=open("/dev/null", "w"))
+
+
+def test_train_and_eval_commands_write_the_run_and_the_json(tmp_path, capsys):
+    config = tmp_path / "tiny.toml"
+    config.write_text('[scenario]\nname = "navigation"\nn_robots = 3\nepisode_steps = 15\n'
+                      '[sac]\nnum_envs = 4\ntotal_steps = 20\nrandom_steps = 10\nbatch_size = 32\ncritic_hidden = [32]\n'
+                      '[run]\nthreads = 1\neval_interval = 20\neval_episodes = 2\nlog_interval_s = 0.0\n')
+    assert main(["train", str(config), "--run-dir", str(tmp_path / "run")]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["steps"] == 20
+    for produced in ("config.toml", "config.json", "train_log.csv", "eval_log.csv", "training_curve.png"):
+        assert (tmp_path / "run" / produced).is_file(), produced
+    assert main(["eval", str(tmp_path / "run" / "checkpoints" / "best"), "--robots", "2,3", "--episodes", "2",
+                 "--json", "--out", str(tmp_path / "eval")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert [r["robots"] for r in report["results"]] == [2, 3]
+    for key in ("episodes", "rbar_mean", "rbar_std", "success_rate", "collisions", "final_distance_mean_m"):
+        assert key in report["results"][0]
+    assert (tmp_path / "eval" / "eval.png").is_file()
+
+
+def test_malformed_training_config_names_the_key(tmp_path, capsys):
+    config = tmp_path / "bad.toml"
+    config.write_text("[sac]\ngamma = 1.5\n")
+    assert main(["train", str(config), "--run-dir", str(tmp_path / "run")]) == 2
+    assert "sac.gamma" in capsys.readouterr().err

@@ -1,0 +1,45 @@
+"""Navigation in the Robotarium's arena, with the dynamics the deployed agents run.
+
+The arena is [-1.6, 1.6] x [-1, 1] m (walls: VMAS clamps robot centres to the arena shrunk by the
+robot radius). Robots have radius 0.11 m (a safety disc around the GTernal's 0.11 m diameter),
+r_comm = 0.75 m. Starts and goals are uniform in [-1.4, 1.4] x [-0.7, 0.7], goals at least 0.25 m
+apart, starts at least 0.3 m apart. Robot i's reward is its own progress and safety:
+
+    r^i = - ||q^i - g^i||  -  5 * #{j != i : bodies of i and j overlap}
+
+**Time step and speed limit: the mapping to the Robotarium.** The Robotarium's loop is 0.033 s and
+its speed limit 0.2 m/s. The deployed agent integrates the policy's force once per loop
+(v <- (1 - drag) v + dt u / m, |v| <= v_max, then maps v to the unicycle), so the scenario trains with
+exactly that step: dt = 0.033 s, mass 1 kg, |u| <= 1 N, and drag per step 0.0825 = b dt / m with
+b = 2.5 N s/m, the same continuous damping as VMAS's 0.25 at 0.1 s. v_max = 0.15 m/s leaves the
+unicycle mapping room to turn within the 12.5 rad/s wheel limit (0.2 m/s per wheel). One training
+step is one Robotarium iteration; 600 steps are 19.8 s of the Robotarium's clock.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from world.scenarios.goal_team import GoalTeamScenario
+from world.scenarios.team_scenario import RobotModel
+
+ROBOTARIUM_DT_S = 0.033
+ARENA_HALF_EXTENT_M = (1.6, 1.0)
+COLLISION_PENALTY = 5.0
+
+
+class RobotariumNavigation(GoalTeamScenario):
+    robot_model = RobotModel(dt_s=ROBOTARIUM_DT_S, drag_per_step=2.5 * ROBOTARIUM_DT_S, mass_kg=1.0,
+                             max_speed_m_s=0.15, u_range_n=1.0)
+    robot_radius_m = 0.11
+    r_comm_m = 0.75
+    episode_steps = 600
+    start_half_extent_m = (1.4, 0.7)
+    goal_half_extent_m = (1.4, 0.7)
+    start_separation_m = 0.3
+    goal_separation_m = 0.25
+    world_semidims_m = (ARENA_HALF_EXTENT_M[0] - 0.11, ARENA_HALF_EXTENT_M[1] - 0.11)
+
+    def team_reward(self) -> torch.Tensor:
+        overlaps = self.overlapping_pairs().sum(dim=-1).to(torch.float32)
+        return -self.goal_distances_m() - COLLISION_PENALTY * overlaps

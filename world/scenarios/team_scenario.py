@@ -1,0 +1,85 @@
+"""What every training scenario offers the trainer and the evaluator, beside VMAS's own hooks.
+
+A scenario is a VMAS ``BaseScenario`` subclass (one file each) that also derives from
+:class:`TeamScenario` and so provides, batched over environments:
+
+- ``team_state()``: (B, n, 6 + n_extra), robot i's row ``x^i = [q^i, p^i, g^i, c^i]`` in the layout of
+  ``controllers/architecture.py`` (what the goal g and the context c mean is the scenario's to say);
+- ``team_reward()``: (B, n) the per-robot reward of the step just taken (computed once per step,
+  in VMAS's ``post_step``, and handed to VMAS robot by robot);
+- ``overlapping_pairs()``: (B, n, n) robots whose bodies overlap;
+- ``goal_distances_m()`` and ``reached_goal()``: (B, n) or None when the task has no goal;
+- ``robot_model``, ``r_comm_m``, ``n_extra`` and ``episode_steps`` as class attributes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from vmas.simulator.core import Agent
+
+from controllers.rollout import GOAL_REACHED_M  # the one definition of "on its goal": 0.075 m
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """The damped double integrator a scenario's robots follow (VMAS's semi-implicit Euler step).
+
+    v <- (1 - drag_per_step) v + dt_s u / mass_kg, then |v| capped at max_speed_m_s (if set), then
+    q <- q + dt_s v. The policy's architecture takes the same numbers (controllers/dynamics.py).
+    """
+
+    dt_s: float = 0.1
+    drag_per_step: float = 0.25
+    mass_kg: float = 1.0
+    max_speed_m_s: float | None = None
+    u_range_n: float = 1.0
+
+
+class TeamScenario:
+    robot_model = RobotModel()
+    r_comm_m = 0.45
+    n_extra = 0
+    episode_steps = 400
+    """Steps per episode (the time limit: a truncation, never a terminal state)."""
+
+    def positions(self) -> torch.Tensor:
+        return torch.stack([a.state.pos for a in self.world.agents], dim=1)
+
+    def velocities(self) -> torch.Tensor:
+        return torch.stack([a.state.vel for a in self.world.agents], dim=1)
+
+    def team_state(self) -> torch.Tensor:
+        raise NotImplementedError
+
+    def team_reward(self) -> torch.Tensor:
+        raise NotImplementedError
+
+    def goal_distances_m(self) -> torch.Tensor | None:
+        return None
+
+    def reached_goal(self) -> torch.Tensor | None:
+        distances = self.goal_distances_m()
+        return None if distances is None else distances < GOAL_REACHED_M
+
+    def overlapping_pairs(self) -> torch.Tensor:
+        """(B, n, n) bool: robot discs overlap (centres closer than the sum of radii), diagonal False."""
+        positions = self.positions()
+        radii = torch.tensor([a.shape.radius for a in self.world.agents], device=positions.device)
+        distance = torch.cdist(positions, positions, compute_mode="donot_use_mm_for_euclid_dist")
+        eye = torch.eye(positions.shape[1], dtype=torch.bool, device=positions.device)
+        return (distance < radii[:, None] + radii[None, :]) & ~eye
+
+    def robot_index(self, agent: Agent) -> int:
+        return self.world.agents.index(agent)
+
+    # VMAS hooks shared by every scenario -----------------------------------------------------
+    def post_step(self) -> None:
+        self.step_rewards = self.team_reward()
+
+    def reward(self, agent: Agent) -> torch.Tensor:
+        return self.step_rewards[:, self.robot_index(agent)]
+
+    def observation(self, agent: Agent) -> torch.Tensor:
+        return self.team_state()[:, self.robot_index(agent)]
