@@ -50,9 +50,10 @@ EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "rbar_mean", "rbar_std", 
 
 
 def policy_architecture(config: TrainConfig) -> PolicyArchitecture:
-    """The configured architecture with the scenario's robot model; a conflicting dynamics value is an error."""
-    model = SCENARIOS[config.scenario.name].robot_model
-    scenario_values = {"mass_kg": model.mass_kg, "drag_per_step": model.drag_per_step, "dt_s": model.dt_s,
+    """The configured architecture with the scenario's robot model and context size; a conflicting value is an error."""
+    scenario = SCENARIOS[config.scenario.name]
+    model = scenario.robot_model
+    scenario_values = {"n_extra": scenario.n_extra, "mass_kg": model.mass_kg, "drag_per_step": model.drag_per_step, "dt_s": model.dt_s,
                        "max_speed_m_s": model.max_speed_m_s, "action_scale": model.u_range_n}
     defaults = PolicyArchitecture()
     for key, value in scenario_values.items():
@@ -248,14 +249,15 @@ class Trainer:
         row = {"step": self.step, "updates": self.sac.updates, "wall_minutes": wall_s / 60, **evaluation.as_dict()}
         self.eval_log.append(row)
         self._save_policy("latest", evaluation)
-        score = (evaluation.success_rate, evaluation.rbar_mean)
+        score = (evaluation.success_rate or 0.0, evaluation.rbar_mean)
         if self.best is None or score > tuple(self.best):
             self.best = score
             self._save_policy("best", evaluation)
         plot_training_curve(self.eval_log.rows(), self.run_dir / "training_curve.png", self.config.scenario.name)
-        print(f"\neval at step {self.step} ({wall_s / 60:.1f} min): R-bar {evaluation.rbar_mean:.2f} +/- {evaluation.rbar_std:.2f}, "
-              f"success {evaluation.success_rate:.3f}, collisions {evaluation.collisions:.2f}, "
-              f"final distance {evaluation.final_distance_mean_m:.3f} m", file=self.out)
+        goal = ("" if evaluation.success_rate is None else f", success {evaluation.success_rate:.3f}, "
+                f"final distance {evaluation.final_distance_mean_m:.3f} m")
+        print(f"\neval at step {self.step} ({wall_s / 60:.1f} min): R-bar {evaluation.rbar_mean:.2f} +/- {evaluation.rbar_std:.2f}"
+              f"{goal}, collisions {evaluation.collisions:.2f}", file=self.out)
         return row
 
     def _progress(self, row: dict) -> None:
@@ -281,11 +283,16 @@ def plot_training_curve(rows: list[dict], path: Path, scenario: str) -> None:
     left.set_xlabel("batched environment steps")
     left.set_ylabel("evaluation R-bar")
     left.set_title(f"{scenario}: averaged cumulative reward")
-    right.plot(minutes, [float(r["success_rate"]) for r in rows], marker="o", color="tab:green")
     right.set_xlabel("wall-clock minutes on this machine")
-    right.set_ylabel("success rate (robots within 0.075 m)")
-    right.set_ylim(-0.02, 1.02)
-    right.set_title("success rate")
+    if rows and rows[0]["success_rate"]:
+        right.plot(minutes, [float(r["success_rate"]) for r in rows], marker="o", color="tab:green")
+        right.set_ylabel("success rate (robots on their goal)")
+        right.set_ylim(-0.02, 1.02)
+        right.set_title("success rate")
+    else:  # a task without goals
+        right.plot(minutes, [float(r["rbar_mean"]) for r in rows], marker="o", color="tab:green")
+        right.set_ylabel("evaluation R-bar")
+        right.set_title("R-bar against time")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     pyplot.close(figure)

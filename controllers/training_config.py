@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from controllers.architecture import PolicyArchitecture
 from controllers.config import ConfigError, bounds, choices
 
-SCENARIO_NAMES = ("navigation", "robotarium_navigation")
+SCENARIO_NAMES = ("navigation", "robotarium_navigation", "reverse_transport", "sampling", "food_collection", "grassland",
+                  "adversarial")
 
 
 @dataclass(frozen=True)

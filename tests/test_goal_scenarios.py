@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from world.scenarios.goal_team import sample_separated
+from world.scenarios.robotarium_navigation import POLICY_DT_S
 from world.team_env import TeamEnv
 
 
@@ -38,14 +39,14 @@ def test_robotarium_navigation_reward_is_own_goal_distance_minus_five_per_overla
 def test_step_reward_is_the_reward_of_the_state_reached():
     env = placed("robotarium_navigation", [[0.0, 0.0], [1.0, 0.0]], [[0.5, 0.0], [1.0, 0.6]])
     step = env.step(torch.tensor([[[1.0, 0.0], [0.0, 0.0]]]))
-    assert step.rewards[0].tolist() == pytest.approx([-(0.5 - 0.033**2), -0.6], abs=1e-6)
+    assert step.rewards[0].tolist() == pytest.approx([-(0.5 - POLICY_DT_S**2), -0.6], abs=1e-6)
 
 
 def test_observation_is_the_policy_state_with_momentum():
     env = placed("robotarium_navigation", [[0.5, -0.2], [-0.5, 0.3]], [[1.0, 0.0], [0.0, 0.0]])
     step = env.step(torch.tensor([[[1.0, 0.0], [0.0, -1.0]]]))
-    # one step from rest: v = dt u / m = 0.033 m/s, q += dt v
-    dt = 0.033
+    # one step from rest: v = dt u / m, q += dt v, with the policy's step of 3 Robotarium loops
+    dt = POLICY_DT_S
     expected = torch.tensor([[0.5 + dt * dt, -0.2, dt, 0.0, 1.0, 0.0], [-0.5, 0.3 - dt * dt, 0.0, -dt, 0.0, 0.0]])
     assert torch.allclose(step.states[0], expected, atol=1e-6)
 

@@ -43,7 +43,7 @@ def test_short_training_has_finite_losses_and_its_checkpoint_round_trips(tmp_pat
     finite_losses(tmp_path)
     checkpoint = load_checkpoint(tmp_path / "checkpoints" / "latest")
     assert checkpoint.config["train"]["scenario"]["name"] == scenario
-    states = torch.randn(2, 3, 6)
+    states = torch.randn(2, 3, checkpoint.architecture.token_dim)
     adjacency = torch.ones(2, 3, 3, dtype=torch.bool)
     reloaded = checkpoint.actor(states, adjacency, deterministic=True).action
     assert torch.isfinite(reloaded).all()
@@ -85,8 +85,8 @@ def test_a_run_folder_refuses_another_configuration(tmp_path):
 
 def test_dynamics_come_from_the_scenario(tmp_path):
     trainer = Trainer(tiny_config(), tmp_path, out=open("/dev/null", "w"))
-    assert (trainer.architecture.dt_s, trainer.architecture.max_speed_m_s) == (0.033, 0.15)
-    assert trainer.architecture.drag_per_step == pytest.approx(0.0825)
+    assert (trainer.architecture.dt_s, trainer.architecture.max_speed_m_s) == (pytest.approx(0.099), 0.15)
+    assert trainer.architecture.drag_per_step == pytest.approx(0.2475)
 
 
 def test_conflicting_dynamics_name_the_key(tmp_path):

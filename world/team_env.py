@@ -65,7 +65,7 @@ class TeamEnv:
         return self.scenario.r_comm_m
 
     def observe(self) -> TeamBatch:
-        states = self.scenario.team_state()
+        states = self.scenario.current_team_state()
         return TeamBatch(states=states, adjacency=disc_graph(states[..., 0:2], self.r_comm_m))
 
     def reset(self) -> TeamBatch:

@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
-from world.scenarios.goal_team import GoalTeamScenario
+from world.scenarios.adversarial import Adversarial
+from world.scenarios.food_collection import FoodCollection
+from world.scenarios.grassland import Grassland
 from world.scenarios.navigation import Navigation
+from world.scenarios.reverse_transport import ReverseTransport
 from world.scenarios.robotarium_navigation import RobotariumNavigation
+from world.scenarios.sampling import Sampling
+from world.scenarios.team_scenario import TeamScenario
 
-SCENARIOS: dict[str, type[GoalTeamScenario]] = {
+SCENARIOS: dict[str, type[TeamScenario]] = {
     "navigation": Navigation,
     "robotarium_navigation": RobotariumNavigation,
+    "reverse_transport": ReverseTransport,
+    "sampling": Sampling,
+    "food_collection": FoodCollection,
+    "grassland": Grassland,
+    "adversarial": Adversarial,
 }

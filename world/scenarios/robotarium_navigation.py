@@ -8,12 +8,15 @@ apart, starts at least 0.3 m apart. Robot i's reward is its own progress and saf
     r^i = - ||q^i - g^i||  -  5 * #{j != i : bodies of i and j overlap}
 
 **Time step and speed limit: the mapping to the Robotarium.** The Robotarium's loop is 0.033 s and
-its speed limit 0.2 m/s. The deployed agent integrates the policy's force once per loop
-(v <- (1 - drag) v + dt u / m, |v| <= v_max, then maps v to the unicycle), so the scenario trains with
-exactly that step: dt = 0.033 s, mass 1 kg, |u| <= 1 N, and drag per step 0.0825 = b dt / m with
-b = 2.5 N s/m, the same continuous damping as VMAS's 0.25 at 0.1 s. v_max = 0.15 m/s leaves the
-unicycle mapping room to turn within the 12.5 rad/s wheel limit (0.2 m/s per wheel). One training
-step is one Robotarium iteration; 600 steps are 19.8 s of the Robotarium's clock.
+its speed limit 0.2 m/s. The policy acts every POLICY_PERIOD_LOOPS = 3 iterations of that loop, so its
+step is dt = 3 x 0.033 = 0.099 s: at each policy step the deployed agent integrates the policy's force
+once (v <- (1 - drag) v + dt u / m, |v| <= v_max) and drives the robot with that velocity (mapped to
+the unicycle) for the next 3 iterations, which moves it by dt v, exactly the training step. Mass 1
+kg, |u| <= 1 N, drag per step 0.2475 = b dt / m with b = 2.5 N s/m, the continuous damping of VMAS's
+0.25 at 0.1 s. v_max = 0.15 m/s leaves the unicycle mapping room to turn within the 12.5 rad/s wheel
+limit (0.2 m/s per wheel). An episode of 200 steps is 19.8 s, 600 Robotarium iterations.
+(Training at 0.033 s itself was tried first: three times the steps per episode, and SAC had not
+learned the task after 7000 updates.)
 """
 
 from __future__ import annotations
@@ -24,16 +27,18 @@ from world.scenarios.goal_team import GoalTeamScenario
 from world.scenarios.team_scenario import RobotModel
 
 ROBOTARIUM_DT_S = 0.033
+POLICY_PERIOD_LOOPS = 3
+POLICY_DT_S = POLICY_PERIOD_LOOPS * ROBOTARIUM_DT_S
 ARENA_HALF_EXTENT_M = (1.6, 1.0)
 COLLISION_PENALTY = 5.0
 
 
 class RobotariumNavigation(GoalTeamScenario):
-    robot_model = RobotModel(dt_s=ROBOTARIUM_DT_S, drag_per_step=2.5 * ROBOTARIUM_DT_S, mass_kg=1.0,
+    robot_model = RobotModel(dt_s=POLICY_DT_S, drag_per_step=2.5 * POLICY_DT_S, mass_kg=1.0,
                              max_speed_m_s=0.15, u_range_n=1.0)
     robot_radius_m = 0.11
     r_comm_m = 0.75
-    episode_steps = 600
+    episode_steps = 200
     start_half_extent_m = (1.4, 0.7)
     goal_half_extent_m = (1.4, 0.7)
     start_separation_m = 0.3

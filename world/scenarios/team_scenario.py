@@ -44,11 +44,16 @@ class TeamScenario:
     episode_steps = 400
     """Steps per episode (the time limit: a truncation, never a terminal state)."""
 
+    @property
+    def team(self) -> list[Agent]:
+        """The robots the policy drives (VMAS's policy agents; scripted adversaries are not in it)."""
+        return self.world.policy_agents
+
     def positions(self) -> torch.Tensor:
-        return torch.stack([a.state.pos for a in self.world.agents], dim=1)
+        return torch.stack([a.state.pos for a in self.team], dim=1)
 
     def velocities(self) -> torch.Tensor:
-        return torch.stack([a.state.vel for a in self.world.agents], dim=1)
+        return torch.stack([a.state.vel for a in self.team], dim=1)
 
     def team_state(self) -> torch.Tensor:
         raise NotImplementedError
@@ -66,20 +71,31 @@ class TeamScenario:
     def overlapping_pairs(self) -> torch.Tensor:
         """(B, n, n) bool: robot discs overlap (centres closer than the sum of radii), diagonal False."""
         positions = self.positions()
-        radii = torch.tensor([a.shape.radius for a in self.world.agents], device=positions.device)
+        radii = torch.tensor([a.shape.radius for a in self.team], device=positions.device)
         distance = torch.cdist(positions, positions, compute_mode="donot_use_mm_for_euclid_dist")
         eye = torch.eye(positions.shape[1], dtype=torch.bool, device=positions.device)
         return (distance < radii[:, None] + radii[None, :]) & ~eye
 
     def robot_index(self, agent: Agent) -> int:
-        return self.world.agents.index(agent)
+        return self.team.index(agent)
+
+    def current_team_state(self) -> torch.Tensor:
+        """team_state() computed once per step or reset (VMAS asks for each robot's row separately)."""
+        if getattr(self, "_team_state", None) is None:
+            self._team_state = self.team_state()
+        return self._team_state
 
     # VMAS hooks shared by every scenario -----------------------------------------------------
+    def env_reset_world_at(self, env_index: int | None) -> None:
+        self._team_state = None
+        super().env_reset_world_at(env_index)
+
     def post_step(self) -> None:
+        self._team_state = None
         self.step_rewards = self.team_reward()
 
     def reward(self, agent: Agent) -> torch.Tensor:
         return self.step_rewards[:, self.robot_index(agent)]
 
     def observation(self, agent: Agent) -> torch.Tensor:
-        return self.team_state()[:, self.robot_index(agent)]
+        return self.current_team_state()[:, self.robot_index(agent)]

@@ -1,0 +1,67 @@
+"""Sampling (paper Sec. VI-A): robots gather the values of an unknown field over a grid, each cell once.
+
+VMAS's ``sampling`` scenario: a 40 x 40 grid of 0.05 m cells on [-1, 1]^2 holds the sum of 3
+Gaussians (covariance 0.05 I, random centres), normalised to a maximum of 1; robots of radius
+0.025 m in a bounded world (0.975 m) carry a 12-ray LiDAR (range 0.2 m) that sees other robots.
+r_comm = 0.75 m, 1000 steps per episode (Appendix B).
+
+Robot i's state: there is no goal, so g^i is the arena centre (0, 0); the context c^i is the LiDAR's
+12 ranges, the field's value in the 8 cells around the robot and in its own cell (0 once sampled):
+n_extra = 21.
+
+Reward of every robot per step (shared): the sum of the values of the cells the robots sampled for
+the first time at this step (VMAS's shared reward). A full reset computes the normalisation over
+the grid in one batched evaluation (VMAS loops over the 1600 cells in Python).
+"""
+
+from __future__ import annotations
+
+import torch
+from vmas.scenarios.sampling import Scenario as VmasSampling
+
+from world.scenarios.team_scenario import RobotModel, TeamScenario
+
+NEIGHBOUR_CELLS = ((1, 0), (-1, 0), (0, 1), (0, -1), (-1, -1), (1, -1), (-1, 1), (1, 1))
+
+
+class Sampling(TeamScenario, VmasSampling):
+    robot_model = RobotModel(dt_s=0.1, drag_per_step=0.25, mass_kg=1.0, max_speed_m_s=None, u_range_n=1.0)
+    r_comm_m = 0.75
+    n_extra = 21
+    episode_steps = 1000
+
+    def make_world(self, batch_dim: int, device: torch.device, **kwargs):
+        world = super().make_world(batch_dim, device, **kwargs)
+        self.step_rewards = torch.zeros(batch_dim, len(world.agents), device=device)
+        return world
+
+    def nomrlize_pdf(self, env_index: int | None = None) -> None:  # VMAS's name; batched over the grid
+        if env_index is not None:
+            return super().nomrlize_pdf(env_index)
+        xs = torch.arange(-self.xdim, self.xdim, self.grid_spacing, device=self.world.device)
+        ys = torch.arange(-self.ydim, self.ydim, self.grid_spacing, device=self.world.device)
+        grid = torch.stack(torch.meshgrid(xs, ys, indexing="ij"), dim=-1).reshape(-1, 1, 2)  # (cells, 1, 2)
+        density = sum(g.log_prob(grid.expand(-1, self.world.batch_dim, -1)).exp() for g in self.gaussians)
+        self.max_pdf = density.max(dim=0).values
+
+    def cell_values(self) -> torch.Tensor:
+        """(B, n, 9): unsampled field values in the 8 cells around each robot and in its own cell."""
+        columns = []
+        for agent in self.world.agents:
+            values = []
+            for dx, dy in (*NEIGHBOUR_CELLS, (0, 0)):
+                offset = torch.tensor([dx * self.grid_spacing, dy * self.grid_spacing], device=self.world.device)
+                values.append(self.sample(agent.state.pos + offset, update_sampled_flag=False, norm=self.norm))
+            columns.append(torch.stack(values, dim=-1))
+        return torch.stack(columns, dim=1)
+
+    def team_state(self) -> torch.Tensor:
+        q = self.positions()
+        lidar = torch.stack([a.sensors[0].measure() for a in self.world.agents], dim=1)
+        centre = torch.zeros_like(q)
+        return torch.cat([q, self.velocities() * self.robot_model.mass_kg, centre, lidar, self.cell_values()], dim=-1)
+
+    def team_reward(self) -> torch.Tensor:
+        newly_sampled = torch.stack([self.sample(a.state.pos, update_sampled_flag=True, norm=self.norm)
+                                     for a in self.world.agents], dim=-1)
+        return newly_sampled.sum(dim=-1, keepdim=True).expand(-1, len(self.world.agents)).clone()
