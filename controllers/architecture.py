@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from controllers.config import ConfigError, bounds, choices
+from configuration import ConfigError, bounds, choices
 from controllers.dynamics import PHYSICAL_DIM, POSITION_DIM, VMAS_DRAG, VMAS_DT_S, VMAS_MASS_KG
 
 CONTEXT_BASE_DIM = POSITION_DIM

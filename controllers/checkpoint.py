@@ -26,7 +26,7 @@ import torch
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
 from controllers.attention import AttentionTrunk
-from controllers.config import ConfigError, from_mapping, to_mapping
+from configuration import ConfigError, from_mapping, to_mapping
 from controllers.numpy_runtime import FORMAT_VERSION, META_KEY
 
 WEIGHTS_FILE = "weights.npz"

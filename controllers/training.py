@@ -34,7 +34,7 @@ import torch
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import save_checkpoint
-from controllers.config import ConfigError, from_mapping, to_mapping
+from configuration import ConfigError, from_mapping, to_mapping
 from controllers.evaluation import EvaluationResult, evaluate
 from controllers.replay_buffer import ReplayBuffer, Transitions
 from controllers.sac import SoftActorCritic, UpdateStats

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from controllers.architecture import PolicyArchitecture
-from controllers.config import ConfigError, bounds, choices
+from configuration import ConfigError, bounds, choices
 
 SCENARIO_NAMES = ("navigation", "robotarium_navigation", "reverse_transport", "sampling", "food_collection", "grassland",
                   "adversarial")

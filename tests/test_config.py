@@ -3,7 +3,7 @@
 import pytest
 
 from controllers.architecture import PolicyArchitecture
-from controllers.config import ConfigError, from_mapping, load_toml, to_mapping
+from configuration import ConfigError, from_mapping, load_toml, to_mapping
 
 
 def test_defaults_follow_appendix_a():

@@ -11,7 +11,7 @@ import torch
 
 from agents.cli import main
 from controllers.checkpoint import load_checkpoint
-from controllers.config import ConfigError, from_mapping
+from configuration import ConfigError, from_mapping
 from controllers.training import Trainer
 from controllers.training_config import SCENARIO_NAMES, TrainConfig
 

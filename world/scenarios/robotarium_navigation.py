@@ -14,7 +14,8 @@ once (v <- (1 - drag) v + dt u / m, |v| <= v_max) and drives the robot with that
 the unicycle) for the next 3 iterations, which moves it by dt v, exactly the training step. Mass 1
 kg, |u| <= 1 N, drag per step 0.2475 = b dt / m with b = 2.5 N s/m, the continuous damping of VMAS's
 0.25 at 0.1 s. v_max = 0.15 m/s leaves the unicycle mapping room to turn within the 12.5 rad/s wheel
-limit (0.2 m/s per wheel). An episode of 200 steps is 19.8 s, 600 Robotarium iterations.
+limit (0.2 m/s per wheel). An episode of 300 steps is 29.7 s, 900 Robotarium iterations: time for
+the farthest start-goal pairs (3 m at 0.15 m/s is 20 s) with room to give way.
 (Training at 0.033 s itself was tried first: three times the steps per episode, and SAC had not
 learned the task after 7000 updates.)
 """
@@ -38,7 +39,7 @@ class RobotariumNavigation(GoalTeamScenario):
                              max_speed_m_s=0.15, u_range_n=1.0)
     robot_radius_m = 0.11
     r_comm_m = 0.75
-    episode_steps = 200
+    episode_steps = 300
     start_half_extent_m = (1.4, 0.7)
     goal_half_extent_m = (1.4, 0.7)
     start_separation_m = 0.3

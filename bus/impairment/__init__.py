@@ -1,0 +1,11 @@
+"""The network impairment layer: per directed link, deterministic, models as plug-ins, profiles as TOML.
+
+See :mod:`bus.impairment.layer` for the decision pipeline and :mod:`bus.impairment.profile` for the
+profile files; models live one per file in ``bus/impairment/models`` and are registered in
+``MODELS`` by the name profiles use.
+"""
+
+from bus.impairment.layer import ImpairmentLayer, LinkDecision, MessageHistory
+from bus.impairment.profile import MODELS, ImpairmentProfile, load_profile
+
+__all__ = ["MODELS", "ImpairmentLayer", "ImpairmentProfile", "LinkDecision", "MessageHistory", "load_profile"]

@@ -1,0 +1,90 @@
+"""Impairment profiles: TOML files naming models and their parameters, applied in file order.
+
+    name = "paper"
+    description = "..."
+    [[model]]
+    kind = "bernoulli_loss"      # a key of MODELS
+    probability = 0.1
+
+Built-in profiles are ``bus/profiles/<name>.toml`` (perfect, paper, heavy, bursty, ...); anything
+else is read as a path. A malformed profile raises ConfigError naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from bus.impairment.model import ImpairmentModel
+from bus.impairment.models.bernoulli_loss import BernoulliLoss
+from bus.impairment.models.delay import TickDelay
+from bus.impairment.models.distance_loss import DistanceLoss
+from bus.impairment.models.gaussian_disturbance import GaussianDisturbance
+from bus.impairment.models.gilbert_elliott import GilbertElliottLoss
+from bus.impairment.models.latency import Latency
+from configuration import ConfigError, from_mapping, to_mapping
+
+MODELS: dict[str, type] = {
+    "bernoulli_loss": BernoulliLoss,
+    "gilbert_elliott": GilbertElliottLoss,
+    "distance_loss": DistanceLoss,
+    "delay": TickDelay,
+    "gaussian_disturbance": GaussianDisturbance,
+    "latency": Latency,
+}
+PROFILE_DIR = Path(__file__).resolve().parents[1] / "profiles"
+
+
+@dataclass(frozen=True)
+class ImpairmentProfile:
+    name: str
+    description: str
+    models: tuple[tuple[str, ImpairmentModel], ...]
+
+    @property
+    def max_delay_ticks(self) -> int:
+        return max((model.max_delay_ticks for _, model in self.models), default=0)
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "description": self.description,
+                "model": [{"kind": kind, **to_mapping(model)} for kind, model in self.models]}
+
+
+def builtin_profiles() -> list[str]:
+    return sorted(p.stem for p in PROFILE_DIR.glob("*.toml"))
+
+
+def profile_from_mapping(data: dict, source: str) -> ImpairmentProfile:
+    unknown = sorted(set(data) - {"name", "description", "model"})
+    if unknown:
+        raise ConfigError(f"{source}: {unknown[0]}: unknown key (allowed keys: description, model, name)")
+    models = []
+    for index, table in enumerate(data.get("model", [])):
+        key = f"{source}: model[{index}]"
+        if not isinstance(table, dict) or "kind" not in table:
+            raise ConfigError(f"{key}.kind: every [[model]] needs a kind, one of {', '.join(sorted(MODELS))}")
+        kind = table["kind"]
+        if kind not in MODELS:
+            raise ConfigError(f"{key}.kind: {kind!r} is not one of {', '.join(sorted(MODELS))}")
+        parameters = {k: v for k, v in table.items() if k != "kind"}
+        models.append((kind, from_mapping(MODELS[kind], parameters, prefix=f"{key}.")))
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise ConfigError(f"{source}: name: expected a string, got {name!r}")
+    return ImpairmentProfile(name=name, description=str(data.get("description", "")), models=tuple(models))
+
+
+def load_profile(name_or_path: str | Path) -> ImpairmentProfile:
+    """A built-in profile by name, or a TOML file by path."""
+    path = PROFILE_DIR / f"{name_or_path}.toml"
+    if not path.is_file():
+        path = Path(name_or_path)
+    if not path.is_file():
+        raise ConfigError(f"profile: {name_or_path!r} is neither a built-in profile ({', '.join(builtin_profiles())}) "
+                          f"nor a file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: not valid TOML: {error}") from error
+    return profile_from_mapping(data, str(path))

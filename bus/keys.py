@@ -1,0 +1,83 @@
+"""Every key expression of a run, in one place.
+
+    phmarl/<run>/world/tick           world -> all: tick index, time, poses, velocities, goals, alive
+    phmarl/<run>/robot/<i>/r1         robot i, round 1: its state x^i
+    phmarl/<run>/robot/<i>/r2         robot i, round 2: {dH^i/dx^j, Z^R_ij, Z^J_ij} for each neighbour j
+    phmarl/<run>/robot/<i>/r3         robot i, round 3: dH/dx^i
+    phmarl/<run>/robot/<i>/cmd        robot i -> world: unicycle command (v, w) for a tick
+    phmarl/<run>/net/links            impairment decisions (link reports)
+    phmarl/<run>/alive/<role>/<i>     liveliness tokens (role: world, robot, recorder)
+
+A run name is the namespace: two experiments with different run names on one machine never hear
+each other. Run names are restricted to [A-Za-z0-9_-] so that they cannot widen an expression.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+ROOT = "phmarl"
+ROUNDS = (1, 2, 3)
+RUN_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+def check_run_name(run: str) -> str:
+    if not RUN_NAME.match(run):
+        raise ValueError(f"run: {run!r} must be 1-64 characters of A-Z, a-z, 0-9, '_' or '-'")
+    return run
+
+
+@dataclass(frozen=True)
+class RunKeys:
+    run: str
+
+    def __post_init__(self) -> None:
+        check_run_name(self.run)
+
+    @property
+    def prefix(self) -> str:
+        return f"{ROOT}/{self.run}"
+
+    @property
+    def everything(self) -> str:
+        return f"{self.prefix}/**"
+
+    @property
+    def world_tick(self) -> str:
+        return f"{self.prefix}/world/tick"
+
+    def robot_round(self, robot: int, round_index: int) -> str:
+        if round_index not in ROUNDS:
+            raise ValueError(f"round must be one of {ROUNDS}, got {round_index}")
+        return f"{self.prefix}/robot/{int(robot)}/r{round_index}"
+
+    def all_robots_round(self, round_index: int) -> str:
+        if round_index not in ROUNDS:
+            raise ValueError(f"round must be one of {ROUNDS}, got {round_index}")
+        return f"{self.prefix}/robot/*/r{round_index}"
+
+    def command(self, robot: int) -> str:
+        return f"{self.prefix}/robot/{int(robot)}/cmd"
+
+    @property
+    def all_commands(self) -> str:
+        return f"{self.prefix}/robot/*/cmd"
+
+    @property
+    def links(self) -> str:
+        return f"{self.prefix}/net/links"
+
+    def liveliness(self, role: str, index: int = 0) -> str:
+        if role not in ("world", "robot", "recorder"):
+            raise ValueError(f"liveliness role must be world, robot or recorder, got {role!r}")
+        return f"{self.prefix}/alive/{role}/{int(index)}"
+
+    def all_liveliness(self, role: str = "*") -> str:
+        return f"{self.prefix}/alive/{role}/*"
+
+
+def robot_of(key: str) -> int | None:
+    """The robot index in a robot key (``.../robot/<i>/...``), or None."""
+    match = re.search(r"/robot/(\d+)/", key)
+    return int(match.group(1)) if match else None

@@ -1,0 +1,66 @@
+"""Reading a run's MCAP recording back: raw samples, and the run's messages as arrays.
+
+Works on complete files and on files whose recorder was killed: the reader goes through the file
+linearly without its index (which a killed recorder never wrote) and keeps every complete chunk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mcap.reader import NonSeekingReader
+
+from bus import codec
+from bus.recorder import RAW_ENCODING
+
+
+@dataclass
+class Recording:
+    samples: list[tuple[int, str, bytes]] = field(default_factory=list)
+    """(log time ns, key, bytes) of every recorded bus sample, in file order."""
+    scene_messages: int = 0
+    truncated: bool = False
+    """The file ended inside a record (its recorder was killed)."""
+
+    def messages(self, expected_run: int | None = None) -> list[tuple[str, codec.Message]]:
+        """Decoded samples, skipping what does not decode (foreign or malformed)."""
+        decoded = []
+        for _, key, payload in self.samples:
+            try:
+                decoded.append((key, codec.decode(payload, expected_run=expected_run)))
+            except codec.CodecError:
+                continue
+        return decoded
+
+    def ticks(self, expected_run: int | None = None) -> dict[str, np.ndarray]:
+        """World ticks as arrays: tick (T,), time_s (T,), poses (T, n, 3), goals (T, n, 2), alive (T, n)."""
+        ticks = [m for _, m in self.messages(expected_run) if isinstance(m, codec.WorldTick)]
+        return {"tick": np.array([t.tick for t in ticks]), "time_s": np.array([t.time_s for t in ticks]),
+                "poses": np.array([t.poses for t in ticks]), "goals": np.array([t.goals for t in ticks]),
+                "alive": np.array([t.alive for t in ticks])}
+
+    def link_decisions(self, expected_run: int | None = None) -> np.ndarray:
+        """Every reported link decision, with its tick: fields tick, sender, receiver, round, fate, delay."""
+        rows = []
+        for _, message in self.messages(expected_run):
+            if isinstance(message, codec.LinkReport):
+                for d in message.decisions:
+                    rows.append((message.tick, d["sender"], d["receiver"], d["round"], d["fate"], d["delay"]))
+        dtype = [("tick", "<u4"), ("sender", "<u2"), ("receiver", "<u2"), ("round", "u1"), ("fate", "u1"), ("delay", "<u2")]
+        return np.array(rows, dtype=dtype)
+
+
+def read_recording(path: str | Path) -> Recording:
+    recording = Recording()
+    with open(path, "rb") as stream:
+        try:
+            for _, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+                if channel.message_encoding == RAW_ENCODING:
+                    recording.samples.append((message.log_time, channel.topic, message.data))
+                else:
+                    recording.scene_messages += 1
+        except Exception:  # the mcap reader's own errors for a file cut inside a record  # noqa: BLE001
+            recording.truncated = True
+    return recording

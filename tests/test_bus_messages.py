@@ -1,0 +1,104 @@
+"""Real Zenoh sessions between real processes: every message type round-trips; bad samples are counted."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bus import codec
+from bus.inbox import Inbox, slot_of
+from bus.keys import RunKeys
+from bus.session import BusConfig, free_tcp_endpoint, open_session, router_config
+from configuration import ConfigError
+from tests.bus_peer import sample_messages
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_peer(*arguments: str, timeout: float = 30) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "tests.bus_peer", *arguments], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout, check=True)
+
+
+def same(a: codec.Message, b: codec.Message) -> bool:
+    if type(a) is not type(b):
+        return False
+    for name, value in vars(a).items():
+        other = getattr(b, name)
+        if isinstance(value, dict):
+            if value.keys() != other.keys() or not all(np.array_equal(value[k], other[k]) for k in value):
+                return False
+        elif isinstance(value, np.ndarray):
+            if not np.array_equal(value, other):
+                return False
+        elif value != other:
+            return False
+    return True
+
+
+@pytest.fixture
+def router():
+    endpoint = free_tcp_endpoint()
+    with open_session(router_config(endpoint)) as session:
+        yield endpoint, session
+
+
+def test_every_message_type_round_trips_between_processes(router):
+    endpoint, session = router
+    run = "roundtrip"
+    inbox = Inbox(session, [RunKeys(run).everything], run)
+    run_peer("publish", endpoint, run)
+    expected = sample_messages(run)
+    assert inbox.wait_for(lambda messages: len(messages) >= len(expected), timeout_s=5)
+    for _, message in expected:
+        received = inbox.get(slot_of(message))
+        assert received is not None and same(received, message), type(message).__name__
+    inbox.close()
+
+
+def test_garbage_and_foreign_messages_are_counted_and_dropped(router):
+    endpoint, session = router
+    run = "dropcount"
+    inbox = Inbox(session, [RunKeys(run).everything], run)
+    run_peer("publish", endpoint, run)
+    assert inbox.wait_for(lambda messages: len(messages) >= 6, timeout_s=5)
+    assert inbox.drops == {"undecodable": 1, "foreign_run": 1}
+    assert inbox.received == 6
+    inbox.close()
+
+
+def test_another_run_on_the_same_router_is_not_heard(router):
+    endpoint, session = router
+    inbox = Inbox(session, [RunKeys("listener").everything], "listener")
+    run_peer("publish", endpoint, "talker")
+    time.sleep(0.3)
+    assert inbox.received == 0 and sum(inbox.drops.values()) == 0
+    inbox.close()
+
+
+def test_default_session_listens_on_loopback_without_multicast():
+    config = BusConfig()
+    assert config.listen == ("tcp/127.0.0.1:0",) and config.multicast_scouting is False
+
+
+def test_client_without_endpoint_is_a_config_error():
+    from configuration import from_mapping
+
+    with pytest.raises(ConfigError, match="connect"):
+        from_mapping(BusConfig, {"mode": "client", "listen": []})
+
+
+def test_codec_refuses_a_message_of_another_run():
+    message = codec.Command(codec.run_id("a"), 1, 0, 0.1, 0.2)
+    with pytest.raises(codec.CodecError, match="another run"):
+        codec.decode(codec.encode(message), expected_run=codec.run_id("b"))
+
+
+def test_codec_refuses_non_finite_payloads():
+    with pytest.raises(codec.CodecError, match="non-finite"):
+        codec.encode(codec.RoundMessage(1, 1, 1, 0, {codec.EVERYONE: np.array([np.nan])}))

@@ -1,0 +1,153 @@
+"""The impairment layer: deterministic decisions, the paper profile's statistics, the models, the history."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bus.impairment import ImpairmentLayer, MessageHistory, load_profile
+from bus.impairment.models.distance_loss import DistanceLoss
+from bus.impairment.profile import profile_from_mapping
+from configuration import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+LINK_TICKS = 10_000
+
+
+def paper_decisions(seed: int = 3):
+    layer = ImpairmentLayer(load_profile("paper"), seed, r_comm_m=0.75)
+    return [layer.decide(tick, 1 + tick % 3, 0, 1, 0.3) for tick in range(LINK_TICKS)]
+
+
+def decisions_in_a_process(seed: int, order: str) -> dict:
+    result = subprocess.run([sys.executable, "-m", "tests.bus_peer", "decide", "paper", str(seed), order], cwd=ROOT,
+                            capture_output=True, text=True, timeout=60, check=True)
+    return json.loads(result.stdout)
+
+
+def test_two_processes_with_the_same_seed_decide_identically_in_any_order():
+    forwards, backwards = decisions_in_a_process(11, "forwards"), decisions_in_a_process(11, "backwards")
+    assert forwards == backwards
+    assert Counter(v[0] for v in forwards.values())["dropped"] > 0
+
+
+def test_another_seed_decides_differently():
+    assert decisions_in_a_process(11, "forwards") != decisions_in_a_process(12, "forwards")
+
+
+def test_paper_loss_rate_is_one_in_ten():
+    fates = Counter(d.fate for d in paper_decisions())
+    assert abs(fates["dropped"] / LINK_TICKS - 0.1) <= 0.01
+
+
+def test_paper_delays_are_uniform_on_one_to_ten_ticks():
+    delays = [d.delay_ticks for d in paper_decisions() if d.delay_ticks]
+    assert abs(len(delays) / LINK_TICKS - 0.1) <= 0.015
+    counts = np.bincount(delays, minlength=11)[1:]
+    assert counts.sum() == len(delays) and (counts > 0).all()
+    expected = len(delays) / 10
+    chi_square = float(((counts - expected) ** 2 / expected).sum())
+    assert chi_square < 21.67  # 99th percentile of chi-square with 9 degrees of freedom
+
+
+def test_paper_disturbance_has_variance_0_05():
+    layer = ImpairmentLayer(load_profile("paper"), 5, r_comm_m=0.75)
+    history = MessageHistory(layer.max_delay_ticks)
+    noise = []
+    for tick in range(LINK_TICKS):
+        decision = layer.decide(tick, 1, 0, 1, 0.3)
+        payload = np.zeros(6)
+        used = layer.apply(decision, payload, history)
+        if decision.fate == "disturbed":
+            noise.append(used)
+    noise = np.concatenate(noise)
+    assert abs(len(noise) / 6 / LINK_TICKS - 0.1 * 0.9 * 0.9) <= 0.01
+    assert abs(noise.var() - 0.05) <= 0.005 and abs(noise.mean()) <= 0.01
+
+
+def test_delayed_link_delivers_the_message_from_k_ticks_earlier():
+    layer = ImpairmentLayer(load_profile("paper"), 2, r_comm_m=0.75)
+    history = MessageHistory(layer.max_delay_ticks)
+    seen = 0
+    for tick in range(400):
+        decision = layer.decide(tick, 3, 2, 0, 0.2)
+        used = layer.apply(decision, np.full(4, float(tick)), history)
+        if decision.fate == "delayed":
+            assert used.tolist() == [float(tick - decision.delay_ticks)] * 4
+            seen += 1
+    assert seen > 10
+
+
+def test_delay_beyond_the_history_becomes_a_drop_and_says_why():
+    layer = ImpairmentLayer(load_profile("paper"), 2, r_comm_m=0.75)
+    history = MessageHistory(layer.max_delay_ticks)
+    decision = next(d for d in (layer.decide(t, 1, 0, 1, 0.1) for t in range(10, 500)) if d.fate == "delayed")
+    assert layer.apply(decision, np.zeros(6), history) is None
+    assert decision.fate == "dropped" and "delayed_message_not_in_history" in decision.reasons
+
+
+def test_links_at_or_beyond_r_comm_do_not_exist():
+    layer = ImpairmentLayer(load_profile("perfect"), 0, r_comm_m=0.75)
+    assert layer.decide(0, 1, 0, 1, 0.75).fate == "out_of_range"
+    assert layer.decide(0, 1, 0, 1, 0.7499).fate == "delivered"
+
+
+def test_gilbert_elliott_losses_come_in_bursts():
+    profile = profile_from_mapping({"model": [{"kind": "gilbert_elliott", "p_good_to_bad": 0.05, "p_bad_to_good": 0.25,
+                                               "loss_good": 0.0, "loss_bad": 1.0}]}, "bursty")
+    layer = ImpairmentLayer(profile, 9, r_comm_m=1.0)
+    lost = np.array([layer.decide(t, 1, 0, 1, 0.1).fate == "dropped" for t in range(LINK_TICKS)])
+    # stationary loss p_gb / (p_gb + p_bg) = 1/6; mean burst 1 / p_bg = 4 ticks
+    assert abs(lost.mean() - 1 / 6) < 0.03
+    bursts = np.diff(np.flatnonzero(np.diff(np.r_[0, lost.astype(int), 0])))[::2]
+    assert 3.0 < bursts.mean() < 5.0
+
+
+def test_gilbert_elliott_state_does_not_depend_on_which_ticks_were_asked():
+    profile = profile_from_mapping({"model": [{"kind": "gilbert_elliott", "loss_bad": 1.0}]}, "bursty")
+    every = ImpairmentLayer(profile, 4, r_comm_m=1.0)
+    sparse = ImpairmentLayer(profile_from_mapping({"model": [{"kind": "gilbert_elliott", "loss_bad": 1.0}]}, "b"), 4, 1.0)
+    all_fates = [every.decide(t, 1, 0, 1, 0.1).fate for t in range(300)]
+    assert [sparse.decide(t, 1, 0, 1, 0.1).fate for t in range(0, 300, 7)] == all_fates[::7]
+
+
+def test_distance_loss_grows_towards_r_comm():
+    model = DistanceLoss(max_probability=0.4, exponent=2.0)
+    assert model.probability(0.0, 1.0) == 0.0
+    assert model.probability(0.5, 1.0) == pytest.approx(0.1)
+    assert model.probability(1.0, 1.0) == pytest.approx(0.4)
+
+
+def test_latency_is_mean_plus_half_normal_jitter():
+    profile = profile_from_mapping({"model": [{"kind": "latency", "mean_ms": 10.0, "jitter_ms": 3.0}]}, "latency")
+    layer = ImpairmentLayer(profile, 1, r_comm_m=1.0)
+    latency = np.array([layer.decide(t, 1, 0, 1, 0.1).latency_ms for t in range(LINK_TICKS)])
+    assert latency.min() >= 10.0
+    assert abs(latency.mean() - (10.0 + 3.0 * math.sqrt(2 / math.pi))) < 0.1
+
+
+def test_built_in_profiles_load():
+    assert [kind for kind, _ in load_profile("paper").models] == ["bernoulli_loss", "delay", "gaussian_disturbance"]
+    assert load_profile("perfect").models == ()
+    assert load_profile("heavy").max_delay_ticks == 20
+
+
+def test_a_bad_profile_names_the_key(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text('[[model]]\nkind = "delay"\nprobability = 1.5\n')
+    with pytest.raises(ConfigError, match=r"model\[0\]\.probability"):
+        load_profile(path)
+
+
+def test_an_unknown_model_names_the_allowed_ones(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text('[[model]]\nkind = "wormhole"\n')
+    with pytest.raises(ConfigError, match="bernoulli_loss"):
+        load_profile(path)

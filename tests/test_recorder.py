@@ -1,0 +1,96 @@
+"""The MCAP recorder as a real process: what it writes, and what survives SIGKILL."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from bus import codec
+from bus.keys import RunKeys
+from bus.recording import read_recording
+from bus.session import declare_publisher, free_tcp_endpoint, open_session, router_config
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = "recorded"
+
+
+def tick_message(tick: int) -> bytes:
+    poses = np.array([[0.01 * tick, 0.0, 0.0], [-0.5, 0.2, 1.0]])
+    return codec.encode(codec.WorldTick(codec.run_id(RUN), tick, 0.033 * tick, poses, np.zeros((2, 2)),
+                                        np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([True, True])))
+
+
+def start_recorder(endpoint: str, out: Path) -> subprocess.Popen:
+    ready = out.with_suffix(".ready")
+    process = subprocess.Popen([sys.executable, "-m", "bus.recorder", "--run", RUN, "--connect", endpoint,
+                                "--out", str(out), "--ready-file", str(ready)], cwd=ROOT,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 20
+    while not ready.exists():
+        if process.poll() is not None or time.monotonic() > deadline:
+            raise AssertionError(f"recorder did not start: {process.communicate()}")
+        time.sleep(0.02)
+    return process
+
+
+def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple[int, float]]:
+    publisher = declare_publisher(session, RunKeys(RUN).world_tick)
+    links = declare_publisher(session, RunKeys(RUN).links)
+    sent, tick, started = [], 0, time.monotonic()
+    while time.monotonic() - started < seconds:
+        publisher.put(tick_message(tick))
+        if tick % 10 == 0:
+            links.put(codec.encode(codec.LinkReport(codec.run_id(RUN), tick, np.array(
+                [(0, 1, 1, 0, 0), (1, 0, 1, 1, 0)], dtype=codec.LINK_DECISION))))
+        sent.append((tick, time.monotonic()))
+        tick += 1
+        time.sleep(1 / rate_hz)
+    return sent
+
+
+@pytest.fixture
+def router():
+    endpoint = free_tcp_endpoint()
+    with open_session(router_config(endpoint)) as session:
+        yield endpoint, session
+
+
+def test_recorder_killed_with_sigkill_leaves_every_chunk_but_the_last_second(router, tmp_path):
+    endpoint, session = router
+    out = tmp_path / "run.mcap"
+    recorder = start_recorder(endpoint, out)
+    sent = publish_ticks(session, seconds=2.5)
+    killed_at = time.monotonic()
+    recorder.send_signal(signal.SIGKILL)
+    recorder.wait(timeout=10)
+    recording = read_recording(out)
+    ticks = recording.ticks(codec.run_id(RUN))["tick"]
+    older_than_a_second = [tick for tick, at in sent if at < killed_at - 1.2]
+    assert len(ticks) >= len(older_than_a_second)
+    assert ticks.tolist() == list(range(len(ticks)))  # in order, none missing before the cut
+
+
+def test_recorder_stopped_with_sigterm_writes_an_indexed_file_with_every_sample(router, tmp_path):
+    endpoint, session = router
+    out = tmp_path / "run.mcap"
+    recorder = start_recorder(endpoint, out)
+    sent = publish_ticks(session, seconds=0.5)
+    time.sleep(0.3)
+    recorder.send_signal(signal.SIGTERM)
+    recorder.wait(timeout=10)
+    with out.open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and "/scene/robots" in {c.topic for c in summary.channels.values()}
+    recording = read_recording(out)
+    assert not recording.truncated
+    assert recording.ticks()["tick"].tolist() == [tick for tick, _ in sent]
+    decisions = recording.link_decisions()
+    assert len(decisions) == 2 * len(range(0, len(sent), 10))
+    assert recording.scene_messages >= len(sent)
