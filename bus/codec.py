@@ -16,6 +16,7 @@ BLAKE2b of the run name (``run_id``), so a receiver drops messages of other runs
   round 3 dH/dx^i (the layouts are the policy's, see controllers/three_rounds.py).
 - LINKS (impairment reports): ``count`` decisions of sender u16, receiver u16, round u8, fate u8
   (FATES), delay u16 (ticks).
+- REPORT (world or launcher): a JSON object in UTF-8 (accounting, final reports).
 
 ``decode`` raises :class:`CodecError`, and only that, for anything that is not a well-formed message
 (wrong magic, version, kind, lengths, non-finite floats, duplicate receivers, another run).
@@ -24,6 +25,7 @@ BLAKE2b of the run name (``run_id``), so a receiver drops messages of other runs
 from __future__ import annotations
 
 import hashlib
+import json
 import struct
 from dataclasses import dataclass
 
@@ -37,7 +39,8 @@ EVERYONE = 0xFFFF
 MAX_ROBOTS = 1024
 MAX_FLOATS = 4096
 
-KIND_TICK, KIND_COMMAND, KIND_ROUND, KIND_LINKS = 1, 2, 3, 4
+KIND_TICK, KIND_COMMAND, KIND_ROUND, KIND_LINKS, KIND_REPORT = 1, 2, 3, 4, 5
+MAX_REPORT_BYTES = 1 << 20
 FATES = {0: "delivered", 1: "dropped", 2: "disturbed", 3: "delayed", 4: "delayed_disturbed", 5: "out_of_range"}
 FATE_CODES = {name: code for code, name in FATES.items()}
 LINK_DECISION = np.dtype([("sender", "<u2"), ("receiver", "<u2"), ("round", "u1"), ("fate", "u1"), ("delay", "<u2")])
@@ -89,7 +92,15 @@ class LinkReport:
     decisions: np.ndarray  # LINK_DECISION records
 
 
-Message = WorldTick | Command | RoundMessage | LinkReport
+@dataclass
+class Report:
+    run_id: int
+    tick: int
+    sender: int
+    content: dict
+
+
+Message = WorldTick | Command | RoundMessage | LinkReport | Report
 
 
 def _header(kind: int, round_index: int, sender: int, run: int, tick: int, count: int) -> bytes:
@@ -133,6 +144,11 @@ def encode(message: Message) -> bytes:
     if isinstance(message, LinkReport):
         decisions = np.ascontiguousarray(message.decisions, dtype=LINK_DECISION)
         return _header(KIND_LINKS, 0, WORLD_SENDER, message.run_id, message.tick, len(decisions)) + decisions.tobytes()
+    if isinstance(message, Report):
+        body = json.dumps(message.content, allow_nan=False).encode()
+        if len(body) > MAX_REPORT_BYTES:
+            raise CodecError(f"report of {len(body)} bytes, at most {MAX_REPORT_BYTES}")
+        return _header(KIND_REPORT, 0, message.sender, message.run_id, message.tick, 1) + body
     raise CodecError(f"cannot encode {type(message).__name__}")
 
 
@@ -197,7 +213,21 @@ def decode(data: bytes, expected_run: int | None = None) -> Message:
         if not np.isin(decisions["fate"], list(FATES)).all() or not np.isin(decisions["round"], (1, 2, 3)).all():
             raise CodecError("link report: unknown fate or round")
         return LinkReport(run_id=run, tick=tick, decisions=decisions)
+    if kind == KIND_REPORT:
+        if count != 1 or round_index != 0 or len(body) > MAX_REPORT_BYTES:
+            raise CodecError("report: malformed header or too long")
+        try:
+            content = json.loads(bytes(body).decode("utf-8"), parse_constant=_refuse_constant)
+        except (UnicodeDecodeError, ValueError, RecursionError) as error:
+            raise CodecError(f"report: not a JSON object: {error}") from None
+        if not isinstance(content, dict):
+            raise CodecError("report: not a JSON object")
+        return Report(run_id=run, tick=tick, sender=sender, content=content)
     raise CodecError(f"unknown message kind {kind}")
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not allowed")
 
 
 def _length(body: memoryview, expected: int, what: str) -> None:

@@ -28,6 +28,8 @@ def slot_of(message: codec.Message) -> Slot:
         return ("command", message.tick, 0, message.robot)
     if isinstance(message, codec.RoundMessage):
         return ("round", message.tick, message.round, message.sender)
+    if isinstance(message, codec.Report):
+        return ("report", message.tick, 0, message.sender)
     return ("links", message.tick, 0, codec.WORLD_SENDER)
 
 

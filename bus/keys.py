@@ -1,6 +1,7 @@
 """Every key expression of a run, in one place.
 
     phmarl/<run>/world/tick           world -> all: tick index, time, poses, velocities, goals, alive
+    phmarl/<run>/world/report         world -> all: accounting (each tick) and the final report
     phmarl/<run>/robot/<i>/r1         robot i, round 1: its state x^i
     phmarl/<run>/robot/<i>/r2         robot i, round 2: {dH^i/dx^j, Z^R_ij, Z^J_ij} for each neighbour j
     phmarl/<run>/robot/<i>/r3         robot i, round 3: dH/dx^i
@@ -46,6 +47,10 @@ class RunKeys:
     @property
     def world_tick(self) -> str:
         return f"{self.prefix}/world/tick"
+
+    @property
+    def world_report(self) -> str:
+        return f"{self.prefix}/world/report"
 
     def robot_round(self, robot: int, round_index: int) -> str:
         if round_index not in ROUNDS:

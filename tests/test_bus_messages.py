@@ -66,9 +66,10 @@ def test_garbage_and_foreign_messages_are_counted_and_dropped(router):
     run = "dropcount"
     inbox = Inbox(session, [RunKeys(run).everything], run)
     run_peer("publish", endpoint, run)
-    assert inbox.wait_for(lambda messages: len(messages) >= 6, timeout_s=5)
+    count = len(sample_messages(run))
+    assert inbox.wait_for(lambda messages: len(messages) >= count, timeout_s=5)
     assert inbox.drops == {"undecodable": 1, "foreign_run": 1}
-    assert inbox.received == 6
+    assert inbox.received == count
     inbox.close()
 
 

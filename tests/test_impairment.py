@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus.impairment import ImpairmentLayer, MessageHistory, load_profile
+from bus import codec
+from bus.impairment import ImpairmentLayer, MessageHistory, link_report, load_profile
 from bus.impairment.models.distance_loss import DistanceLoss
 from bus.impairment.profile import profile_from_mapping
 from configuration import ConfigError
@@ -151,3 +152,12 @@ def test_an_unknown_model_names_the_allowed_ones(tmp_path):
     path.write_text('[[model]]\nkind = "wormhole"\n')
     with pytest.raises(ConfigError, match="bernoulli_loss"):
         load_profile(path)
+
+
+def test_every_decision_goes_into_the_tick_report():
+    layer = ImpairmentLayer(load_profile("paper"), 8, r_comm_m=0.75)
+    decisions = [layer.decide(4, r, s, q, 0.5) for r in (1, 2, 3) for s in range(3) for q in range(3) if s != q]
+    report = codec.decode(codec.encode(link_report("run", 4, decisions)))
+    assert len(report.decisions) == len(decisions)
+    assert [codec.FATES[int(f)] for f in report.decisions["fate"]] == [d.fate for d in decisions]
+    assert report.decisions["delay"].tolist() == [d.delay_ticks for d in decisions]

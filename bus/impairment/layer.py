@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bus import codec
 from bus.impairment.counter_rng import normals
 from bus.impairment.model import Draws, Link, LinkEffect
 from bus.impairment.profile import ImpairmentProfile
@@ -112,3 +113,10 @@ class ImpairmentLayer:
                             used.size)
             used = used + decision.noise_std * noise.reshape(used.shape)
         return used
+
+
+def link_report(run: str, tick: int, decisions: list[LinkDecision]) -> codec.LinkReport:
+    """The bus message that reports ``decisions`` (each link's fate and delay) for one tick."""
+    records = np.array([(d.sender, d.receiver, d.round, codec.FATE_CODES[d.fate], d.delay_ticks) for d in decisions],
+                       dtype=codec.LINK_DECISION)
+    return codec.LinkReport(run_id=codec.run_id(run), tick=tick, decisions=records)

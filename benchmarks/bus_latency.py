@@ -1,0 +1,176 @@
+"""Bus latency on loopback with real processes (issue: the Zenoh bus).
+
+Prints, with the machine it ran on:
+- one-way latency of a policy message (round 2 to one neighbour, 24 floats): half the round trip of
+  a ping-pong between two processes, median and p99;
+- the time for every agent to complete the three rounds of one tick, for 4 and 16 agent processes
+  that all hear each other (the worst case: |N| = n): from the world's tick message to the last
+  agent's command, median and p99 over the ticks. Target: 16 agents under 5 ms median.
+
+Agents are client sessions of one router (a Python session in router mode), as in the co-simulation.
+Usage: python benchmarks/bus_latency.py [--ticks 200] [--pings 500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.machine import describe_machine  # noqa: E402
+from bus import codec  # noqa: E402
+from bus.inbox import Inbox  # noqa: E402
+from bus.keys import RunKeys  # noqa: E402
+from bus.session import client_config, declare_publisher, free_tcp_endpoint, open_session, router_config  # noqa: E402
+
+RUN = "bench"
+ROUND_SIZES = {1: 6, 2: 24, 3: 4}
+
+
+def agent(endpoint: str, robot: int, n: int) -> None:
+    """One agent process: on each tick, the three rounds with every other agent, then a command."""
+    keys, rid = RunKeys(RUN), codec.run_id(RUN)
+    with open_session(client_config(endpoint)) as session:
+        inbox = Inbox(session, [keys.world_tick, *(keys.all_robots_round(r) for r in (1, 2, 3))], RUN)
+        publishers = {r: declare_publisher(session, keys.robot_round(robot, r)) for r in (1, 2, 3)}
+        command = declare_publisher(session, keys.command(robot))
+        token = session.liveliness().declare_token(keys.liveliness("robot", robot))
+        others = [j for j in range(n) if j != robot]
+        tick = 0
+        while True:
+            if not inbox.wait_for(lambda m: ("tick", tick, 0, codec.WORLD_SENDER) in m, timeout_s=30):
+                break
+            world = inbox.take(("tick", tick, 0, codec.WORLD_SENDER))
+            if world.time_s < 0:
+                break
+            for r in (1, 2, 3):
+                entries = ({j: np.full(ROUND_SIZES[2], float(robot)) for j in others} if r == 2
+                           else {codec.EVERYONE: np.full(ROUND_SIZES[r], float(robot))})
+                publishers[r].put(codec.encode(codec.RoundMessage(rid, tick, r, robot, entries)))
+                inbox.wait_for(lambda m: all(("round", tick, r, j) in m for j in others), timeout_s=5)
+            command.put(codec.encode(codec.Command(rid, tick, robot, 0.0, 0.0)))
+            inbox.forget_before(tick + 1)
+            tick += 1
+        token.undeclare()
+        inbox.close()
+
+
+def pong(endpoint: str) -> None:
+    keys = RunKeys(RUN)
+    with open_session(client_config(endpoint)) as session:
+        reply = declare_publisher(session, keys.robot_round(1, 2))
+        done = []
+
+        def on_ping(sample):
+            data = sample.payload.to_bytes()
+            if data == b"stop":
+                done.append(True)
+            else:
+                reply.put(data)
+
+        session.declare_subscriber(keys.robot_round(0, 2), on_ping)
+        token = session.liveliness().declare_token(keys.liveliness("robot", 1))
+        while not done:
+            time.sleep(0.01)
+        token.undeclare()
+
+
+def spawn(*arguments: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, __file__, *arguments])
+
+
+def wait_alive(session, keys: RunKeys, count: int, timeout_s: float = 60) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if len(list(session.liveliness().get(keys.all_liveliness("robot")))) >= count:
+            return
+        time.sleep(0.05)
+    raise RuntimeError(f"only some of {count} agent processes came up")
+
+
+def one_way_latency(endpoint: str, session, pings: int) -> list[float]:
+    import queue
+
+    keys, rid = RunKeys(RUN), codec.run_id(RUN)
+    process = spawn("pong", endpoint)
+    wait_alive(session, keys, 1)
+    replies: queue.Queue = queue.Queue()
+    subscriber = session.declare_subscriber(keys.robot_round(1, 2), lambda s: replies.put(time.perf_counter()))
+    publisher = declare_publisher(session, keys.robot_round(0, 2))
+    message = codec.encode(codec.RoundMessage(rid, 0, 2, 0, {1: np.zeros(ROUND_SIZES[2])}))
+    while not publisher.matching_status.matching:
+        time.sleep(0.01)
+    samples = []
+    for k in range(pings + 20):
+        sent = time.perf_counter()
+        publisher.put(message)
+        arrived = replies.get(timeout=5)
+        if k >= 20:
+            samples.append((arrived - sent) / 2)
+    publisher.put(b"stop")
+    process.wait(timeout=10)
+    subscriber.undeclare()
+    return samples
+
+
+def three_rounds(endpoint: str, session, n: int, ticks: int) -> list[float]:
+    keys, rid = RunKeys(RUN), codec.run_id(RUN)
+    processes = [spawn("agent", endpoint, str(i), str(n)) for i in range(n)]
+    wait_alive(session, keys, n)
+    inbox = Inbox(session, [keys.all_commands], RUN)
+    world = declare_publisher(session, keys.world_tick)
+    poses = np.zeros((n, 3))
+    time.sleep(0.5)
+    durations = []
+    for tick in range(ticks + 10):
+        started = time.perf_counter()
+        world.put(codec.encode(codec.WorldTick(rid, tick, tick * 0.033, poses, np.zeros((n, 2)), np.zeros((n, 2)),
+                                               np.ones(n, dtype=bool))))
+        ok = inbox.wait_for(lambda m: all(("command", tick, 0, i) in m for i in range(n)), timeout_s=10)
+        if not ok:
+            raise RuntimeError(f"tick {tick}: not every agent answered")
+        if tick >= 10:
+            durations.append(time.perf_counter() - started)
+        inbox.forget_before(tick + 1)
+    world.put(codec.encode(codec.WorldTick(rid, ticks + 10, -1.0, poses, np.zeros((n, 2)), np.zeros((n, 2)),
+                                           np.ones(n, dtype=bool))))
+    for process in processes:
+        process.wait(timeout=30)
+    inbox.close()
+    return durations
+
+
+def describe(samples: list[float]) -> str:
+    ms = np.array(samples) * 1000
+    return f"median {statistics.median(ms):.3f} ms, p99 {np.percentile(ms, 99):.3f} ms over {len(ms)}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ticks", type=int, default=200)
+    parser.add_argument("--pings", type=int, default=500)
+    args = parser.parse_args()
+    print(f"machine: {describe_machine()}")
+    endpoint = free_tcp_endpoint()
+    with open_session(router_config(endpoint)) as session:
+        print(f"one-way latency of a round-2 message (half round trip via the router): "
+              f"{describe(one_way_latency(endpoint, session, args.pings))}", flush=True)
+        for n in (4, 16):
+            print(f"three rounds, {n} agent processes, all neighbours: {describe(three_rounds(endpoint, session, n, args.ticks))}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "agent":
+        agent(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
+    elif len(sys.argv) > 1 and sys.argv[1] == "pong":
+        pong(sys.argv[2])
+    else:
+        main()

@@ -1,0 +1,56 @@
+"""``python -m world``: the world server as its own process (world/contract.py)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import tomllib
+from pathlib import Path
+
+from bus.session import client_config, open_session
+from configuration import ConfigError, from_mapping, to_mapping
+from world.contract import WorldConfig
+from world.server import WorldServer
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m world", description="the world server of a co-simulation")
+    parser.add_argument("--connect", required=True, help="endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--config", type=Path, default=None, help="TOML table of WorldConfig fields")
+    parser.add_argument("--run", default=None)
+    parser.add_argument("--robots", type=int, default=None)
+    parser.add_argument("--backend", choices=("pybullet", "kinematic"), default=None)
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default=None)
+    parser.add_argument("--ticks", type=int, default=None)
+    parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--gui", action="store_true")
+    parser.add_argument("--result", type=Path, default=None, help="write the run's poses and report here (.npz)")
+    args = parser.parse_args(argv)
+    data = tomllib.loads(args.config.read_text()) if args.config else {}
+    overrides = {"run": args.run, "n_robots": args.robots, "backend": args.backend, "mode": args.mode,
+                 "ticks": args.ticks, "seed": args.seed, "gui": args.gui or None}
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        config = from_mapping(WorldConfig, data)
+    except ConfigError as error:
+        print(f"python -m world: error: {error}", file=sys.stderr)
+        return 2
+    with open_session(client_config(args.connect)) as session:
+        server = WorldServer(config, session)
+        signal.signal(signal.SIGTERM, lambda *_: server.stop_requested.set())
+        signal.signal(signal.SIGINT, lambda *_: server.stop_requested.set())
+        result = server.run()
+    if args.result is not None:
+        import numpy as np
+
+        np.savez(args.result, poses=result.poses, goals=result.goals, alive=result.alive, commands=result.commands,
+                 report=json.dumps({"config": to_mapping(config), "accounting": result.accounting,
+                                    "failed_robots": result.failed_robots}))
+    print(json.dumps({"ticks": result.ticks, "accounting": result.accounting, "failed_robots": result.failed_robots}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

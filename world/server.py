@@ -1,0 +1,158 @@
+"""The world server: owns time and physics, publishes ticks, takes commands (world/contract.py).
+
+    python -m world --run RUN --connect tcp/127.0.0.1:7447 [--config world.toml] [--robots 8 ...]
+
+Usable in-process too (``WorldServer(config, session).run()``), which is how tests drive it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import zenoh
+
+from bus import codec
+from bus.inbox import Inbox
+from bus.keys import RunKeys
+from bus.session import declare_publisher
+from world.accounting import Accounting
+from world.backend import WorldBackend
+from world.contract import WorldConfig, initial_layout
+from world.gternal import scale_to_wheel_limit
+
+
+def make_backend(config: WorldConfig) -> WorldBackend:
+    if config.backend == "kinematic":
+        from world.kinematic import KinematicWorld
+
+        return KinematicWorld(config.n_robots, config.control_period_s)
+    from world.pybullet_world import PyBulletWorld
+
+    return PyBulletWorld(config.n_robots, config.control_period_s, gui=config.gui)
+
+
+@dataclass
+class WorldRun:
+    ticks: int
+    poses: np.ndarray  # (T + 1, n, 3)
+    goals: np.ndarray
+    alive: np.ndarray  # (T + 1, n)
+    commands: np.ndarray  # (T, n, 2) as applied
+    accounting: dict
+    failed_robots: list[int]
+
+
+class LivenessWatch:
+    """Tracks which robots hold their liveliness token; a robot whose token vanishes is failed for good."""
+
+    def __init__(self, session: zenoh.Session, keys: RunKeys, n_robots: int):
+        self.n_robots = n_robots
+        self.present = np.zeros(n_robots, dtype=bool)
+        self.failed = np.zeros(n_robots, dtype=bool)
+        self._lock = threading.Lock()
+        self._subscriber = session.liveliness().declare_subscriber(keys.all_liveliness("robot"), self._on_sample,
+                                                                   history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            robot = int(str(sample.key_expr).rsplit("/", 1)[1])
+        except ValueError:
+            return
+        if not 0 <= robot < self.n_robots:
+            return
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.present[robot] = True
+            else:
+                if self.present[robot]:
+                    self.failed[robot] = True
+                self.present[robot] = False
+
+    def alive(self) -> np.ndarray:
+        with self._lock:
+            return self.present & ~self.failed
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+
+
+class WorldServer:
+    def __init__(self, config: WorldConfig, session: zenoh.Session, backend: WorldBackend | None = None,
+                 on_tick=None):
+        self.config, self.session = config, session
+        self.keys = RunKeys(config.run)
+        self.rid = codec.run_id(config.run)
+        self.backend = backend or make_backend(config)
+        self.on_tick = on_tick
+        self.stop_requested = threading.Event()
+
+    def _tick_message(self, tick: int, step, goals, alive) -> bytes:
+        return codec.encode(codec.WorldTick(self.rid, tick, tick * self.config.control_period_s, step.poses,
+                                            step.velocities, goals, alive))
+
+    def run(self) -> WorldRun:
+        config, n = self.config, self.config.n_robots
+        starts, goals = initial_layout(config)
+        tick_publisher = declare_publisher(self.session, self.keys.world_tick)
+        report_publisher = declare_publisher(self.session, self.keys.world_report)
+        token = self.session.liveliness().declare_token(self.keys.liveliness("world"))
+        liveness = LivenessWatch(self.session, self.keys, n)
+        inbox = Inbox(self.session, [self.keys.all_commands], config.run)
+        accounting = Accounting(n)
+        try:
+            deadline = time.monotonic() + config.start_deadline_s
+            while not liveness.present.all() and time.monotonic() < deadline and not self.stop_requested.is_set():
+                time.sleep(0.01)
+            step = self.backend.reset(starts)
+            commands = np.zeros((n, 2))
+            poses, alive_history, applied = [step.poses], [], []
+            next_time = time.monotonic()
+            for tick in range(config.ticks):
+                if self.stop_requested.is_set():
+                    break
+                alive = liveness.alive()
+                alive_history.append(alive)
+                tick_publisher.put(self._tick_message(tick, step, goals, alive))
+                if config.mode == "lockstep":
+                    inbox.wait_for(lambda m: all(("command", tick, 0, i) in m for i in np.flatnonzero(liveness.alive())),
+                                   timeout_s=config.command_deadline_s)
+                else:
+                    next_time += config.control_period_s
+                    time.sleep(max(0.0, next_time - time.monotonic()))
+                alive = liveness.alive()
+                for i in range(n):
+                    message = inbox.take(("command", tick, 0, i))
+                    if not alive[i]:
+                        commands[i] = 0.0
+                    elif message is not None:
+                        commands[i] = (message.v_m_s, message.w_rad_s)
+                    else:
+                        accounting.count_deadline_miss(i)
+                inbox.forget_before(tick + 1)
+                limited = scale_to_wheel_limit(commands)
+                step = self.backend.step(limited)
+                counts = accounting.count_tick(step.poses, commands, alive, step.robot_contacts, step.wall_contacts)
+                applied.append(limited.copy())
+                poses.append(step.poses)
+                report_publisher.put(codec.encode(codec.Report(self.rid, tick, codec.WORLD_SENDER, {"tick_counts": counts})))
+                if self.on_tick is not None:
+                    self.on_tick(tick, step)
+            ticks_run = len(applied)
+            final_alive = liveness.alive()
+            alive_history.append(final_alive)
+            tick_publisher.put(self._tick_message(ticks_run, step, goals, final_alive))
+            failed = np.flatnonzero(liveness.failed | ~liveness.present).tolist()
+            final = {"final": True, "ticks": ticks_run, "failed_robots": failed, "accounting": accounting.as_dict(),
+                     "inbox_drops": dict(inbox.drops)}
+            report_publisher.put(codec.encode(codec.Report(self.rid, ticks_run, codec.WORLD_SENDER, final)))
+            return WorldRun(ticks=ticks_run, poses=np.array(poses), goals=goals, alive=np.array(alive_history),
+                            commands=np.array(applied).reshape(ticks_run, n, 2), accounting=accounting.as_dict(),
+                            failed_robots=failed)
+        finally:
+            inbox.close()
+            liveness.close()
+            token.undeclare()
+            self.backend.close()
