@@ -22,7 +22,9 @@ import csv
 import dataclasses
 import json
 import shutil
+import signal
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -93,6 +95,11 @@ class _CsvLog:
             return list(csv.DictReader(handle))
 
 
+def _learning_part(config: dict) -> dict:
+    """What a resumed run must share with the saved one: everything but [run], whose seed excepted."""
+    return {**{k: v for k, v in config.items() if k != "run"}, "seed": config.get("run", {}).get("seed")}
+
+
 def _format(value) -> str:
     if value is None:
         return ""
@@ -125,9 +132,10 @@ class Trainer:
     def _write_config(self, config_text: str | None) -> None:
         resolved = to_mapping(self.config)
         recorded = self.run_dir / "config.json"
-        if recorded.exists() and json.loads(recorded.read_text()) != resolved:
+        if recorded.exists() and _learning_part(json.loads(recorded.read_text())) != _learning_part(resolved):
             raise ConfigError(f"{self.run_dir}: holds a run with another configuration (config.json); "
-                              f"use a new run folder or the same configuration to resume")
+                              f"use a new run folder, or resume with the same [scenario], [sac], [architecture] and run.seed "
+                              f"(the rest of [run] may change: threads, evaluation, stopping)")
         recorded.write_text(json.dumps(resolved, indent=2, sort_keys=True) + "\n")
         if config_text is not None:
             (self.run_dir / "config.toml").write_text(config_text)
@@ -173,6 +181,10 @@ class Trainer:
         def wall_s() -> float:
             return self.wall_s_before + time.perf_counter() - started
 
+        def stop_on_sigterm(signum, frame):
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGTERM, stop_on_sigterm) if threading.current_thread() is threading.main_thread() else None
         try:
             return self._loop(started, wall_s)
         except KeyboardInterrupt:
@@ -180,6 +192,9 @@ class Trainer:
             print(f"\ninterrupted at step {self.step}; the training state is saved: run the same command to resume",
                   file=self.out)
             raise
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     def _loop(self, started: float, wall_s) -> TrainingResult:
         sac_config, run = self.config.sac, self.config.run

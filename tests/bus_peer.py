@@ -1,6 +1,6 @@
 """A separate process for the bus tests: ``python -m tests.bus_peer COMMAND ...``.
 
-- ``publish ENDPOINT RUN``: connects as a client, waits until someone subscribes, then publishes
+- ``publish ENDPOINT RUN [WAIT_S]``: connects as a client, waits (up to WAIT_S) until someone subscribes, then publishes
   one message of every type on its key, a garbage sample and a message of another run on robot keys;
 - ``decide PROFILE SEED ORDER``: prints the impairment decisions of a fixed grid of links as JSON,
   visiting the grid forwards or backwards (ORDER), to show that the order does not matter.
@@ -35,11 +35,11 @@ def sample_messages(run: str) -> list[tuple[str, codec.Message]]:
     ]
 
 
-def publish(endpoint: str, run: str) -> None:
+def publish(endpoint: str, run: str, wait_s: float = 10.0) -> None:
     keys = RunKeys(run)
     with open_session(client_config(endpoint)) as session:
         garbage = declare_publisher(session, keys.robot_round(2, 1))
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + wait_s
         while not garbage.matching_status.matching and time.monotonic() < deadline:
             time.sleep(0.01)
         garbage.put(b"\x00\x01 not a message")
@@ -66,7 +66,7 @@ def decide(profile: str, seed: int, order: str) -> None:
 if __name__ == "__main__":
     command, *arguments = sys.argv[1:]
     if command == "publish":
-        publish(arguments[0], arguments[1])
+        publish(arguments[0], arguments[1], *(float(a) for a in arguments[2:3]))
     elif command == "decide":
         decide(arguments[0], int(arguments[1]), arguments[2])
     else:

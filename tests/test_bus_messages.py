@@ -76,7 +76,7 @@ def test_garbage_and_foreign_messages_are_counted_and_dropped(router):
 def test_another_run_on_the_same_router_is_not_heard(router):
     endpoint, session = router
     inbox = Inbox(session, [RunKeys("listener").everything], "listener")
-    run_peer("publish", endpoint, "talker")
+    run_peer("publish", endpoint, "talker", "1.0")  # nobody subscribes to "talker": wait briefly
     time.sleep(0.3)
     assert inbox.received == 0 and sum(inbox.drops.values()) == 0
     inbox.close()

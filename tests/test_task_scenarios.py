@@ -78,6 +78,20 @@ def test_sampling_pays_a_cell_once_and_shares_the_reward():
     assert second.tolist() == [0.0, 0.0]
 
 
+def test_sampling_cell_values_are_vmas_samples_around_each_robot():
+    env = TeamEnv("sampling", n_robots=3, num_envs=2, seed=6)
+    env.reset()
+    s = env.scenario
+    env.step(torch.zeros(2, 3, 2))  # marks the robots' own cells as sampled
+    values = s.cell_values()
+    spacing = s.grid_spacing
+    for k, (dx, dy) in enumerate(((1, 0), (-1, 0), (0, 1), (0, -1), (-1, -1), (1, -1), (-1, 1), (1, 1), (0, 0))):
+        for i, robot in enumerate(s.team):
+            expected = s.sample(robot.state.pos + torch.tensor([dx * spacing, dy * spacing]), norm=True)
+            assert torch.allclose(values[:, i, k], expected, atol=1e-6)
+    assert values[..., 8].abs().max() == 0.0  # own cells are sampled
+
+
 def test_sampling_state_has_lidar_and_cell_values_as_context():
     env = env_for("sampling", 2)
     state = env.observe().states

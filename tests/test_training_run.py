@@ -16,7 +16,7 @@ from controllers.training import Trainer
 from controllers.training_config import SCENARIO_NAMES, TrainConfig
 
 TINY = {"sac": {"num_envs": 4, "total_steps": 40, "random_steps": 10, "batch_size": 32, "critic_hidden": [32]},
-        "run": {"threads": 1, "eval_interval": 20, "eval_episodes": 2, "checkpoint_interval": 10, "log_interval_s": 0.0}}
+        "run": {"threads": 1, "eval_interval": 20, "eval_episodes": 2, "eval_episode_steps": 15, "checkpoint_interval": 10, "log_interval_s": 0.0}}
 
 
 def tiny_config(scenario: str = "robotarium_navigation", kind: str = "phmarl", **sac) -> TrainConfig:
@@ -120,3 +120,39 @@ def test_malformed_training_config_names_the_key(tmp_path, capsys):
     config.write_text("[sac]\ngamma = 1.5\n")
     assert main(["train", str(config), "--run-dir", str(tmp_path / "run")]) == 2
     assert "sac.gamma" in capsys.readouterr().err
+
+
+def test_resuming_may_change_how_the_run_is_run_but_not_what_it_learns(tmp_path):
+    Trainer(tiny_config(), tmp_path, out=open("/dev/null", "w")).run()
+    data = json.loads(json.dumps(TINY))
+    data["scenario"] = {"name": "robotarium_navigation", "n_robots": 3, "episode_steps": 15}
+    data["run"].update(threads=2, eval_episodes=3)
+    data["sac"]["total_steps"] = 50
+    with pytest.raises(ConfigError, match="another configuration"):  # total_steps is part of [sac]
+        Trainer(from_mapping(TrainConfig, data), tmp_path, out=open("/dev/null", "w"))
+    data["sac"]["total_steps"] = 40
+    resumed = Trainer(from_mapping(TrainConfig, data), tmp_path, out=open("/dev/null", "w"))
+    assert resumed.step == 40
+
+
+def test_sigterm_stops_training_with_its_state_saved(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    config = tmp_path / "long.toml"
+    config.write_text('[scenario]\nname = "navigation"\nn_robots = 3\nepisode_steps = 15\n'
+                      '[sac]\nnum_envs = 4\ntotal_steps = 100000\nrandom_steps = 10\nbatch_size = 32\ncritic_hidden = [32]\n'
+                      '[run]\nthreads = 1\neval_interval = 100000\ncheckpoint_interval = 100000\nlog_interval_s = 0.0\n')
+    process = subprocess.Popen([sys.executable, "-m", "agents.cli", "train", str(config), "--run-dir", str(tmp_path / "run")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = tmp_path / "run" / "train_log.csv"
+    deadline = time.monotonic() + 60
+    while (not log.exists() or len(log.read_text().splitlines()) < 30) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=60)
+    assert "the training state is saved" in err
+    state = torch.load(tmp_path / "run" / "training_state.pt", weights_only=False)
+    assert state["step"] >= 29

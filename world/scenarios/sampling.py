@@ -44,16 +44,27 @@ class Sampling(TeamScenario, VmasSampling):
         density = sum(g.log_prob(grid.expand(-1, self.world.batch_dim, -1)).exp() for g in self.gaussians)
         self.max_pdf = density.max(dim=0).values
 
+    def field_values(self, points: torch.Tensor) -> torch.Tensor:
+        """(B, m, 2) points -> (B, m): VMAS's ``sample`` for many points at once (normalised field value,
+        0 outside the grid or in a cell already sampled), without marking cells."""
+        outside = (points[..., 0].abs() > self.xdim) | (points[..., 1].abs() > self.ydim)
+        clamped = torch.stack([points[..., 0].clamp(-self.world.x_semidim, self.world.x_semidim),
+                               points[..., 1].clamp(-self.world.y_semidim, self.world.y_semidim)], dim=-1)
+        index = clamped / self.grid_spacing
+        index = torch.stack([index[..., 0] + self.n_x_cells / 2, index[..., 1] + self.n_y_cells / 2], dim=-1).long()
+        flat = clamped.transpose(0, 1)  # (m, B, 2): the Gaussians are batched over environments
+        density = sum(g.log_prob(flat).exp() for g in self.gaussians).transpose(0, 1)
+        if self.norm:
+            density = density / self.max_pdf[:, None]
+        rows = torch.arange(points.shape[0], device=points.device)[:, None]
+        sampled = self.sampled[rows, index[..., 0], index[..., 1]]
+        return torch.where(sampled | outside, torch.zeros_like(density), density)
+
     def cell_values(self) -> torch.Tensor:
         """(B, n, 9): unsampled field values in the 8 cells around each robot and in its own cell."""
-        columns = []
-        for agent in self.world.agents:
-            values = []
-            for dx, dy in (*NEIGHBOUR_CELLS, (0, 0)):
-                offset = torch.tensor([dx * self.grid_spacing, dy * self.grid_spacing], device=self.world.device)
-                values.append(self.sample(agent.state.pos + offset, update_sampled_flag=False, norm=self.norm))
-            columns.append(torch.stack(values, dim=-1))
-        return torch.stack(columns, dim=1)
+        offsets = torch.tensor((*NEIGHBOUR_CELLS, (0, 0)), dtype=torch.float32, device=self.world.device) * self.grid_spacing
+        points = (self.positions()[:, :, None, :] + offsets).reshape(self.world.batch_dim, -1, 2)
+        return self.field_values(points).reshape(self.world.batch_dim, len(self.team), len(offsets))
 
     def team_state(self) -> torch.Tensor:
         q = self.positions()

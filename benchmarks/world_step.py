@@ -1,0 +1,57 @@
+"""World stepping speed on this machine (issue: the PyBullet world).
+
+Prints, with the machine it ran on, for 4, 16 and 50 robots on both backends: control steps per
+second (one step = one 0.033 s control period; PyBullet runs 8 physics substeps in it) and the
+real-time factor (simulated seconds per wall-clock second). Robots drive random arcs within the
+wheel limits. Target: PyBullet at 16 robots at least 10x real time.
+
+Usage: python benchmarks/world_step.py [--steps 300]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.machine import describe_machine  # noqa: E402
+from world.contract import separated_points  # noqa: E402
+from world.gternal import CONTROL_PERIOD_S, scale_to_wheel_limit  # noqa: E402
+from world.kinematic import KinematicWorld  # noqa: E402
+from world.pybullet_world import PyBulletWorld  # noqa: E402
+
+
+def measure(world, n: int, steps: int) -> float:
+    rng = np.random.default_rng(0)
+    positions = separated_points(rng, n, (1.4, 0.8), 0.16)
+    world.reset(np.column_stack([positions, rng.uniform(-np.pi, np.pi, n)]))
+    commands = scale_to_wheel_limit(np.column_stack([rng.uniform(0, 0.1, n), rng.uniform(-1, 1, n)]))
+    started = time.perf_counter()
+    for k in range(steps):
+        if k % 30 == 0:
+            commands = scale_to_wheel_limit(np.column_stack([rng.uniform(0, 0.1, n), rng.uniform(-1, 1, n)]))
+        world.step(commands)
+    return steps / (time.perf_counter() - started)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=300)
+    args = parser.parse_args()
+    print(f"machine: {describe_machine()}")
+    print(f"{'backend':>10} {'robots':>6} {'steps/s':>10} {'real-time factor':>17}")
+    for backend in ("kinematic", "pybullet"):
+        for n in (4, 16, 50):
+            world = KinematicWorld(n) if backend == "kinematic" else PyBulletWorld(n)
+            rate = measure(world, n, args.steps)
+            world.close()
+            print(f"{backend:>10} {n:>6} {rate:>10.0f} {rate * CONTROL_PERIOD_S:>16.1f}x", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""PyBullet's differential-drive robots against the commands and against the exact unicycle."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from world.accounting import outside_arena
+from world.gternal import MAX_WHEEL_RAD_S, scale_to_wheel_limit, wheel_speeds
+from world.kinematic import KinematicWorld
+from world.pybullet_world import PyBulletWorld
+
+ONE_SECOND_TICKS = round(1.0 / 0.033)  # 30 ticks = 0.99 s
+
+
+@pytest.fixture
+def one_robot():
+    world = PyBulletWorld(1)
+    yield world
+    world.close()
+
+
+def hold(world, command, ticks):
+    for _ in range(ticks):
+        step = world.step(np.array([command]))
+    return step
+
+
+def test_straight_at_0_1_m_s_for_one_second_moves_0_1_m_and_keeps_heading(one_robot):
+    one_robot.reset(np.array([[0.0, 0.0, 0.3]]))
+    step = hold(one_robot, (0.1, 0.0), ONE_SECOND_TICKS + 1)
+    travelled = np.hypot(*step.poses[0, :2])
+    assert travelled == pytest.approx(0.1, abs=0.01)
+    assert step.poses[0, 2] == pytest.approx(0.3, abs=0.01)
+
+
+def test_turning_at_1_rad_s_for_one_second_turns_1_rad(one_robot):
+    one_robot.reset(np.array([[0.0, 0.0, 0.0]]))
+    step = hold(one_robot, (0.0, 1.0), ONE_SECOND_TICKS + 1)
+    assert step.poses[0, 2] == pytest.approx(1.0, abs=0.1)
+    assert np.hypot(*step.poses[0, :2]) < 0.005
+
+
+def test_over_limit_command_is_scaled_keeping_the_arc():
+    command = np.array([[0.3, 3.0]])
+    scaled = scale_to_wheel_limit(command)
+    assert np.abs(wheel_speeds(scaled)).max() == pytest.approx(MAX_WHEEL_RAD_S)
+    assert scaled[0, 1] / scaled[0, 0] == pytest.approx(10.0)
+
+
+def test_scaled_over_limit_command_drives_the_same_arc_as_the_kinematic_robot(one_robot):
+    kinematic = KinematicWorld(1)
+    start = np.array([[0.0, 0.0, 0.0]])
+    one_robot.reset(start)
+    kinematic.reset(start)
+    command = scale_to_wheel_limit(np.array([[0.3, 3.0]]))[0]
+    for _ in range(45):
+        physical, ideal = one_robot.step(np.array([command])), kinematic.step(np.array([command]))
+    assert np.linalg.norm(physical.poses[0, :2] - ideal.poses[0, :2]) < 0.01
+
+
+def test_robot_driven_into_a_wall_stops_there_and_the_boundary_check_says_inside(one_robot):
+    one_robot.reset(np.array([[1.3, 0.0, 0.0]]))
+    step = hold(one_robot, (0.2, 0.0), 150)  # 5 s at the wall
+    assert step.poses[0, 0] == pytest.approx(1.6 - 0.055, abs=0.01)
+    assert step.wall_contacts == 1
+    assert not outside_arena(step.poses)[0]  # the Robotarium counts centres outside the arena: this one is in
+
+
+def test_pybullet_and_kinematic_trajectories_stay_within_2_cm_over_10_s():
+    n = 4
+    physical, ideal = PyBulletWorld(n), KinematicWorld(n)
+    start = np.array([[0.0, 0.0, 0.0], [0.6, 0.2, 2.5], [-0.6, -0.3, 2.0], [-0.2, 0.5, -1.0]])
+    ideal.reset(physical.reset(start).poses)
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(10):  # ten segments of one second with random commands inside the limits
+        command = scale_to_wheel_limit(np.column_stack([rng.uniform(0.0, 0.12, n), rng.uniform(-0.8, 0.8, n)]))
+        for _ in range(ONE_SECOND_TICKS + 1):
+            a, b = physical.step(command), ideal.step(command)
+            worst = max(worst, float(np.linalg.norm(a.poses[:, :2] - b.poses[:, :2], axis=1).max()))
+    physical.close()
+    assert np.abs(b.poses[:, :2]).max() < 1.3, "the test drove a robot to a wall"
+    assert worst < 0.02
