@@ -25,3 +25,6 @@ test-slow: setup
 
 bench: setup
 	$(VENV)/bin/python benchmarks/policy_inference.py
+	$(VENV)/bin/python benchmarks/train_throughput.py
+	$(VENV)/bin/python benchmarks/world_step.py
+	$(VENV)/bin/python benchmarks/bus_latency.py

@@ -13,6 +13,9 @@ One update, in the order the math happens:
    leave a bound again (the authors' clamp of alpha itself froze it there for good).
 4. targets: theta' <- (1 - rho) theta' + rho theta.
 
+With ``critic_warmup_updates`` > 0 the first updates train the critic (and temperature) only: for a
+policy started from a checkpoint, so that a fresh critic does not steer it before it has learned.
+
 The time of each part is measured on every update (``UpdateStats``), for the throughput benchmark.
 """
 
@@ -83,12 +86,15 @@ class SoftActorCritic:
         critic_done = time.perf_counter()
 
         self.critic.requires_grad_(False)
-        sampled = self.actor(batch.states, batch.adjacency, create_graph=True)
-        q_sampled = self.critic(batch.states, sampled.action).min(dim=0).values
-        actor_loss = (alpha * sampled.log_prob - q_sampled).mean()
-        self.actor_optimizer.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_optimizer.step()
+        warming_up = self.updates < self.config.critic_warmup_updates
+        with torch.set_grad_enabled(not warming_up):
+            sampled = self.actor(batch.states, batch.adjacency, create_graph=not warming_up)
+            q_sampled = self.critic(batch.states, sampled.action).min(dim=0).values
+            actor_loss = (alpha * sampled.log_prob - q_sampled).mean()
+        if not warming_up:
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.actor_optimizer.step()
         self.critic.requires_grad_(True)
         actor_done = time.perf_counter()
 

@@ -35,7 +35,7 @@ import torch
 
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
-from controllers.checkpoint import save_checkpoint
+from controllers.checkpoint import load_checkpoint, save_checkpoint
 from configuration import ConfigError, from_mapping, to_mapping
 from controllers.evaluation import EvaluationResult, evaluate
 from controllers.replay_buffer import ReplayBuffer, Transitions
@@ -116,6 +116,8 @@ class Trainer:
         self.architecture = policy_architecture(config)
         n = config.scenario.n_robots
         self.actor = SquashedGaussianActor(self.architecture)
+        if config.sac.init_checkpoint:
+            self._initialise_actor(Path(config.sac.init_checkpoint))
         self.sac = SoftActorCritic(self.actor, n, config.sac)
         self.buffer = ReplayBuffer(config.sac.replay_size, n, self.architecture.token_dim)
         self.train_log = _CsvLog(self.run_dir / "train_log.csv", TRAIN_LOG_COLUMNS)
@@ -127,6 +129,13 @@ class Trainer:
 
         self.env = TeamEnv(config.scenario.name, n, config.sac.num_envs, seed=config.run.seed + self.step,
                            episode_steps=config.scenario.episode_steps)
+
+    def _initialise_actor(self, path: Path) -> None:
+        start = load_checkpoint(path)
+        if start.architecture != self.architecture:
+            raise ConfigError(f"sac.init_checkpoint: {path} holds another architecture than this run's "
+                              f"(scenario dynamics included)")
+        self.actor.load_state_dict(start.actor.state_dict())
 
     # ----- run folder ----------------------------------------------------------------------------
     def _write_config(self, config_text: str | None) -> None:

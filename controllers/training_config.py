@@ -49,6 +49,10 @@ class SACConfig:
     alpha_max: float = field(default=10.0, metadata=bounds(1e-8, None))
     target_entropy_per_action: float = field(default=-1.0, metadata=bounds(None, None))
     """Target entropy per action dimension: the team's target is this times n 2 (SAC's -dim(a))."""
+    critic_warmup_updates: int = field(default=0, metadata=bounds(0, None))
+    """Updates at the start that train the critic only (for a policy initialised from a checkpoint)."""
+    init_checkpoint: str = ""
+    """A policy checkpoint folder to start the actor from (a later training stage); empty: random weights."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
     """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
 

@@ -36,6 +36,11 @@ def test_robotarium_navigation_reward_is_own_goal_distance_minus_five_per_overla
     assert env.scenario.team_reward()[0].tolist() == pytest.approx([-0.3 - 5, -0.5 - 5, -0.4], abs=1e-6)
 
 
+def test_robotarium_navigation_pays_a_bonus_on_the_goal():
+    env = placed("robotarium_navigation", [[0.0, 0.0], [1.0, 0.0]], [[0.07, 0.0], [1.0, 0.08]])
+    assert env.scenario.team_reward()[0].tolist() == pytest.approx([-0.07 + 1.0, -0.08], abs=1e-6)
+
+
 def test_step_reward_is_the_reward_of_the_state_reached():
     env = placed("robotarium_navigation", [[0.0, 0.0], [1.0, 0.0]], [[0.5, 0.0], [1.0, 0.6]])
     step = env.step(torch.tensor([[[1.0, 0.0], [0.0, 0.0]]]))

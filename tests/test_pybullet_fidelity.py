@@ -82,3 +82,10 @@ def test_pybullet_and_kinematic_trajectories_stay_within_2_cm_over_10_s():
     physical.close()
     assert np.abs(b.poses[:, :2]).max() < 1.3, "the test drove a robot to a wall"
     assert worst < 0.02
+
+
+def test_render_frame_gives_an_rgb_image_of_the_arena(one_robot):
+    one_robot.reset(np.array([[0.0, 0.0, 0.0]]))
+    frame = one_robot.render_frame(width=64, height=40)
+    assert frame.shape == (40, 64, 3) and frame.dtype == np.uint8
+    assert frame.std() > 0  # not a blank image

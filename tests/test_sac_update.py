@@ -105,3 +105,15 @@ def test_replay_buffer_state_round_trips():
     assert restored.size == 4
     for name in ("states", "adjacency", "actions", "rewards", "truncated"):
         assert torch.equal(getattr(restored.storage, name)[:4], getattr(buffer.storage, name)[:4])
+
+
+def test_critic_warmup_updates_leave_the_actor_untouched():
+    sac = make_sac(critic_warmup_updates=2)
+    actor_before = [p.detach().clone() for p in sac.actor.parameters()]
+    critic_before = [p.detach().clone() for p in sac.critic.parameters()]
+    sac.update(transitions(16))
+    sac.update(transitions(16, seed=1))
+    assert all(torch.equal(a, b) for a, b in zip(actor_before, sac.actor.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(critic_before, sac.critic.parameters()))
+    sac.update(transitions(16, seed=2))
+    assert any(not torch.equal(a, b) for a, b in zip(actor_before, sac.actor.parameters()))

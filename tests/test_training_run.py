@@ -156,3 +156,19 @@ def test_sigterm_stops_training_with_its_state_saved(tmp_path):
     assert "the training state is saved" in err
     state = torch.load(tmp_path / "run" / "training_state.pt", weights_only=False)
     assert state["step"] >= 29
+
+
+def test_a_later_stage_starts_from_the_given_policy(tmp_path):
+    first = Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w"))
+    first.run()
+    second = Trainer(tiny_config(init_checkpoint=str(tmp_path / "stage1" / "checkpoints" / "latest")), tmp_path / "stage2",
+                     out=open("/dev/null", "w"))
+    for name, tensor in first.actor.state_dict().items():
+        assert torch.equal(second.actor.state_dict()[name], tensor), name
+
+
+def test_a_later_stage_refuses_a_policy_of_other_dynamics(tmp_path):
+    Trainer(tiny_config("navigation"), tmp_path / "stage1", out=open("/dev/null", "w")).run()
+    with pytest.raises(ConfigError, match="init_checkpoint"):
+        Trainer(tiny_config(init_checkpoint=str(tmp_path / "stage1" / "checkpoints" / "latest")), tmp_path / "stage2",
+                out=open("/dev/null", "w"))

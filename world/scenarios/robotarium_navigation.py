@@ -5,7 +5,11 @@ robot radius). Robots have radius 0.11 m (a safety disc around the GTernal's 0.1
 r_comm = 0.75 m. Starts and goals are uniform in [-1.4, 1.4] x [-0.7, 0.7], goals at least 0.25 m
 apart, starts at least 0.3 m apart. Robot i's reward is its own progress and safety:
 
-    r^i = - ||q^i - g^i||  -  5 * #{j != i : bodies of i and j overlap}
+    r^i = - ||q^i - g^i||  +  1 [ ||q^i - g^i|| < 0.075 m ]  -  5 * #{j != i : bodies of i and j overlap}
+
+The bonus for being on the goal (the success criterion) is ours: with the distance alone, policies
+settled 0.08-0.1 m short of their goals, a difference of 0.03 per step that the critic did not
+resolve.
 
 **Time step and speed limit: the mapping to the Robotarium.** The Robotarium's loop is 0.033 s and
 its speed limit 0.2 m/s. The policy acts every POLICY_PERIOD_LOOPS = 3 iterations of that loop, so its
@@ -25,13 +29,14 @@ from __future__ import annotations
 import torch
 
 from world.scenarios.goal_team import GoalTeamScenario
-from world.scenarios.team_scenario import RobotModel
+from world.scenarios.team_scenario import GOAL_REACHED_M, RobotModel
 
 ROBOTARIUM_DT_S = 0.033
 POLICY_PERIOD_LOOPS = 3
 POLICY_DT_S = POLICY_PERIOD_LOOPS * ROBOTARIUM_DT_S
 ARENA_HALF_EXTENT_M = (1.6, 1.0)
 COLLISION_PENALTY = 5.0
+ON_GOAL_BONUS = 1.0
 
 
 class RobotariumNavigation(GoalTeamScenario):
@@ -48,4 +53,6 @@ class RobotariumNavigation(GoalTeamScenario):
 
     def team_reward(self) -> torch.Tensor:
         overlaps = self.overlapping_pairs().sum(dim=-1).to(torch.float32)
-        return -self.goal_distances_m() - COLLISION_PENALTY * overlaps
+        distance = self.goal_distances_m()
+        on_goal = (distance < GOAL_REACHED_M).to(distance.dtype)
+        return -distance + ON_GOAL_BONUS * on_goal - COLLISION_PENALTY * overlaps
