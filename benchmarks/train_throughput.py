@@ -90,7 +90,7 @@ def main() -> None:
             per_update = critic + actor_s + temperature
             print(f"{kind:>7} {num_envs:>5} {batch_size:>6} {steps_per_s:>12.0f} {1 / per_update:>10.1f} "
                   f"{1000 * critic:>10.1f} {1000 * actor_s:>9.1f} {1000 * temperature:>8.2f}", flush=True)
-    print(f"(transitions/s = env steps/s x envs)")
+    print("(transitions/s = env steps/s x envs)")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ from dataclasses import asdict, dataclass
 import torch
 
 from controllers.actor import SquashedGaussianActor
-from world.scenarios.team_scenario import GOAL_REACHED_M
 from world.team_env import TeamEnv
 
 RBAR_DEFINITION = "R-bar = (1/n) sum_t sum_i r_i: the team's cumulative reward per robot over one episode"

@@ -49,6 +49,16 @@ def random_graph(n_robots: int, batch: int = 1, seed: int = 0, edge_probability:
 
 
 @pytest.fixture
+def router():
+    """A Zenoh session in router mode on a free loopback port: (endpoint, session)."""
+    from bus.session import free_tcp_endpoint, open_session, router_config
+
+    endpoint = free_tcp_endpoint()
+    with open_session(router_config(endpoint)) as session:
+        yield endpoint, session
+
+
+@pytest.fixture
 def actor(float64) -> SquashedGaussianActor:
     return random_actor()
 

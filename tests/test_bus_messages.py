@@ -13,7 +13,7 @@ import pytest
 from bus import codec
 from bus.inbox import Inbox, slot_of
 from bus.keys import RunKeys
-from bus.session import BusConfig, free_tcp_endpoint, open_session, router_config
+from bus.session import BusConfig
 from configuration import ConfigError
 from tests.bus_peer import sample_messages
 
@@ -39,13 +39,6 @@ def same(a: codec.Message, b: codec.Message) -> bool:
         elif value != other:
             return False
     return True
-
-
-@pytest.fixture
-def router():
-    endpoint = free_tcp_endpoint()
-    with open_session(router_config(endpoint)) as session:
-        yield endpoint, session
 
 
 def test_every_message_type_round_trips_between_processes(router):

@@ -9,7 +9,7 @@ from controllers.dynamics import DampedDoubleIntegrator
 
 def test_port_hamiltonian_form_reproduces_the_continuous_dynamics():
     model = DampedDoubleIntegrator()
-    q, p, u = np.array([0.3, -0.2]), np.array([0.5, 1.5]), np.array([-0.4, 0.9])
+    p, u = np.array([0.5, 1.5]), np.array([-0.4, 0.9])  # the flow does not depend on q
     x_dot = (model.interconnection() - model.dissipation()) @ model.hamiltonian_gradient(p) + model.input_gain() @ u
     np.testing.assert_allclose(x_dot[:2], p / model.mass_kg)
     np.testing.assert_allclose(x_dot[2:], -model.damping_n_s_per_m * p / model.mass_kg + u)

@@ -9,13 +9,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 from mcap.reader import make_reader
 
 from bus import codec
 from bus.keys import RunKeys
 from bus.recording import read_recording
-from bus.session import declare_publisher, free_tcp_endpoint, open_session, router_config
+from bus.session import declare_publisher
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = "recorded"
@@ -53,13 +52,6 @@ def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple
         tick += 1
         time.sleep(1 / rate_hz)
     return sent
-
-
-@pytest.fixture
-def router():
-    endpoint = free_tcp_endpoint()
-    with open_session(router_config(endpoint)) as session:
-        yield endpoint, session
 
 
 def test_recorder_killed_with_sigkill_leaves_every_chunk_but_the_last_second(router, tmp_path):

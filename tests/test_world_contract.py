@@ -13,7 +13,7 @@ import pytest
 from bus import codec
 from bus.inbox import Inbox
 from bus.keys import RunKeys
-from bus.session import client_config, declare_publisher, free_tcp_endpoint, open_session, router_config
+from bus.session import client_config, declare_publisher, open_session
 from configuration import ConfigError, from_mapping
 from world.contract import WorldConfig
 from world.server import WorldServer
@@ -56,13 +56,6 @@ class FakeRobot(threading.Thread):
                 tick += 1
             token.undeclare()
             inbox.close()
-
-
-@pytest.fixture
-def router():
-    endpoint = free_tcp_endpoint()
-    with open_session(router_config(endpoint)) as session:
-        yield endpoint, session
 
 
 def run_world(router, backend: str, robots: list[FakeRobot], **options):

@@ -84,7 +84,6 @@ class ForagingScenario(TeamScenario, BaseScenario):
                                   color=Color.RED, action_script=self._adversary_script))
         for f in range(self.food_count(n)):
             world.add_landmark(Landmark(name=f"food_{f}", collide=False, shape=Sphere(self.food_radius_m), color=Color.GREEN))
-        self.step_rewards = torch.zeros(batch_dim, n, device=device)
         self.active = torch.ones(batch_dim, n, dtype=torch.bool, device=device)
         self.adversary_active = torch.ones(batch_dim, self.adversary_count(n), dtype=torch.bool, device=device)
         self._adversary_push: torch.Tensor | None = None

@@ -69,7 +69,6 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
                                   color=Color.BLUE))
         for i in range(n_robots):
             world.add_landmark(Landmark(name=f"goal_{i}", collide=False, shape=Sphere(radius=0.05), color=Color.BLACK))
-        self.step_rewards = torch.zeros(batch_dim, n_robots, device=device)
         return world
 
     # ----- placement -------------------------------------------------------------------------

@@ -33,9 +33,7 @@ class ReverseTransport(TeamScenario, VmasReverseTransport):
 
     def make_world(self, batch_dim: int, device: torch.device, **kwargs):
         kwargs.setdefault("package_mass", BOX_MASS_KG)
-        world = super().make_world(batch_dim, device, **kwargs)
-        self.step_rewards = torch.zeros(batch_dim, len(world.agents), device=device)
-        return world
+        return super().make_world(batch_dim, device, **kwargs)
 
     def reset_world_at(self, env_index: int | None = None) -> None:
         super().reset_world_at(env_index)

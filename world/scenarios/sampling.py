@@ -30,11 +30,6 @@ class Sampling(TeamScenario, VmasSampling):
     n_extra = 21
     episode_steps = 1000
 
-    def make_world(self, batch_dim: int, device: torch.device, **kwargs):
-        world = super().make_world(batch_dim, device, **kwargs)
-        self.step_rewards = torch.zeros(batch_dim, len(world.agents), device=device)
-        return world
-
     def nomrlize_pdf(self, env_index: int | None = None) -> None:  # VMAS's name; batched over the grid
         if env_index is not None:
             return super().nomrlize_pdf(env_index)

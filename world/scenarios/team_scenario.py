@@ -86,6 +86,11 @@ class TeamScenario:
         return self._team_state
 
     # VMAS hooks shared by every scenario -----------------------------------------------------
+    def env_make_world(self, batch_dim: int, device: torch.device, **kwargs):
+        world = super().env_make_world(batch_dim, device, **kwargs)
+        self.step_rewards = torch.zeros(batch_dim, len(world.policy_agents), device=device)
+        return world
+
     def env_reset_world_at(self, env_index: int | None) -> None:
         self._team_state = None
         super().env_reset_world_at(env_index)
