@@ -1,7 +1,7 @@
 """The ``phmarl`` console script: each subcommand parses its arguments and calls one function of the owner.
 
-Subcommands arrive with the issues that build them (cosim, sweep, export, rehearse, replay are to
-come); today: ``rollout``, ``train`` and ``eval``.
+Subcommands arrive with the issues that build them (sweep, export, rehearse are to come); today:
+``rollout``, ``train``, ``eval``, ``cosim`` and ``replay``.
 """
 
 from __future__ import annotations
@@ -66,6 +66,39 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cosim(args: argparse.Namespace) -> int:
+    from agents.launcher import run_cosim
+
+    overrides = {"robots": args.robots, "profile": args.profile, "seed": args.seed, "checkpoint": args.checkpoint,
+                 "backend": args.backend, "mode": args.mode, "ticks": args.ticks}
+    if args.run is not None:
+        overrides["run"] = args.run
+    metrics = run_cosim(args.experiment, overrides, out=sys.stderr)
+    summary = {k: metrics[k] for k in ("run_dir", "robots", "ticks", "success_rate", "collisions", "boundary_errors",
+                                       "deadline_misses", "failed_robots", "travel_distance_mean_m", "time_to_goal_mean_s",
+                                       "final_distance_mean_m", "link_fates")}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"\nrun folder {metrics['run_dir']}: success rate {metrics['success_rate']:.2f}, collisions "
+              f"{metrics['collisions']}, boundary errors {metrics['boundary_errors']}, deadline misses "
+              f"{metrics['deadline_misses']}, failed robots {metrics['failed_robots']}")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from agents.launcher import replay
+
+    metrics = replay(args.recording, run=args.run)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print(f"{args.recording}: {metrics['robots']} robots, {metrics['ticks']} ticks, success rate "
+              f"{metrics['success_rate']:.2f}, collisions {metrics['collisions']}, boundary errors "
+              f"{metrics['boundary_errors']}; plot {metrics['plot']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -92,6 +125,26 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--out", type=Path, default=None, help="folder for eval.json and eval.png")
     evaluation.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     evaluation.set_defaults(handler=_eval)
+
+    cosim = commands.add_parser("cosim", help="run world, agents and recorder as processes over Zenoh (the main job)")
+    cosim.add_argument("experiment", type=Path, nargs="?", default=None,
+                       help="experiment TOML (default: the shipped robotarium_navigation policy, 8 robots, paper profile)")
+    cosim.add_argument("--robots", type=_positive_int, default=None)
+    cosim.add_argument("--profile", default=None, help="impairment profile: perfect, paper, heavy or a TOML file")
+    cosim.add_argument("--backend", choices=("pybullet", "kinematic"), default=None)
+    cosim.add_argument("--mode", choices=("lockstep", "realtime"), default=None)
+    cosim.add_argument("--seed", type=int, default=None)
+    cosim.add_argument("--ticks", type=_positive_int, default=None)
+    cosim.add_argument("--checkpoint", default=None)
+    cosim.add_argument("--run", default=None, help="run name (the bus namespace)")
+    cosim.add_argument("--json", action="store_true", help="print the team metrics as one JSON object on stdout")
+    cosim.set_defaults(handler=_cosim)
+
+    replay = commands.add_parser("replay", help="recompute a run's metrics and plot from its run.mcap alone")
+    replay.add_argument("recording", type=Path)
+    replay.add_argument("--run", default=None, help="run name (default: from experiment.json beside the recording)")
+    replay.add_argument("--json", action="store_true")
+    replay.set_defaults(handler=_replay)
     return parser
 
 
@@ -99,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, RuntimeError) as error:
         print(f"phmarl {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -53,12 +53,12 @@ class Inbox:
                 self.drops[reason] += 1
                 self._changed.notify_all()
             return
+        if self.on_message is not None:
+            self.on_message(message)
         with self._changed:
             self._messages[slot_of(message)] = message
             self.received += 1
             self._changed.notify_all()
-        if self.on_message is not None:
-            self.on_message(message)
 
     def get(self, slot: Slot) -> codec.Message | None:
         with self._changed:

@@ -119,6 +119,8 @@ class Trainer:
         if config.sac.init_checkpoint:
             self._initialise_actor(Path(config.sac.init_checkpoint))
         self.sac = SoftActorCritic(self.actor, n, config.sac)
+        if config.sac.init_training_state:
+            self._initialise_learners(Path(config.sac.init_training_state))
         self.buffer = ReplayBuffer(config.sac.replay_size, n, self.architecture.token_dim)
         self.train_log = _CsvLog(self.run_dir / "train_log.csv", TRAIN_LOG_COLUMNS)
         self.eval_log = _CsvLog(self.run_dir / "eval_log.csv", EVAL_LOG_COLUMNS)
@@ -136,6 +138,17 @@ class Trainer:
             raise ConfigError(f"sac.init_checkpoint: {path} holds another architecture than this run's "
                               f"(scenario dynamics included)")
         self.actor.load_state_dict(start.actor.state_dict())
+
+    def _initialise_learners(self, path: Path) -> None:
+        if not path.is_file():
+            raise ConfigError(f"sac.init_training_state: {path} is not a file")
+        state = torch.load(path, weights_only=False)["sac"]
+        try:
+            self.sac.load_state_dict({**state, "updates": 0})
+        except (RuntimeError, KeyError, ValueError) as error:
+            raise ConfigError(f"sac.init_training_state: {path} does not fit this run's networks: {error}") from None
+        with torch.no_grad():
+            self.sac.log_alpha.clamp_(*self.sac.log_alpha_bounds)
 
     # ----- run folder ----------------------------------------------------------------------------
     def _write_config(self, config_text: str | None) -> None:

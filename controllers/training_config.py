@@ -53,10 +53,15 @@ class SACConfig:
     """Updates at the start that train the critic only (for a policy initialised from a checkpoint)."""
     init_checkpoint: str = ""
     """A policy checkpoint folder to start the actor from (a later training stage); empty: random weights."""
+    init_training_state: str = ""
+    """A ``training_state.pt`` of an earlier stage to start actor, critics, temperature and optimisers from
+    (not its replay buffer or counters); empty: none."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
     """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
 
     def validate(self) -> None:
+        if self.init_checkpoint and self.init_training_state:
+            raise ConfigError("sac.init_training_state: give it or init_checkpoint, not both")
         if not self.alpha_min <= self.alpha_initial <= self.alpha_max:
             raise ConfigError(f"sac.alpha_initial: {self.alpha_initial} must lie in [alpha_min, alpha_max] = "
                               f"[{self.alpha_min}, {self.alpha_max}]")

@@ -19,6 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m world", description="the world server of a co-simulation")
     parser.add_argument("--connect", required=True, help="endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
     parser.add_argument("--config", type=Path, default=None, help="TOML table of WorldConfig fields")
+    parser.add_argument("--config-json", default=None, help="the same as a JSON object (what the launcher passes)")
     parser.add_argument("--run", default=None)
     parser.add_argument("--robots", type=int, default=None)
     parser.add_argument("--backend", choices=("pybullet", "kinematic"), default=None)
@@ -29,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--result", type=Path, default=None, help="write the run's poses and report here (.npz)")
     args = parser.parse_args(argv)
     data = tomllib.loads(args.config.read_text()) if args.config else {}
+    if args.config_json:
+        data.update(json.loads(args.config_json))
     overrides = {"run": args.run, "n_robots": args.robots, "backend": args.backend, "mode": args.mode,
                  "ticks": args.ticks, "seed": args.seed, "gui": args.gui or None}
     data.update({k: v for k, v in overrides.items() if v is not None})

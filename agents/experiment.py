@@ -1,0 +1,56 @@
+"""An experiment file: everything a co-simulation run needs, validated, with the default main job.
+
+    run = "cosim"                                   # run name: the bus namespace (A-Z a-z 0-9 _ -)
+    checkpoint = "checkpoints/robotarium_navigation"
+    robots = 8
+    profile = "paper"                               # impairment profile: built-in name or TOML path
+    seed = 0                                        # starts, goals and impairment decisions
+    r_comm_m = 0.75
+    round_deadline_s = 2.0                          # how long an agent waits for its peers in a round
+    record = true                                   # write run.mcap
+    [world]                                         # world/contract.py WorldConfig (run, n_robots, seed: from above)
+    backend = "pybullet"
+    mode = "lockstep"
+    ticks = 900
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bus.keys import check_run_name
+from configuration import ConfigError, bounds
+from world.contract import WorldConfig
+
+DEFAULT_CHECKPOINT = "checkpoints/robotarium_navigation"
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    run: str = "cosim"
+    checkpoint: str = DEFAULT_CHECKPOINT
+    robots: int = field(default=8, metadata=bounds(1, 50))
+    profile: str = "paper"
+    seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
+    r_comm_m: float = field(default=0.75, metadata=bounds(1e-3, 100.0))
+    round_deadline_s: float = field(default=2.0, metadata=bounds(1e-3, 600.0))
+    record: bool = True
+    world: WorldConfig = WorldConfig(ticks=900)
+
+    def validate(self) -> None:
+        try:
+            check_run_name(self.run)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+        if not (Path(self.checkpoint) / "weights.npz").is_file():
+            raise ConfigError(f"checkpoint: {self.checkpoint!r} is not a checkpoint folder (no weights.npz)")
+        defaults = WorldConfig()
+        for key, own in (("run", "run"), ("n_robots", "robots"), ("seed", "seed")):
+            given = getattr(self.world, key)
+            if given != getattr(defaults, key) and given != getattr(self, own):
+                raise ConfigError(f"world.{key}: set it as the experiment's {own} instead")
+
+    def world_config(self) -> WorldConfig:
+        return dataclasses.replace(self.world, run=self.run, n_robots=self.robots, seed=self.seed)

@@ -1,0 +1,233 @@
+"""``phmarl cosim``: world, agents and recorder as separate processes, supervised, in one run folder.
+
+The launcher opens the run's Zenoh router (a Python session in router mode on a free loopback port),
+starts the recorder, one agent process per robot and the world server, and shows the world's
+progress. It stops everything when the world finishes, when the world fails, or on Ctrl-C (SIGTERM
+to every process, SIGKILL to what is still there after STOP_GRACE_S). An agent that dies is reported
+and its robot stopped by the world; the others go on. The run folder (``runs/cosim/<run>-<time>``):
+``experiment.json`` (every value) and the experiment file as given, ``run.mcap``, ``metrics.json``,
+``trajectories.png``, ``world.npz`` and ``logs/`` (each process's output).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from agents.experiment import ExperimentConfig
+from agents.metrics import metrics_from_recording, team_metrics
+from agents.trajectory_plot import plot_trajectories
+from bus import codec
+from bus.inbox import Inbox
+from bus.keys import RunKeys
+from bus.recording import read_recording
+from bus.session import free_tcp_endpoint, open_session, router_config
+from configuration import ConfigError, from_mapping, to_mapping
+
+STOP_GRACE_S = 3.0
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfig, str | None]:
+    data, text = {}, None
+    if path is not None:
+        text = Path(path).read_text()
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as error:
+            raise ConfigError(f"{path}: not valid TOML: {error}") from error
+    world = dict(data.get("world", {}))
+    for key in ("backend", "mode", "ticks"):
+        if overrides.get(key) is not None:
+            world[key] = overrides.pop(key)
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    if world:
+        data["world"] = world
+    return from_mapping(ExperimentConfig, data), text
+
+
+@dataclass
+class Process:
+    name: str
+    popen: subprocess.Popen
+    log: Path
+
+
+class Launcher:
+    def __init__(self, config: ExperimentConfig, run_dir: Path, experiment_text: str | None = None,
+                 out: TextIO = sys.stderr):
+        self.config, self.run_dir, self.out = config, Path(run_dir), out
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "logs").mkdir(exist_ok=True)
+        (self.run_dir / "experiment.json").write_text(json.dumps(to_mapping(config), indent=2) + "\n")
+        if experiment_text is not None:
+            (self.run_dir / "experiment.toml").write_text(experiment_text)
+        self.processes: list[Process] = []
+        self.interrupted = threading.Event()
+
+    def _start(self, name: str, arguments: list[str]) -> Process:
+        log = self.run_dir / "logs" / f"{name}.log"
+        handle = log.open("w")
+        popen = subprocess.Popen([sys.executable, "-m", *arguments], cwd=ROOT, stdout=handle, stderr=subprocess.STDOUT,
+                                 start_new_session=True)
+        process = Process(name, popen, log)
+        self.processes.append(process)
+        return process
+
+    def _stop_all(self) -> None:
+        for process in self.processes:
+            if process.popen.poll() is None:
+                process.popen.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for process in self.processes:
+            try:
+                process.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                process.popen.kill()
+                process.popen.wait()
+
+    def run(self) -> dict:
+        config, keys = self.config, RunKeys(self.config.run)
+        world_config = config.world_config()
+        endpoint = free_tcp_endpoint()
+        mcap_path = self.run_dir / "run.mcap"
+        world_result = self.run_dir / "world.npz"
+        progress = {"tick": -1}
+        with open_session(router_config(endpoint)) as session:
+            ticks_seen = Inbox(session, [keys.world_tick], config.run,
+                               on_message=lambda m: progress.__setitem__("tick", max(progress["tick"], m.tick)))
+            try:
+                if config.record:
+                    ready = self.run_dir / "logs" / "recorder.ready"
+                    recorder = self._start("recorder", ["bus.recorder", "--run", config.run, "--connect", endpoint,
+                                                        "--out", str(mcap_path), "--ready-file", str(ready)])
+                    self._wait_for(lambda: ready.exists(), recorder, "the recorder")
+                agents = [self._start(f"agent_{i}", ["agents.agent", "--run", config.run, "--connect", endpoint,
+                                                     "--robot", str(i), "--checkpoint", str(Path(config.checkpoint).resolve()),
+                                                     "--r-comm", str(config.r_comm_m), "--profile", config.profile,
+                                                     "--seed", str(config.seed), "--control-period",
+                                                     str(world_config.control_period_s), "--round-deadline",
+                                                     str(config.round_deadline_s), "--summary",
+                                                     str(self.run_dir / "logs" / f"agent_{i}.json")])
+                          for i in range(config.robots)]
+                world = self._start("world", ["world", "--connect", endpoint, "--config-json",
+                                              json.dumps(to_mapping(world_config)), "--result", str(world_result)])
+                self._supervise(world, agents, progress, world_config.ticks)
+                for agent in agents:  # agents end on the world's final report
+                    try:
+                        agent.popen.wait(timeout=10)
+                    except subprocess.TimeoutExpired:
+                        pass
+            finally:
+                self._stop_all()
+                ticks_seen.close()
+        return self._results(mcap_path, world_result, world_config.control_period_s)
+
+    def _wait_for(self, condition, process: Process, what: str, timeout_s: float = 60) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if process.popen.poll() is not None:
+                raise RuntimeError(f"{what} exited before it was ready; see {process.log}")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{what} was not ready after {timeout_s} s; see {process.log}")
+            time.sleep(0.02)
+
+    def _supervise(self, world: Process, agents: list[Process], progress: dict, ticks: int) -> None:
+        reported_dead: set[str] = set()
+        last_print = 0.0
+        while world.popen.poll() is None and not self.interrupted.is_set():
+            for agent in agents:
+                if agent.popen.poll() is not None and agent.name not in reported_dead:
+                    reported_dead.add(agent.name)
+                    print(f"\n{agent.name} exited with code {agent.popen.returncode}; the world stops its robot, "
+                          f"the others go on (log: {agent.log})", file=self.out)
+            if time.monotonic() - last_print > 1.0:
+                tick = max(progress["tick"], 0)
+                end = "\r" if self.out.isatty() else "\n"
+                print(f"tick {tick}/{ticks} ({100 * tick / ticks:.0f}%)", end=end, file=self.out, flush=True)
+                last_print = time.monotonic()
+            time.sleep(0.05)
+        if self.interrupted.is_set():
+            raise KeyboardInterrupt
+        if world.popen.returncode != 0:
+            raise RuntimeError(f"the world exited with code {world.popen.returncode}; see {world.log}")
+
+    def _results(self, mcap_path: Path, world_result: Path, control_period_s: float) -> dict:
+        config = self.config
+        link_fates: dict[str, int] = {}
+        agent_summaries = []
+        for i in range(config.robots):
+            summary_path = self.run_dir / "logs" / f"agent_{i}.json"
+            if summary_path.is_file():
+                summary = json.loads(summary_path.read_text())
+                agent_summaries.append(summary)
+                for fate, count in summary["fates"].items():
+                    link_fates[fate] = link_fates.get(fate, 0) + count
+        world = np.load(world_result)
+        report = json.loads(str(world["report"]))
+        metrics = team_metrics(world["poses"], world["goals"], control_period_s, report["accounting"],
+                               report["failed_robots"], link_fates)
+        metrics["run_dir"] = str(self.run_dir)
+        metrics["agents"] = [{k: s[k] for k in ("robot", "ticks", "rejected", "inbox_drops", "torch_loaded", "max_rss_mb")}
+                             for s in agent_summaries]
+        last_links = None
+        if config.record and mcap_path.exists():
+            recording = read_recording(mcap_path)
+            decisions = recording.link_decisions(codec.run_id(config.run))
+            if len(decisions):
+                last_links = decisions[decisions["tick"] == decisions["tick"].max()]
+            metrics["recording"] = {"samples": len(recording.samples), "truncated": recording.truncated}
+        plot_trajectories(world["poses"], world["goals"], self.run_dir / "trajectories.png",
+                          f"{config.robots} robots, profile {config.profile}, {config.world.backend}", last_links)
+        (self.run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        return metrics
+
+
+def runs_folder() -> Path:
+    """Where run folders go: ``$PHMARL_RUNS/cosim``, by default ``runs/cosim``."""
+    return Path(os.environ.get("PHMARL_RUNS", "runs")) / "cosim"
+
+
+def run_cosim(path: Path | None, overrides: dict, out: TextIO = sys.stderr, runs_root: Path | None = None) -> dict:
+    config, text = load_experiment(path, overrides)
+    runs_root = runs_root or runs_folder()
+    run_dir = runs_root / f"{config.run}-{time.strftime('%Y%m%d-%H%M%S')}"
+    launcher = Launcher(config, run_dir, text, out=out)
+    previous = signal.signal(signal.SIGINT, lambda *_: launcher.interrupted.set())
+    try:
+        return launcher.run()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def replay(mcap_path: Path, run: str | None = None, control_period_s: float = 0.033) -> dict:
+    """Metrics and the trajectory plot from a recording alone (written next to it)."""
+    recording = read_recording(mcap_path)
+    if run is None:
+        experiment = Path(mcap_path).with_name("experiment.json")
+        run = json.loads(experiment.read_text())["run"] if experiment.is_file() else None
+    if run is None:
+        raise ValueError("--run: the recording's run name is needed (no experiment.json beside it)")
+    metrics = metrics_from_recording(recording, run, control_period_s)
+    ticks = recording.ticks(codec.run_id(run))
+    decisions = recording.link_decisions(codec.run_id(run))
+    last = decisions[decisions["tick"] == decisions["tick"].max()] if len(decisions) else None
+    plot_path = Path(mcap_path).with_name("replay_trajectories.png")
+    order = np.argsort(ticks["tick"], kind="stable")
+    plot_trajectories(ticks["poses"][order], ticks["goals"][-1], plot_path, f"replay of {Path(mcap_path).name}", last)
+    metrics["plot"] = str(plot_path)
+    return metrics
+
+
+

@@ -1,0 +1,79 @@
+"""Team and robot metrics of a co-simulation, from what the run recorded (so ``phmarl replay`` agrees).
+
+Per robot: travel distance (m, path length of its centre), time to goal (s, the first tick from
+which it stays within 0.075 m of its goal to the end; None if it never settles), success (within
+0.075 m at the end), boundary errors and deadline misses (the world's accounting). Per team: the
+success rate, collisions (the Robotarium's too-close pair-ticks), boundary errors, deadline misses,
+failed robots, and the links' fates (counts per fate from every agent's link reports).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bus import codec
+from bus.recording import Recording
+from controllers.rollout import GOAL_REACHED_M
+
+
+def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float) -> list[dict]:
+    """poses (T + 1, n, 3) and goals (n, 2) -> one dict per robot."""
+    steps = np.linalg.norm(np.diff(poses[:, :, :2], axis=0), axis=-1)
+    distance = np.linalg.norm(poses[:, :, :2] - goals[None], axis=-1)
+    within = distance < GOAL_REACHED_M
+    rows = []
+    for i in range(poses.shape[1]):
+        settled = None
+        if within[-1, i]:
+            outside = np.flatnonzero(~within[:, i])
+            settled = 0 if len(outside) == 0 else int(outside[-1]) + 1
+        rows.append({"robot": i, "travel_distance_m": float(steps[:, i].sum()),
+                     "time_to_goal_s": None if settled is None else settled * control_period_s,
+                     "final_distance_m": float(distance[-1, i]), "success": bool(within[-1, i])})
+    return rows
+
+
+def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, accounting: dict,
+                 failed_robots: list[int], link_fates: dict[str, int]) -> dict:
+    robots = robot_metrics(poses, goals, control_period_s)
+    for row in robots:
+        i = row["robot"]
+        row["boundary_errors"] = accounting.get("per_robot_boundary", [0] * len(robots))[i]
+        row["deadline_misses"] = accounting.get("per_robot_deadline_misses", [0] * len(robots))[i]
+        row["failed"] = i in failed_robots
+    times = [r["time_to_goal_s"] for r in robots if r["time_to_goal_s"] is not None]
+    return {
+        "robots": len(robots),
+        "ticks": int(poses.shape[0] - 1),
+        "success_rate": float(np.mean([r["success"] for r in robots])),
+        "collisions": int(accounting.get("too_close", 0)),
+        "boundary_errors": int(accounting.get("boundary_violations", 0)),
+        "actuator_overruns": int(accounting.get("actuator_overruns", 0)),
+        "physics_contacts": int(accounting.get("robot_contacts", 0)),
+        "deadline_misses": int(accounting.get("deadline_misses", 0)),
+        "failed_robots": sorted(failed_robots),
+        "travel_distance_mean_m": float(np.mean([r["travel_distance_m"] for r in robots])),
+        "time_to_goal_mean_s": float(np.mean(times)) if times else None,
+        "final_distance_mean_m": float(np.mean([r["final_distance_m"] for r in robots])),
+        "link_fates": dict(sorted(link_fates.items())),
+        "per_robot": robots,
+    }
+
+
+def metrics_from_recording(recording: Recording, run: str, control_period_s: float) -> dict:
+    """The team metrics of a run from its MCAP recording alone."""
+    rid = codec.run_id(run)
+    ticks = recording.ticks(rid)
+    if len(ticks["tick"]) == 0:
+        raise ValueError("the recording holds no world ticks of this run")
+    final = [m for _, m in recording.messages(rid) if isinstance(m, codec.Report) and m.content.get("final")]
+    accounting = final[-1].content["accounting"] if final else {}
+    failed = final[-1].content.get("failed_robots", []) if final else []
+    decisions = recording.link_decisions(rid)
+    fates = {codec.FATES[int(code)]: int(count) for code, count in zip(*np.unique(decisions["fate"], return_counts=True))}
+    order = np.argsort(ticks["tick"], kind="stable")
+    _, first = np.unique(ticks["tick"][order], return_index=True)
+    poses = ticks["poses"][order][first]
+    metrics = team_metrics(poses, ticks["goals"][-1], control_period_s, accounting, failed, fates)
+    metrics["recording_complete"] = bool(final)
+    return metrics

@@ -1,0 +1,166 @@
+"""The co-simulation: world, agents and recorder as real processes over Zenoh, against the in-process team."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from agents.launcher import load_experiment, run_cosim
+from agents.team_simulation import simulate_team
+from bus import codec
+from bus.keys import RunKeys
+from bus.recording import read_recording
+from bus.session import client_config, declare_publisher, open_session
+from configuration import ConfigError
+from controllers.checkpoint import load_checkpoint, save_checkpoint
+from tests.conftest import random_actor
+from world.contract import initial_layout
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    """A policy with random weights and the robotarium_navigation dynamics (the machinery, not a trained policy)."""
+    folder = tmp_path_factory.mktemp("policy") / "checkpoint"
+    save_checkpoint(folder, random_actor(seed=3, **ROBOTARIUM_DYNAMICS))
+    return folder
+
+
+def cosim(tmp_path, checkpoint, **overrides) -> dict:
+    settings = {"checkpoint": str(checkpoint), "robots": 4, "profile": "perfect", "seed": 5, "backend": "kinematic",
+                "ticks": 100, **overrides}
+    return run_cosim(None, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
+
+
+def test_multi_process_run_reproduces_the_in_process_team_tick_by_tick(tmp_path, checkpoint):
+    metrics = cosim(tmp_path, checkpoint, run="equivalence")
+    world = np.load(Path(metrics["run_dir"]) / "world.npz")
+    config, _ = load_experiment(None, {"checkpoint": str(checkpoint), "robots": 4, "seed": 5, "backend": "kinematic",
+                                       "ticks": 100})
+    starts, goals = initial_layout(config.world_config())
+    actor = load_checkpoint(checkpoint, dtype=torch.float64).actor
+    reference = simulate_team(actor, starts, goals, 100, config.r_comm_m)
+    assert world["poses"].shape == reference.shape == (101, 4, 3)
+    assert np.abs(world["poses"][:, :, :2] - reference[:, :, :2]).max() < 1e-6
+    assert np.abs(reference[-1, :, :2] - reference[0, :, :2]).max() > 0.05  # the robots did move
+    assert metrics["deadline_misses"] == 0 and metrics["failed_robots"] == []
+    assert all(not agent["torch_loaded"] and agent["max_rss_mb"] < 150 for agent in metrics["agents"])
+
+
+def test_paper_profile_runs_repeat_exactly_with_the_same_seed(tmp_path, checkpoint):
+    first = cosim(tmp_path / "a", checkpoint, profile="paper", ticks=60, run="repeat")
+    second = cosim(tmp_path / "b", checkpoint, profile="paper", ticks=60, run="repeat")
+    for key in ("success_rate", "collisions", "boundary_errors", "travel_distance_mean_m", "final_distance_mean_m",
+                "link_fates", "per_robot"):
+        assert first[key] == second[key], key
+    assert first["link_fates"].get("dropped", 0) > 0 and first["link_fates"].get("delayed", 0) > 0
+
+
+def test_replay_recomputes_the_metrics_from_the_recording_alone(tmp_path, checkpoint):
+    metrics = cosim(tmp_path, checkpoint, profile="paper", ticks=40, run="replayed")
+    completed = subprocess.run([sys.executable, "-m", "agents.cli", "replay", str(Path(metrics["run_dir"]) / "run.mcap"),
+                                "--json"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 0, completed.stderr
+    replayed = json.loads(completed.stdout)
+    for key in ("success_rate", "collisions", "boundary_errors", "deadline_misses", "travel_distance_mean_m",
+                "final_distance_mean_m", "link_fates"):
+        assert replayed[key] == pytest.approx(metrics[key]), key
+
+
+def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_path, checkpoint):
+    result = {}
+
+    def kill_agent_2_at_tick_30():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            runs = list(tmp_path.glob("*/logs/agent_2.log"))
+            if runs and (runs[0].parent.parent / "logs" / "recorder.ready").exists():
+                break
+            time.sleep(0.05)
+        time.sleep(1.0)
+        out = subprocess.run(["pgrep", "-f", "agents.agent.*--robot 2 "], capture_output=True, text=True).stdout.split()
+        for pid in out:
+            os.kill(int(pid), signal.SIGKILL)
+        result["killed"] = out
+
+    killer = threading.Thread(target=kill_agent_2_at_tick_30, daemon=True)
+    killer.start()
+    metrics = cosim(tmp_path, checkpoint, ticks=300, run="killed")
+    killer.join()
+    assert result["killed"], "no agent process was found to kill"
+    assert metrics["failed_robots"] == [2]
+    assert metrics["ticks"] == 300
+    world = np.load(Path(metrics["run_dir"]) / "world.npz")
+    assert not world["alive"][-1, 2] and world["alive"][-1, [0, 1, 3]].all()
+    assert np.abs(world["commands"][-1, 2]).max() == 0.0
+
+
+def test_garbage_and_foreign_messages_on_the_run_keys_are_counted_and_survived(tmp_path, checkpoint):
+    stop = threading.Event()
+
+    def inject():
+        endpoint = None
+        while endpoint is None and not stop.is_set():  # the run's router endpoint is on its agents' command lines
+            parts = subprocess.run(["pgrep", "-af", "agents.agent.*--run garbage"], capture_output=True, text=True).stdout.split()
+            endpoint = parts[parts.index("--connect") + 1] if "--connect" in parts else None
+            time.sleep(0.05)
+        keys = RunKeys("garbage")
+        with open_session(client_config(endpoint)) as session:
+            publishers = [declare_publisher(session, keys.robot_round(1, r)) for r in (1, 2, 3)]
+            publishers += [declare_publisher(session, keys.command(0)), declare_publisher(session, keys.world_tick)]
+            foreign = codec.encode(codec.RoundMessage(codec.run_id("other"), 3, 1, 1, {codec.EVERYONE: np.zeros(6)}))
+            while not stop.is_set():
+                for publisher in publishers:
+                    publisher.put(b"\xff garbage")
+                    publisher.put(foreign)
+                time.sleep(0.02)
+
+    injector = threading.Thread(target=inject, daemon=True)
+    injector.start()
+    metrics = cosim(tmp_path, checkpoint, ticks=100, run="garbage")
+    stop.set()
+    injector.join(5)
+    assert metrics["failed_robots"] == [] and metrics["ticks"] == 100
+    drops = [sum(agent["inbox_drops"].values()) for agent in metrics["agents"]]
+    assert all(d > 0 for d in drops), drops
+
+
+def test_ctrl_c_stops_every_process_within_5_s_and_leaves_a_readable_recording(tmp_path, checkpoint):
+    process = subprocess.Popen([sys.executable, "-m", "agents.cli", "cosim", "--checkpoint", str(checkpoint), "--robots",
+                                "3", "--backend", "kinematic", "--ticks", "100000", "--run", "ctrlc"], cwd=ROOT,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, "PHMARL_RUNS": str(tmp_path)})
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not list((tmp_path / "cosim").glob("ctrlc-*/logs/world.log")):
+        time.sleep(0.1)
+    time.sleep(2.0)
+    process.send_signal(signal.SIGINT)
+    stopped = time.monotonic()
+    process.communicate(timeout=30)
+    leftover = subprocess.run(["pgrep", "-f", "--run ctrlc"], capture_output=True, text=True).stdout.split()
+    assert time.monotonic() - stopped < 5.0 + 1.0
+    assert leftover == []
+    recording = read_recording(next((tmp_path / "cosim").glob("ctrlc-*/run.mcap")))
+    assert len(recording.ticks(codec.run_id("ctrlc"))["tick"]) > 10
+
+
+def test_a_bad_experiment_file_names_the_key(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('robots = 4\n[world]\nbackend = "gazebo"\n')
+    with pytest.raises(ConfigError, match="world.backend"):
+        load_experiment(bad, {})
+    completed = subprocess.run([sys.executable, "-m", "agents.cli", "cosim", str(bad)], cwd=ROOT, capture_output=True,
+                               text=True, timeout=60)
+    assert completed.returncode == 2 and "world.backend" in completed.stderr
