@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: setup
-	$(VENV)/bin/phmarl rollout --robots 4 --steps 100
+	$(VENV)/bin/phmarl cosim
 
 test: setup
 	$(VENV)/bin/python -m pytest

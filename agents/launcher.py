@@ -148,7 +148,7 @@ class Launcher:
         last_print = 0.0
         while world.popen.poll() is None and not self.interrupted.is_set():
             for agent in agents:
-                if agent.popen.poll() is not None and agent.name not in reported_dead:
+                if agent.popen.poll() not in (None, 0) and agent.name not in reported_dead:  # 0: ended with the run
                     reported_dead.add(agent.name)
                     print(f"\n{agent.name} exited with code {agent.popen.returncode}; the world stops its robot, "
                           f"the others go on (log: {agent.log})", file=self.out)
