@@ -1,13 +1,14 @@
 """The ``phmarl`` console script: each subcommand parses its arguments and calls one function of the owner.
 
-Subcommands arrive with the issues that build them (sweep, export, rehearse are to come); today:
-``rollout``, ``train``, ``eval``, ``cosim`` and ``replay``.
+Subcommands: ``rollout``, ``train``, ``eval``, ``cosim``, ``replay`` and ``sweep`` (``export`` and
+``rehearse`` arrive with the Robotarium bridge).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -99,6 +100,20 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from agents.sweep import load_study, run_study
+
+    study, text = load_study(args.study)
+    folder = args.out or Path(os.environ.get("PHMARL_RUNS", "runs")) / "sweep" / study.name
+    result = run_study(study, text, folder, out=sys.stderr, workers=args.workers)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{result['finished']}/{result['cells']} cells in {result['folder']}: results.csv, summary.md, plots")
+        print(Path(result["folder"], "summary.md").read_text() if result["summary"] else "")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -145,6 +160,13 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--run", default=None, help="run name (default: from experiment.json beside the recording)")
     replay.add_argument("--json", action="store_true")
     replay.set_defaults(handler=_replay)
+
+    sweep = commands.add_parser("sweep", help="run a study: team sizes x impairment profiles x seeds (x checkpoints)")
+    sweep.add_argument("study", type=Path, help="study TOML, e.g. experiments/paper_comm_study.toml")
+    sweep.add_argument("--out", type=Path, default=None, help="study folder (default runs/sweep/<name>); resumes there")
+    sweep.add_argument("--workers", type=_positive_int, default=None, help="cells at once in fast mode")
+    sweep.add_argument("--json", action="store_true")
+    sweep.set_defaults(handler=_sweep)
     return parser
 
 

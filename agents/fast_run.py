@@ -1,0 +1,92 @@
+"""A co-simulation run in one process: the sweep's fast mode.
+
+The same world backend and accounting as the world server, the same per-robot three rounds on the
+numpy runtime, the same impairment layer applied per directed link on receive with each receiver's
+own message history, the same integration and unicycle mapping as the agent processes, and the
+same metrics; only the bus and the processes are gone. With the kinematic world the result equals
+the multi-process run's to 1e-6 (tests/test_sweep.py), because every decision in either is a pure
+function of (seed, tick, round, sender, receiver) and the poses.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from agents.agent import policy_period_ticks
+from agents.experiment import ExperimentConfig
+from agents.metrics import team_metrics
+from agents.wire import pack_round2, unpack_round2
+from bus.impairment import ImpairmentLayer, MessageHistory, load_profile
+from controllers.numpy_runtime import PolicyRuntime, Round2Message
+from controllers.three_rounds import team_rounds
+from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
+from world.accounting import Accounting
+from world.contract import initial_layout
+from world.gternal import scale_to_wheel_limit
+from world.server import make_backend
+
+
+class ImpairedDelivery:
+    """The ``deliver`` hook of controllers/three_rounds.team_rounds, doing what each agent does on receive."""
+
+    def __init__(self, layer: ImpairmentLayer, n_robots: int, r_comm_m: float):
+        self.layer, self.r_comm_m = layer, r_comm_m
+        self.histories = [MessageHistory(layer.max_delay_ticks) for _ in range(n_robots)]
+        self.fates: Counter[str] = Counter()
+        self.tick, self.positions = 0, np.zeros((n_robots, 2))
+
+    def __call__(self, round_index: int, sender: int, receiver: int, payload):
+        if payload is None:  # round 2: the sender does not count the receiver among its neighbours
+            return None
+        packed = pack_round2(payload) if isinstance(payload, Round2Message) else payload
+        distance = float(np.linalg.norm(self.positions[sender] - self.positions[receiver]))
+        decision = self.layer.decide(self.tick, round_index, sender, receiver, distance)
+        used = self.layer.apply(decision, packed, self.histories[receiver])
+        if decision.fate != "out_of_range":
+            self.fates[decision.fate] += 1
+        if used is None:
+            return None
+        return unpack_round2(used) if round_index == 2 else used
+
+
+def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_M) -> dict:
+    """The team metrics of the experiment (the same keys as the co-simulation's metrics.json)."""
+    world_config = config.world_config()
+    n = config.robots
+    starts, goals = initial_layout(world_config)
+    runtime = PolicyRuntime.load(Path(config.checkpoint) / "weights.npz")
+    model = PlanarModel(runtime.mass_kg, runtime.drag_per_step, runtime.dt_s, runtime.max_speed_m_s)
+    period = policy_period_ticks(runtime.dt_s, world_config.control_period_s)
+    delivery = ImpairedDelivery(ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m), n,
+                                config.r_comm_m)
+    everyone = np.ones((n, n), dtype=bool)
+    backend = make_backend(world_config)
+    accounting = Accounting(n)
+    alive = np.ones(n, dtype=bool)
+    try:
+        step = backend.reset(starts)
+        poses = [step.poses]
+        velocity, commands = np.zeros((n, 2)), np.zeros((n, 2))
+        for tick in range(world_config.ticks + 1):  # the agents also run the rounds on the world's final tick
+            if tick % period == 0:
+                delivery.tick, delivery.positions = tick, step.poses[:, :2]
+                states = np.concatenate([step.poses[:, :2], runtime.mass_kg * velocity, goals,
+                                         np.zeros((n, runtime.n_extra))], axis=1)
+                result = team_rounds(runtime, states, everyone, deliver=delivery)
+                velocity = model.integrate(velocity, result.action)
+                commands = planar_to_unicycle(velocity, step.poses, projection_m)
+            if tick == world_config.ticks:
+                break
+            limited = scale_to_wheel_limit(commands)
+            step = backend.step(limited)
+            accounting.count_tick(step.poses, commands, alive, step.robot_contacts, step.wall_contacts)
+            poses.append(step.poses)
+    finally:
+        backend.close()
+    metrics = team_metrics(np.array(poses), goals, world_config.control_period_s, accounting.as_dict(), [],
+                           dict(delivery.fates))
+    metrics["mode"] = "fast"
+    return metrics
