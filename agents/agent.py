@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,7 +75,8 @@ class Agent:
         self.period = policy_period_ticks(self.runtime.dt_s, config.control_period_s)
         self.layer = ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m)
         self.history = MessageHistory(self.layer.max_delay_ticks)
-        self.world_finished = threading.Event()
+        self.final_tick: int | None = None
+        """The world's last tick, from its final report (which may overtake that tick's message)."""
         self.inbox = Inbox(session, [self.keys.world_tick, self.keys.world_report,
                                      *(self.keys.all_robots_round(r) for r in (1, 2, 3))], config.run,
                            on_message=self._on_message)
@@ -90,7 +90,7 @@ class Agent:
 
     def _on_message(self, message: codec.Message) -> None:
         if isinstance(message, codec.Report) and message.content.get("final"):
-            self.world_finished.set()  # the inbox wakes its waiters right after this callback
+            self.final_tick = int(message.content.get("ticks", 0))  # the inbox wakes its waiters after this callback
 
     # ----- one round ------------------------------------------------------------------------------
     def _exchange(self, tick: int, round_index: int, entries: dict[int, np.ndarray], world: codec.WorldTick,
@@ -148,9 +148,10 @@ class Agent:
         try:
             while True:
                 slot = (WORLD_TICK, tick, 0, codec.WORLD_SENDER)
-                self.inbox.wait_for(lambda m: slot in m or self.world_finished.is_set(), timeout_s=timeout)
+                self.inbox.wait_for(lambda m: slot in m or (self.final_tick is not None and tick > self.final_tick),
+                                    timeout_s=timeout)
                 world = self.inbox.take(slot)
-                if world is None:  # the world ended the run, or is gone
+                if world is None:  # past the world's last tick, or the world is gone
                     break
                 timeout = max(10.0, 20 * self.config.round_deadline_s)
                 if tick % self.period == 0:

@@ -1,0 +1,122 @@
+"""Sweeps: fast mode equals the co-simulation, studies resume, bad study files name the key."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from agents.fast_run import run_fast
+from agents.launcher import load_experiment, run_cosim
+from agents.sweep import load_study, run_study
+from configuration import ConfigError
+from controllers.checkpoint import save_checkpoint
+from tests.conftest import random_actor
+
+ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
+COMPARED = ("success_rate", "collisions", "boundary_errors", "actuator_overruns", "deadline_misses",
+            "travel_distance_mean_m", "final_distance_mean_m", "link_fates")
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("policy") / "checkpoint"
+    save_checkpoint(folder, random_actor(seed=4, **ROBOTARIUM_DYNAMICS))
+    return folder
+
+
+def assert_same_metrics(fast: dict, full: dict, tolerance: float) -> None:
+    for key in COMPARED:
+        if isinstance(fast[key], float):
+            assert fast[key] == pytest.approx(full[key], abs=tolerance), key
+        else:
+            assert fast[key] == full[key], key
+    for a, b in zip(fast["per_robot"], full["per_robot"]):
+        assert a["travel_distance_m"] == pytest.approx(b["travel_distance_m"], abs=tolerance)
+        assert a["final_distance_m"] == pytest.approx(b["final_distance_m"], abs=tolerance)
+        assert a["time_to_goal_s"] == b["time_to_goal_s"] and a["success"] == b["success"]
+
+
+@pytest.mark.parametrize("robots", [4, 8])
+@pytest.mark.parametrize("profile", ["perfect", "paper"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fast_mode_equals_the_multi_process_run_in_the_kinematic_world(tmp_path, checkpoint, robots, profile, seed):
+    settings = {"checkpoint": str(checkpoint), "robots": robots, "profile": profile, "seed": seed, "backend": "kinematic",
+                "ticks": 60, "record": False}
+    config, _ = load_experiment(None, dict(settings))
+    full = run_cosim(None, dict(settings, run=f"agree-{robots}-{profile}-{seed}"), out=open(os.devnull, "w"), runs_root=tmp_path)
+    assert_same_metrics(run_fast(config), full, tolerance=1e-6)
+
+
+def test_fast_mode_equals_the_multi_process_run_with_pybullet(tmp_path, checkpoint):
+    settings = {"checkpoint": str(checkpoint), "robots": 4, "profile": "paper", "seed": 3, "backend": "pybullet",
+                "ticks": 60, "record": False}
+    config, _ = load_experiment(None, dict(settings))
+    full = run_cosim(None, dict(settings, run="agree-pybullet"), out=open(os.devnull, "w"), runs_root=tmp_path)
+    assert_same_metrics(run_fast(config), full, tolerance=1e-6)  # PyBullet is deterministic for the same calls
+
+
+def write_study(tmp_path: Path, checkpoint: Path, extra: str = "") -> Path:
+    path = tmp_path / "study.toml"
+    path.write_text(f'name = "tiny"\ncheckpoints = ["{checkpoint}"]\nrobots = [2, 3]\nprofiles = ["perfect", "paper"]\n'
+                    f'seeds = 2\nworkers = 1\n{extra}[world]\nbackend = "kinematic"\nticks = 30\n')
+    return path
+
+
+def test_study_writes_tidy_results_summary_and_plots(tmp_path, checkpoint):
+    study, text = load_study(write_study(tmp_path, checkpoint))
+    result = run_study(study, text, tmp_path / "out", out=open(os.devnull, "w"))
+    assert result["finished"] == result["cells"] == 2 * 2 * 2
+    lines = (tmp_path / "out" / "results.csv").read_text().splitlines()
+    assert len(lines) == 1 + 2 * (2 + 3) * 2  # one row per run and robot
+    for produced in ("study.toml", "summary.csv", "summary.md", "vs_team_size.png"):
+        assert (tmp_path / "out" / produced).is_file(), produced
+    assert {(row["profile"], row["robots"], row["runs"]) for row in result["summary"]} == {
+        (p, n, 2) for p in ("perfect", "paper") for n in (2, 3)}
+
+
+def test_interrupted_study_resumes_without_rerunning_finished_cells(tmp_path, checkpoint):
+    study, text = load_study(write_study(tmp_path, checkpoint))
+    folder = tmp_path / "out"
+    run_study(study, text, folder, out=open(os.devnull, "w"))
+    cells = sorted((folder / "cells").glob("*.json"))
+    stamps = {c.name: c.stat().st_mtime_ns for c in cells[:5]}
+    for cell in cells[5:]:  # as if the sweep had stopped after five cells
+        cell.unlink()
+    log = tmp_path / "log.txt"
+    with log.open("w") as out:
+        run_study(study, text, folder, out=out)
+    assert "5 already done, 3 to run" in log.read_text()
+    assert {c.name: c.stat().st_mtime_ns for c in sorted((folder / "cells").glob("*.json"))[:5]} == stamps
+
+
+def test_parameter_sweep_writes_its_profiles_and_plot(tmp_path, checkpoint):
+    extra = 'r_comm_m = 4.0\n[parameter]\nprofile = "paper"\nmodel = "bernoulli_loss"\nname = "probability"\nvalues = [0.0, 0.6]\n'
+    study, text = load_study(write_study(tmp_path, checkpoint, extra))
+    result = run_study(study, text, tmp_path / "out", out=open(os.devnull, "w"))
+    assert result["cells"] == 2 * 4 * 2
+    assert (tmp_path / "out" / "vs_parameter.png").is_file()
+    high_loss = json.loads(next((tmp_path / "out" / "cells").glob("*probability-0.6_s0.json")).read_text())
+    no_loss = json.loads(next((tmp_path / "out" / "cells").glob("*probability-0_s0.json")).read_text())
+    assert high_loss["metrics"]["link_fates"]["dropped"] > no_loss["metrics"]["link_fates"].get("dropped", 0)
+
+
+def test_a_malformed_study_names_the_key(tmp_path, checkpoint):
+    bad = write_study(tmp_path, checkpoint, 'mode = "turbo"\n')
+    with pytest.raises(ConfigError, match="mode"):
+        load_study(bad)
+    bad.write_text(f'checkpoints = ["{checkpoint}"]\nrobots = [0]\n')
+    with pytest.raises(ConfigError, match=r"robots\[0\]"):
+        load_study(bad)
+    bad.write_text(f'checkpoints = ["{checkpoint}"]\n[parameter]\nprofile = "paper"\nmodel = "latency"\n')
+    with pytest.raises(ConfigError, match="parameter.model"):
+        load_study(bad)
+
+
+def test_shipped_studies_are_valid():
+    root = Path(__file__).resolve().parents[1]
+    for path in sorted((root / "experiments").glob("*study*.toml")):
+        study, _ = load_study(path)
+        assert study.seeds >= 1, path
