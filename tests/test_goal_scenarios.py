@@ -49,24 +49,27 @@ def test_step_reward_is_the_reward_of_the_state_reached():
 
 def test_observation_is_the_policy_state_with_momentum():
     env = placed("robotarium_navigation", [[0.5, -0.2], [-0.5, 0.3]], [[1.0, 0.0], [0.0, 0.0]])
-    step = env.step(torch.tensor([[[1.0, 0.0], [0.0, -1.0]]]))
+    step = env.step(torch.tensor([[[0.3, 0.0], [0.0, -0.3]]]))
     # one step from rest: v = dt u / m, q += dt v, with the policy's step of 3 Robotarium loops
-    dt = POLICY_DT_S
-    expected = torch.tensor([[0.5 + dt * dt, -0.2, dt, 0.0, 1.0, 0.0], [-0.5, 0.3 - dt * dt, 0.0, -dt, 0.0, 0.0]])
+    dt, u = POLICY_DT_S, 0.3
+    expected = torch.tensor([[0.5 + dt * dt * u, -0.2, dt * u, 0.0, 1.0, 0.0], [-0.5, 0.3 - dt * dt * u, 0.0, -dt * u, 0.0, 0.0]])
     assert torch.allclose(step.states[0], expected, atol=1e-6)
 
 
-def test_robotarium_speed_is_capped_at_0_15_m_s():
-    env = placed("robotarium_navigation", [[-1.0, 0.0]], [[1.0, 0.0]])
-    for _ in range(40):
-        step = env.step(torch.tensor([[[1.0, 0.0]]]))
-    assert float(step.states[0, 0, 2]) == pytest.approx(0.15, abs=1e-6)
+def test_robotarium_terminal_speed_at_full_force_is_0_15_m_s():
+    env = placed("robotarium_navigation", [[-1.4, 0.0]], [[1.0, 0.0]])
+    speeds = []
+    for _ in range(100):
+        speeds.append(float(env.step(torch.tensor([[[0.375, 0.0]]])).states[0, 0, 2]))
+    assert max(speeds) <= 0.15 + 1e-6
+    assert speeds[-1] == pytest.approx(0.15, abs=1e-5)
+    assert speeds[0] == pytest.approx(0.099 * 0.375, abs=1e-6)  # no hard cap at work: the damping limits the speed
 
 
 def test_robotarium_walls_keep_robot_bodies_inside_the_arena():
     env = placed("robotarium_navigation", [[1.3, 0.0]], [[1.4, 0.0]])
     for _ in range(200):
-        step = env.step(torch.tensor([[[1.0, 0.0]]]))
+        step = env.step(torch.tensor([[[0.375, 0.0]]]))
     assert float(step.states[0, 0, 0]) == pytest.approx(1.6 - 0.11, abs=1e-6)
 
 

@@ -87,6 +87,7 @@ def test_dynamics_come_from_the_scenario(tmp_path):
     trainer = Trainer(tiny_config(), tmp_path, out=open("/dev/null", "w"))
     assert (trainer.architecture.dt_s, trainer.architecture.max_speed_m_s) == (pytest.approx(0.099), 0.15)
     assert trainer.architecture.drag_per_step == pytest.approx(0.2475)
+    assert trainer.architecture.action_scale == pytest.approx(0.375)  # terminal speed 0.15 m/s
 
 
 def test_conflicting_dynamics_name_the_key(tmp_path):

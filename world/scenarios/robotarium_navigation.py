@@ -16,9 +16,12 @@ its speed limit 0.2 m/s. The policy acts every POLICY_PERIOD_LOOPS = 3 iteration
 step is dt = 3 x 0.033 = 0.099 s: at each policy step the deployed agent integrates the policy's force
 once (v <- (1 - drag) v + dt u / m, |v| <= v_max) and drives the robot with that velocity (mapped to
 the unicycle) for the next 3 iterations, which moves it by dt v, exactly the training step. Mass 1
-kg, |u| <= 1 N, drag per step 0.2475 = b dt / m with b = 2.5 N s/m, the continuous damping of VMAS's
-0.25 at 0.1 s. v_max = 0.15 m/s leaves the unicycle mapping room to turn within the 12.5 rad/s wheel
-limit (0.2 m/s per wheel). An episode of 300 steps is 29.7 s, 900 Robotarium iterations: time for
+kg, drag per step 0.2475 = b dt / m with b = 2.5 N s/m, the continuous damping of VMAS's 0.25 at
+0.1 s. The speed limit is the terminal speed of that damping: |u| <= 0.375 N gives
+v = dt u / (m drag) <= 0.15 m/s, which leaves the unicycle mapping room to turn within the 12.5 rad/s
+wheel limit (0.2 m/s per wheel); the hard cap v_max = 0.15 m/s is only a safety net. (A hard cap
+with |u| <= 1 N was tried first: the policy then worked mostly against the cap, and after 40 minutes
+of training robots still settled about 0.2 m from their goals.) An episode of 300 steps is 29.7 s, 900 Robotarium iterations: time for
 the farthest start-goal pairs (3 m at 0.15 m/s is 20 s) with room to give way.
 (Training at 0.033 s itself was tried first: three times the steps per episode, and SAC had not
 learned the task after 7000 updates.)
@@ -37,11 +40,14 @@ POLICY_DT_S = POLICY_PERIOD_LOOPS * ROBOTARIUM_DT_S
 ARENA_HALF_EXTENT_M = (1.6, 1.0)
 COLLISION_PENALTY = 5.0
 ON_GOAL_BONUS = 1.0
+MAX_SPEED_M_S = 0.15
+MASS_KG = 1.0
+DRAG_PER_STEP = 2.5 * POLICY_DT_S
 
 
 class RobotariumNavigation(GoalTeamScenario):
-    robot_model = RobotModel(dt_s=POLICY_DT_S, drag_per_step=2.5 * POLICY_DT_S, mass_kg=1.0,
-                             max_speed_m_s=0.15, u_range_n=1.0)
+    robot_model = RobotModel(dt_s=POLICY_DT_S, drag_per_step=DRAG_PER_STEP, mass_kg=MASS_KG, max_speed_m_s=MAX_SPEED_M_S,
+                             u_range_n=MAX_SPEED_M_S * DRAG_PER_STEP * MASS_KG / POLICY_DT_S)  # terminal speed 0.15 m/s
     robot_radius_m = 0.11
     r_comm_m = 0.75
     episode_steps = 300
