@@ -7,8 +7,8 @@ Numpy and Zenoh only (never torch): the policy runs on controllers/numpy_runtime
 3 for robotarium_navigation) the agent runs the three rounds of controllers/three_rounds.py:
 
 1. it publishes its state x^i = [q^i, m v^i, g^i] (q the robot's centre, v the velocity it integrates);
-2. in each round it waits until every live peer (the tick's alive flags) has published that round
-   or ``round_deadline_s`` passes, then passes each received message through the impairment layer
+2. in each round it waits until every live peer (the tick's alive flags, less peers whose liveliness
+   token vanishes meanwhile) has published that round or ``round_deadline_s`` passes, then passes each received message through the impairment layer
    on the link j -> i (r_comm on the tick's poses, then the profile: bus/impairment) and keeps what
    arrives; messages that do not decode are counted and dropped (bus/inbox.py);
 3. with the mean action u^i it integrates v^i with the trained model, maps v^i to (v, w) with the
@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,6 +34,7 @@ from agents.wire import pack_round2, unpack_round2
 from bus import codec
 from bus.impairment import ImpairmentLayer, MessageHistory, link_report, load_profile
 from bus.inbox import Inbox
+from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import client_config, declare_publisher, open_session
 from controllers.numpy_runtime import PolicyRuntime
@@ -40,6 +42,8 @@ from controllers.three_rounds import RobotRounds
 from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
 
 WORLD_TICK = "tick"
+LIVENESS_POLL_S = 0.05
+MAX_ROBOTS = 1024
 
 
 @dataclass
@@ -83,6 +87,7 @@ class Agent:
         self.publishers = {r: declare_publisher(session, self.keys.robot_round(config.robot, r)) for r in (1, 2, 3)}
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
         self.links_publisher = declare_publisher(session, self.keys.links)
+        self.liveness = LivenessWatch(session, self.keys, MAX_ROBOTS)
         self.velocity = np.zeros(2)
         self.command = np.zeros(2)
         self.fates: dict[str, int] = {}
@@ -98,8 +103,15 @@ class Agent:
         me = self.config.robot
         self.publishers[round_index].put(codec.encode(codec.RoundMessage(self.rid, tick, round_index, me, entries)))
         peers = [j for j in np.flatnonzero(world.alive) if j != me]
-        self.inbox.wait_for(lambda m: all(("round", tick, round_index, j) in m for j in peers),
-                            timeout_s=self.config.round_deadline_s)
+        deadline = time.monotonic() + self.config.round_deadline_s
+        while True:  # every live peer's message, or the deadline; a peer that dies meanwhile is not waited for
+            failed = self.liveness.failed_now()
+            waiting = [j for j in peers if not failed[j]]
+            if self.inbox.wait_for(lambda m: all(("round", tick, round_index, j) in m for j in waiting),
+                                   timeout_s=min(LIVENESS_POLL_S, max(0.0, deadline - time.monotonic()))):
+                break
+            if time.monotonic() >= deadline:
+                break
         received = {}
         for j in peers:
             message = self.inbox.take(("round", tick, round_index, j))
@@ -162,6 +174,7 @@ class Agent:
         finally:
             token.undeclare()
             self.inbox.close()
+            self.liveness.close()
         return {"robot": me, "ticks": tick, "fates": self.fates, "rejected": self.rejected,
                 "inbox_drops": dict(self.inbox.drops), "torch_loaded": "torch" in sys.modules,
                 "max_rss_mb": peak_resident_mb()}

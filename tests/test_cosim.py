@@ -102,6 +102,7 @@ def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_pa
     assert result["killed"], "no agent process was found to kill"
     assert metrics["failed_robots"] == [2]
     assert metrics["ticks"] == 300
+    assert metrics["deadline_misses"] == 0  # nobody waited for the dead robot past a deadline
     world = np.load(Path(metrics["run_dir"]) / "world.npz")
     assert not world["alive"][-1, 2] and world["alive"][-1, [0, 1, 3]].all()
     assert np.abs(world["commands"][-1, 2]).max() == 0.0

@@ -16,6 +16,7 @@ import zenoh
 
 from bus import codec
 from bus.inbox import Inbox
+from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import declare_publisher
 from world.accounting import Accounting
@@ -43,40 +44,6 @@ class WorldRun:
     commands: np.ndarray  # (T, n, 2) as applied
     accounting: dict
     failed_robots: list[int]
-
-
-class LivenessWatch:
-    """Tracks which robots hold their liveliness token; a robot whose token vanishes is failed for good."""
-
-    def __init__(self, session: zenoh.Session, keys: RunKeys, n_robots: int):
-        self.n_robots = n_robots
-        self.present = np.zeros(n_robots, dtype=bool)
-        self.failed = np.zeros(n_robots, dtype=bool)
-        self._lock = threading.Lock()
-        self._subscriber = session.liveliness().declare_subscriber(keys.all_liveliness("robot"), self._on_sample,
-                                                                   history=True)
-
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        try:
-            robot = int(str(sample.key_expr).rsplit("/", 1)[1])
-        except ValueError:
-            return
-        if not 0 <= robot < self.n_robots:
-            return
-        with self._lock:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self.present[robot] = True
-            else:
-                if self.present[robot]:
-                    self.failed[robot] = True
-                self.present[robot] = False
-
-    def alive(self) -> np.ndarray:
-        with self._lock:
-            return self.present & ~self.failed
-
-    def close(self) -> None:
-        self._subscriber.undeclare()
 
 
 class WorldServer:

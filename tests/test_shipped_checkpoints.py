@@ -1,0 +1,45 @@
+"""The committed pretrained policies: they load in torch and numpy, agree, and carry their evaluation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from controllers.checkpoint import load_checkpoint
+from controllers.numpy_runtime import PolicyRuntime
+from controllers.three_rounds import team_rounds
+from tests.conftest import random_states
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = {"robotarium_navigation": (0.099, 0.375, 0.75), "navigation": (0.1, 1.0, 0.45)}
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_checkpoint_loads_with_its_scenario_dynamics_and_evaluation(name):
+    folder = ROOT / "checkpoints" / name
+    checkpoint = load_checkpoint(folder)
+    dt_s, action_scale, _ = SHIPPED[name]
+    assert checkpoint.architecture.kind == "phmarl"
+    assert checkpoint.architecture.dt_s == pytest.approx(dt_s)
+    assert checkpoint.architecture.action_scale == pytest.approx(action_scale)
+    assert checkpoint.config["train"]["scenario"]["name"] == name
+    report = json.loads((folder / "eval.json").read_text())
+    assert [r["robots"] for r in report["results"]] == [4, 8, 12, 16]
+    assert all(0.0 <= r["success_rate"] <= 1.0 for r in report["results"])
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_policy_runs_the_same_in_torch_and_in_the_robots_numpy_runtime(name):
+    folder = ROOT / "checkpoints" / name
+    actor = load_checkpoint(folder, dtype=torch.float64).actor
+    runtime = PolicyRuntime.load(folder / "weights.npz")
+    states = random_states(6, seed=2)
+    q = states[0, :, :2].numpy()
+    adjacency = np.linalg.norm(q[:, None] - q[None], axis=-1) < SHIPPED[name][2]
+    batched = actor(states, torch.from_numpy(adjacency)[None], deterministic=True).mean_action[0].detach().numpy()
+    rounds = team_rounds(runtime, states[0].numpy(), adjacency)
+    np.testing.assert_allclose(rounds.action, batched, atol=1e-9)
