@@ -43,8 +43,8 @@ def test_robotarium_navigation_pays_a_bonus_on_the_goal():
 
 def test_step_reward_is_the_reward_of_the_state_reached():
     env = placed("robotarium_navigation", [[0.0, 0.0], [1.0, 0.0]], [[0.5, 0.0], [1.0, 0.6]])
-    step = env.step(torch.tensor([[[1.0, 0.0], [0.0, 0.0]]]))
-    assert step.rewards[0].tolist() == pytest.approx([-(0.5 - POLICY_DT_S**2), -0.6], abs=1e-6)
+    step = env.step(torch.tensor([[[0.3, 0.0], [0.0, 0.0]]]))
+    assert step.rewards[0].tolist() == pytest.approx([-(0.5 - 0.3 * POLICY_DT_S**2), -0.6], abs=1e-6)
 
 
 def test_observation_is_the_policy_state_with_momentum():
