@@ -133,10 +133,11 @@ class Trainer:
                            episode_steps=config.scenario.episode_steps)
 
     def _initialise_actor(self, path: Path) -> None:
+        """Start from another policy's weights: same networks, possibly other dynamics (the law uses this run's)."""
         start = load_checkpoint(path)
-        if start.architecture != self.architecture:
-            raise ConfigError(f"sac.init_checkpoint: {path} holds another architecture than this run's "
-                              f"(scenario dynamics included)")
+        dynamics = ("mass_kg", "drag_per_step", "dt_s", "max_speed_m_s", "action_scale")
+        if dataclasses.replace(start.architecture, **{k: getattr(self.architecture, k) for k in dynamics}) != self.architecture:
+            raise ConfigError(f"sac.init_checkpoint: {path} holds other networks than this run's (kind, sizes or context)")
         self.actor.load_state_dict(start.actor.state_dict())
 
     def _initialise_learners(self, path: Path) -> None:

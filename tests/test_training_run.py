@@ -168,8 +168,18 @@ def test_a_later_stage_starts_from_the_given_policy(tmp_path):
         assert torch.equal(second.actor.state_dict()[name], tensor), name
 
 
-def test_a_later_stage_refuses_a_policy_of_other_dynamics(tmp_path):
-    Trainer(tiny_config("navigation"), tmp_path / "stage1", out=open("/dev/null", "w")).run()
+def test_a_later_stage_may_start_from_a_policy_of_other_dynamics(tmp_path):
+    first = Trainer(tiny_config("navigation"), tmp_path / "stage1", out=open("/dev/null", "w"))
+    first.run()
+    second = Trainer(tiny_config(init_checkpoint=str(tmp_path / "stage1" / "checkpoints" / "latest")), tmp_path / "stage2",
+                     out=open("/dev/null", "w"))
+    assert second.architecture.dt_s == pytest.approx(0.099)  # this run's dynamics, the first run's weights
+    for name, tensor in first.actor.state_dict().items():
+        assert torch.equal(second.actor.state_dict()[name], tensor), name
+
+
+def test_a_later_stage_refuses_a_policy_of_other_networks(tmp_path):
+    Trainer(tiny_config("reverse_transport"), tmp_path / "stage1", out=open("/dev/null", "w")).run()
     with pytest.raises(ConfigError, match="init_checkpoint"):
         Trainer(tiny_config(init_checkpoint=str(tmp_path / "stage1" / "checkpoints" / "latest")), tmp_path / "stage2",
                 out=open("/dev/null", "w"))
