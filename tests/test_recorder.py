@@ -42,6 +42,9 @@ def start_recorder(endpoint: str, out: Path) -> subprocess.Popen:
 def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple[int, float]]:
     publisher = declare_publisher(session, RunKeys(RUN).world_tick)
     links = declare_publisher(session, RunKeys(RUN).links)
+    deadline = time.monotonic() + 10
+    while not (publisher.matching_status.matching and links.matching_status.matching) and time.monotonic() < deadline:
+        time.sleep(0.01)  # the recorder's subscription has reached the router
     sent, tick, started = [], 0, time.monotonic()
     while time.monotonic() - started < seconds:
         publisher.put(tick_message(tick))
