@@ -124,7 +124,7 @@ class Agent:
             if payload is None:  # round 2: j does not count this robot among its neighbours
                 continue
             decision = self.layer.decide(tick, round_index, j, me, distance)
-            used = self.layer.apply(decision, payload, self.history)
+            used = self.layer.apply(decision, payload, self.history, deadline_ms=1000 * self.config.round_deadline_s)
             if decision.fate != "out_of_range":
                 decisions.append(decision)
                 self.fates[decision.fate] = self.fates.get(decision.fate, 0) + 1

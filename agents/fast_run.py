@@ -32,8 +32,8 @@ from world.server import make_backend
 class ImpairedDelivery:
     """The ``deliver`` hook of controllers/three_rounds.team_rounds, doing what each agent does on receive."""
 
-    def __init__(self, layer: ImpairmentLayer, n_robots: int, r_comm_m: float):
-        self.layer, self.r_comm_m = layer, r_comm_m
+    def __init__(self, layer: ImpairmentLayer, n_robots: int, r_comm_m: float, deadline_ms: float):
+        self.layer, self.r_comm_m, self.deadline_ms = layer, r_comm_m, deadline_ms
         self.histories = [MessageHistory(layer.max_delay_ticks) for _ in range(n_robots)]
         self.fates: Counter[str] = Counter()
         self.tick, self.positions = 0, np.zeros((n_robots, 2))
@@ -44,7 +44,7 @@ class ImpairedDelivery:
         packed = pack_round2(payload) if isinstance(payload, Round2Message) else payload
         distance = float(np.linalg.norm(self.positions[sender] - self.positions[receiver]))
         decision = self.layer.decide(self.tick, round_index, sender, receiver, distance)
-        used = self.layer.apply(decision, packed, self.histories[receiver])
+        used = self.layer.apply(decision, packed, self.histories[receiver], deadline_ms=self.deadline_ms)
         if decision.fate != "out_of_range":
             self.fates[decision.fate] += 1
         if used is None:
@@ -61,7 +61,7 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
     model = PlanarModel(runtime.mass_kg, runtime.drag_per_step, runtime.dt_s, runtime.max_speed_m_s)
     period = policy_period_ticks(runtime.dt_s, world_config.control_period_s)
     delivery = ImpairedDelivery(ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m), n,
-                                config.r_comm_m)
+                                config.r_comm_m, deadline_ms=1000 * config.round_deadline_s)
     everyone = np.ones((n, n), dtype=bool)
     backend = make_backend(world_config)
     accounting = Accounting(n)

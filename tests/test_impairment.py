@@ -161,3 +161,14 @@ def test_every_decision_goes_into_the_tick_report():
     assert len(report.decisions) == len(decisions)
     assert [codec.FATES[int(f)] for f in report.decisions["fate"]] == [d.fate for d in decisions]
     assert report.decisions["delay"].tolist() == [d.delay_ticks for d in decisions]
+
+
+def test_a_message_later_than_the_round_deadline_is_dropped_as_late():
+    profile = profile_from_mapping({"model": [{"kind": "latency", "mean_ms": 30.0, "jitter_ms": 0.0}]}, "slow")
+    layer = ImpairmentLayer(profile, 1, r_comm_m=1.0)
+    history = MessageHistory(0)
+    on_time = layer.decide(0, 1, 0, 1, 0.1)
+    assert layer.apply(on_time, np.ones(4), history, deadline_ms=50.0) is not None
+    late = layer.decide(1, 1, 0, 1, 0.1)
+    assert layer.apply(late, np.ones(4), history, deadline_ms=20.0) is None
+    assert late.fate == "dropped" and "late" in late.reasons

@@ -89,3 +89,11 @@ def test_render_frame_gives_an_rgb_image_of_the_arena(one_robot):
     frame = one_robot.render_frame(width=64, height=40)
     assert frame.shape == (40, 64, 3) and frame.dtype == np.uint8
     assert frame.std() > 0  # not a blank image
+
+
+def test_goal_markers_are_visual_only(one_robot):
+    one_robot.reset(np.array([[0.0, 0.0, 0.0]]))
+    one_robot.show_goals(np.array([[0.05, 0.0]]))  # right under the robot's path
+    step = hold(one_robot, (0.1, 0.0), 15)
+    assert step.robot_contacts == 0 and step.poses[0, 0] > 0.04
+    assert one_robot.client.getNumBodies() == 1 + 4 + 1 + 1  # ground, walls, robot, marker

@@ -183,3 +183,14 @@ def test_a_later_stage_refuses_a_policy_of_other_networks(tmp_path):
     with pytest.raises(ConfigError, match="init_checkpoint"):
         Trainer(tiny_config(init_checkpoint=str(tmp_path / "stage1" / "checkpoints" / "latest")), tmp_path / "stage2",
                 out=open("/dev/null", "w"))
+
+
+def test_a_stage_from_a_training_state_takes_its_networks_and_this_runs_learning_rates(tmp_path):
+    first = Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w"))
+    first.run()
+    second = Trainer(tiny_config(lr=5e-5, init_training_state=str(tmp_path / "stage1" / "training_state.pt")),
+                     tmp_path / "stage2", out=open("/dev/null", "w"))
+    for name, tensor in first.sac.critic.state_dict().items():
+        assert torch.equal(second.sac.critic.state_dict()[name], tensor), name
+    assert {g["lr"] for g in second.sac.actor_optimizer.param_groups} == {5e-5}
+    assert second.step == 0 and second.buffer.size == 0

@@ -107,6 +107,13 @@ class PyBulletWorld:
             walls.append(self.client.createMultiBody(0, shape, visual, [centre[0], centre[1], h]))
         return walls
 
+    def show_goals(self, goals: np.ndarray) -> None:
+        """Goal markers: small visual-only discs (no collision) at the (n, 2) goals."""
+        for marker in getattr(self, "_goal_markers", []):
+            self.client.removeBody(marker)
+        visual = self.client.createVisualShape(pybullet.GEOM_CYLINDER, radius=0.02, length=0.002, rgbaColor=[0.1, 0.1, 0.1, 1])
+        self._goal_markers = [self.client.createMultiBody(0, -1, visual, [float(x), float(y), 0.001]) for x, y in goals]
+
     def reset(self, poses: np.ndarray) -> BackendStep:
         """Place the robots at rest on ``poses`` and let them settle on their wheels (SETTLE_SUBSTEPS)."""
         poses = np.asarray(poses, dtype=float).reshape(self.n_robots, 3)

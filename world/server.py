@@ -74,6 +74,8 @@ class WorldServer:
             while not liveness.present.all() and time.monotonic() < deadline and not self.stop_requested.is_set():
                 time.sleep(0.01)
             step = self.backend.reset(starts)
+            if hasattr(self.backend, "show_goals"):
+                self.backend.show_goals(goals)
             commands = np.zeros((n, 2))
             poses, alive_history, applied = [step.poses], [], []
             next_time = time.monotonic()

@@ -93,13 +93,19 @@ class ImpairmentLayer:
             decision.fate = "disturbed"
         return decision
 
-    def apply(self, decision: LinkDecision, payload: np.ndarray, history: MessageHistory) -> np.ndarray | None:
+    def apply(self, decision: LinkDecision, payload: np.ndarray, history: MessageHistory,
+              deadline_ms: float | None = None) -> np.ndarray | None:
         """The payload the receiver uses under ``decision`` (None: nothing arrives); stores ``payload``.
 
-        A delayed decision whose older message is not in the history becomes ``dropped`` (and says why).
+        A delayed decision whose older message is not in the history becomes ``dropped`` (and says why);
+        so does one whose latency exceeds ``deadline_ms`` (the receiver's round deadline): it is late.
         """
         history.store(decision.sender, decision.round, decision.tick, payload)
         if decision.fate in ("dropped", "out_of_range"):
+            return None
+        if deadline_ms is not None and decision.latency_ms > deadline_ms:
+            decision.fate = "dropped"
+            decision.reasons.append("late")
             return None
         used = payload
         if decision.delay_ticks:
