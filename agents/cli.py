@@ -1,7 +1,7 @@
 """The ``phmarl`` console script: each subcommand parses its arguments and calls one function of the owner.
 
-Subcommands: ``rollout``, ``train``, ``eval``, ``cosim``, ``replay`` and ``sweep`` (``export`` and
-``rehearse`` arrive with the Robotarium bridge).
+Subcommands: ``rollout``, ``train``, ``eval``, ``cosim``, ``replay``, ``sweep``, ``export`` and
+``rehearse``.
 """
 
 from __future__ import annotations
@@ -114,6 +114,33 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from robotarium_bridge.export import export_package
+
+    archive = export_package(args.checkpoint, args.robots, args.out, profile=args.impairment, seed=args.seed,
+                             r_comm_m=args.r_comm)
+    print(json.dumps({"package": str(args.out), "zip": str(archive)}) if args.json else f"wrote {args.out} and {archive}")
+    return 0
+
+
+def _rehearse(args: argparse.Namespace) -> int:
+    from robotarium_bridge.rehearse import rehearse_package
+
+    if args.backend != "standin":
+        raise ValueError("--backend: only the stand-in is available for rehearsal so far")
+    report = rehearse_package(args.package)
+    if args.json:
+        print(json.dumps({k: v for k, v in report.items() if k != "log"}))
+    elif "error" in report:
+        print(f"the package's main script failed:\n{report['error']}")
+    else:
+        print(report["log"])
+        print(f"accepted: {report['accepted']}; too close {report['robots_too_close']}, outside boundaries "
+              f"{report['robots_outside_boundaries']}, actuator limits {report['exceeded_actuator_limits']}; success rate "
+              f"{report['success_rate']:.2f}; {report['duration_s']:.0f} s")
+    return 0 if report.get("accepted") else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -167,6 +194,22 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=_positive_int, default=None, help="cells at once in fast mode")
     sweep.add_argument("--json", action="store_true")
     sweep.set_defaults(handler=_sweep)
+
+    export = commands.add_parser("export", help="write a Robotarium submission package (folder and zip)")
+    export.add_argument("checkpoint", type=Path)
+    export.add_argument("--robots", type=_positive_int, required=True)
+    export.add_argument("--impairment", default="perfect", help="impairment profile each robot's view goes through")
+    export.add_argument("--seed", type=int, default=0, help="initial conditions, goals and impairment decisions")
+    export.add_argument("--r-comm", type=_positive_float, default=0.75)
+    export.add_argument("--out", type=Path, required=True)
+    export.add_argument("--json", action="store_true")
+    export.set_defaults(handler=_export)
+
+    rehearse = commands.add_parser("rehearse", help="run a package headless against the local Robotarium stand-in")
+    rehearse.add_argument("package", type=Path)
+    rehearse.add_argument("--backend", choices=("standin", "pybullet"), default="standin")
+    rehearse.add_argument("--json", action="store_true")
+    rehearse.set_defaults(handler=_rehearse)
     return parser
 
 
