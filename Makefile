@@ -28,3 +28,4 @@ bench: setup
 	$(VENV)/bin/python benchmarks/train_throughput.py
 	$(VENV)/bin/python benchmarks/world_step.py
 	$(VENV)/bin/python benchmarks/bus_latency.py
+	$(VENV)/bin/python benchmarks/robotarium_rehearsal.py
