@@ -109,7 +109,7 @@ def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_pa
 
 
 def test_garbage_and_foreign_messages_on_the_run_keys_are_counted_and_survived(tmp_path, checkpoint):
-    stop = threading.Event()
+    stop, injecting = threading.Event(), threading.Event()
 
     def inject():
         endpoint = None
@@ -126,14 +126,16 @@ def test_garbage_and_foreign_messages_on_the_run_keys_are_counted_and_survived(t
                 for publisher in publishers:
                     publisher.put(b"\xff garbage")
                     publisher.put(foreign)
+                injecting.set()
                 time.sleep(0.02)
 
     injector = threading.Thread(target=inject, daemon=True)
     injector.start()
-    metrics = cosim(tmp_path, checkpoint, ticks=100, run="garbage")
+    metrics = cosim(tmp_path, checkpoint, ticks=600, run="garbage")
     stop.set()
     injector.join(5)
-    assert metrics["failed_robots"] == [] and metrics["ticks"] == 100
+    assert injecting.is_set(), "the injector never reached the run"
+    assert metrics["failed_robots"] == [] and metrics["ticks"] == 600
     drops = [sum(agent["inbox_drops"].values()) for agent in metrics["agents"]]
     assert all(d > 0 for d in drops), drops
 
