@@ -5,7 +5,7 @@ Prints, with the machine it ran on, for n = 4, 8, 16, 20 robots with the `paper`
 boundary errors and actuator overruns, and the success rate (robots within 0.075 m of their goals at
 the end) as mean and range. Target: zero errors everywhere, success >= 0.95.
 
-Usage: python benchmarks/robotarium_rehearsal.py [--seeds 10] [--checkpoint checkpoints/robotarium_navigation]
+Usage: python benchmarks/robotarium_rehearsal.py [--seeds 10] [--robots 4 8 16 20] [--checkpoint DIR]
 """
 
 from __future__ import annotations
@@ -27,11 +27,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_navigation"))
     parser.add_argument("--profile", default="paper")
+    parser.add_argument("--robots", type=int, nargs="*", default=[4, 8, 16, 20])
     args = parser.parse_args()
     print(f"machine: {describe_machine()}")
     print(f"{args.checkpoint}, profile {args.profile}, {args.seeds} goal sets per team size")
     print(f"{'robots':>6} {'accepted':>9} {'too close':>10} {'outside':>8} {'actuator':>9} {'success mean':>13} {'min..max':>12}")
-    for n in (4, 8, 16, 20):
+    for n in args.robots:
         reports = []
         with tempfile.TemporaryDirectory() as work:
             for seed in range(args.seeds):

@@ -22,6 +22,7 @@ from agents.agent import policy_period_ticks
 from bus.impairment.profile import load_profile
 from controllers.checkpoint import load_checkpoint
 from controllers.rollout import GOAL_REACHED_M
+from configuration import ConfigError
 from world.contract import separated_points
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +36,25 @@ ITERATIONS = 1800
 ROBOTARIUM_STEP_S = 0.033
 
 
+START_SEPARATION_M = 0.45
+START_HALF_EXTENT_M = (1.4, 0.8)
+"""Initial conditions 0.45 m apart and at least 0.2 m inside the walls (REFERENCE.md section 4)."""
+
+
+def initial_positions(rng: np.random.Generator, robots: int) -> np.ndarray:
+    """(n, 2) random positions START_SEPARATION_M apart; a jittered grid when random placement jams (large teams)."""
+    try:
+        return separated_points(rng, robots, START_HALF_EXTENT_M, START_SEPARATION_M, tries=2000)
+    except ConfigError:
+        hx, hy = START_HALF_EXTENT_M
+        columns = int(np.ceil(np.sqrt(robots * hx / hy)))
+        rows = int(np.ceil(robots / columns))
+        grid = np.array([(x, y) for y in np.linspace(-hy, hy, rows) for x in np.linspace(-hx, hx, columns)])[:robots]
+        spacing = min(2 * hx / max(columns - 1, 1), 2 * hy / max(rows - 1, 1))
+        jitter = (spacing - START_SEPARATION_M) / 2 * 0.9
+        return np.clip(grid + rng.uniform(-jitter, jitter, grid.shape), [-hx, -hy], [hx, hy])
+
+
 def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "perfect", seed: int = 0,
                    r_comm_m: float = 0.75, iterations: int = ITERATIONS) -> Path:
     """Write the package folder ``out`` and ``out.zip``; returns the zip's path."""
@@ -44,7 +64,7 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     if not 1 <= robots <= 20:
         raise ValueError(f"--robots: the Robotarium runs 1 to 20 robots, not {robots}")
     rng = np.random.default_rng(seed)
-    starts = separated_points(rng, robots, (1.4, 0.8), 0.45)
+    starts = initial_positions(rng, robots)
     headings = rng.uniform(-np.pi, np.pi, robots)
     goals = separated_points(rng, robots, (1.4, 0.7), 0.25)
     out = Path(out)

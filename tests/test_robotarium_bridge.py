@@ -51,6 +51,15 @@ def test_package_holds_the_script_the_weights_the_config_and_a_zip(package):
     assert gaps.min() >= 0.45 and np.abs(starts[:, 0]).max() <= 1.4 and np.abs(starts[:, 1]).max() <= 0.8
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_twenty_robots_always_get_initial_conditions_0_45_m_apart_inside_the_walls(seed):
+    from robotarium_bridge.export import initial_positions
+
+    points = initial_positions(np.random.default_rng(seed), 20)
+    gaps = np.linalg.norm(points[:, None] - points[None], axis=-1) + np.eye(20) * 9
+    assert gaps.min() >= 0.45 and np.abs(points[:, 0]).max() <= 1.4 and np.abs(points[:, 1]).max() <= 0.8
+
+
 def test_package_imports_only_what_the_servers_offer(package):
     own = {p.name for p in package.iterdir() if p.is_dir()}
     lazily_imported_in_the_testbed_only = {"casadi"}
