@@ -34,40 +34,34 @@ SETTLE_SUBSTEPS = 40
 WALL_HEIGHT_M = 0.1
 WALL_THICKNESS_M = 0.05
 
-ROBOT_URDF = f"""<?xml version="1.0"?>
-<robot name="gternal">
-  <link name="chassis">
-    <inertial><origin xyz="0 0 {CHASSIS_COM_HEIGHT_M}"/><mass value="0.25"/><inertia ixx="2e-4" iyy="2e-4" izz="4e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 0.012"/><geometry><cylinder radius="{ROBOT_RADIUS_M}" length="0.03"/></geometry>
-      <material name="blue"><color rgba="0.15 0.35 0.85 1"/></material></visual>
-    <collision><origin xyz="0 0 0.012"/><geometry><cylinder radius="{ROBOT_RADIUS_M}" length="0.03"/></geometry></collision>
-  </link>
-  <link name="left_wheel">
-    <inertial><mass value="0.02"/><inertia ixx="3e-6" iyy="3e-6" izz="3e-6" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><geometry><sphere radius="{WHEEL_RADIUS_M}"/></geometry></collision>
-  </link>
-  <link name="right_wheel">
-    <inertial><mass value="0.02"/><inertia ixx="3e-6" iyy="3e-6" izz="3e-6" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><geometry><sphere radius="{WHEEL_RADIUS_M}"/></geometry></collision>
-  </link>
-  <link name="front_caster">
-    <inertial><mass value="0.005"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><geometry><sphere radius="{CASTER_RADIUS_M}"/></geometry></collision>
-  </link>
-  <link name="rear_caster">
-    <inertial><mass value="0.005"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><geometry><sphere radius="{CASTER_RADIUS_M}"/></geometry></collision>
-  </link>
-  <joint name="left_axle" type="continuous"><parent link="chassis"/><child link="left_wheel"/>
-    <origin xyz="0 {AXLE_LENGTH_M / 2} 0"/><axis xyz="0 1 0"/></joint>
-  <joint name="right_axle" type="continuous"><parent link="chassis"/><child link="right_wheel"/>
-    <origin xyz="0 {-AXLE_LENGTH_M / 2} 0"/><axis xyz="0 1 0"/></joint>
-  <joint name="front_mount" type="fixed"><parent link="chassis"/><child link="front_caster"/>
-    <origin xyz="0.04 0 {CASTER_RADIUS_M - WHEEL_RADIUS_M + CASTER_CLEARANCE_M}"/></joint>
-  <joint name="rear_mount" type="fixed"><parent link="chassis"/><child link="rear_caster"/>
-    <origin xyz="-0.04 0 {CASTER_RADIUS_M - WHEEL_RADIUS_M + CASTER_CLEARANCE_M}"/></joint>
-</robot>
-"""
+def _sphere_link(name: str, radius_m: float, mass_kg: float, inertia: float) -> str:
+    return (f'  <link name="{name}">\n    <inertial><mass value="{mass_kg}"/><inertia ixx="{inertia}" iyy="{inertia}" '
+            f'izz="{inertia}" ixy="0" ixz="0" iyz="0"/></inertial>\n'
+            f'    <collision><geometry><sphere radius="{radius_m}"/></geometry></collision>\n  </link>\n')
+
+
+def _joint(name: str, kind: str, child: str, xyz: str, axis: str = "") -> str:
+    return (f'  <joint name="{name}" type="{kind}"><parent link="chassis"/><child link="{child}"/>\n'
+            f'    <origin xyz="{xyz}"/>{axis}</joint>\n')
+
+
+CASTER_Z_M = CASTER_RADIUS_M - WHEEL_RADIUS_M + CASTER_CLEARANCE_M
+ROBOT_URDF = (
+    '<?xml version="1.0"?>\n<robot name="gternal">\n  <link name="chassis">\n'
+    f'    <inertial><origin xyz="0 0 {CHASSIS_COM_HEIGHT_M}"/><mass value="0.25"/>'
+    '<inertia ixx="2e-4" iyy="2e-4" izz="4e-4" ixy="0" ixz="0" iyz="0"/></inertial>\n'
+    f'    <visual><origin xyz="0 0 0.012"/><geometry><cylinder radius="{ROBOT_RADIUS_M}" length="0.03"/></geometry>\n'
+    '      <material name="blue"><color rgba="0.15 0.35 0.85 1"/></material></visual>\n'
+    f'    <collision><origin xyz="0 0 0.012"/><geometry><cylinder radius="{ROBOT_RADIUS_M}" length="0.03"/></geometry></collision>\n'
+    '  </link>\n'
+    + _sphere_link("left_wheel", WHEEL_RADIUS_M, 0.02, 3e-6) + _sphere_link("right_wheel", WHEEL_RADIUS_M, 0.02, 3e-6)
+    + _sphere_link("front_caster", CASTER_RADIUS_M, 0.005, 1e-7) + _sphere_link("rear_caster", CASTER_RADIUS_M, 0.005, 1e-7)
+    + _joint("left_axle", "continuous", "left_wheel", f"0 {AXLE_LENGTH_M / 2} 0", '<axis xyz="0 1 0"/>')
+    + _joint("right_axle", "continuous", "right_wheel", f"0 {-AXLE_LENGTH_M / 2} 0", '<axis xyz="0 1 0"/>')
+    + _joint("front_mount", "fixed", "front_caster", f"0.04 0 {CASTER_Z_M}")
+    + _joint("rear_mount", "fixed", "rear_caster", f"-0.04 0 {CASTER_Z_M}")
+    + "</robot>\n"
+)
 LEFT, RIGHT, FRONT_CASTER, REAR_CASTER = 0, 1, 2, 3
 
 
