@@ -32,6 +32,7 @@ import numpy as np
 
 from agents.wire import pack_round2, unpack_round2
 from bus import codec
+from agents.impaired_delivery import LinkReceiver
 from bus.impairment import ImpairmentLayer, MessageHistory, link_report, load_profile
 from bus.inbox import Inbox
 from bus.liveliness import LivenessWatch
@@ -77,8 +78,9 @@ class Agent:
         self.runtime = PolicyRuntime.load(Path(config.checkpoint) / "weights.npz")
         self.model = PlanarModel(self.runtime.mass_kg, self.runtime.drag_per_step, self.runtime.dt_s, self.runtime.max_speed_m_s)
         self.period = policy_period_ticks(self.runtime.dt_s, config.control_period_s)
-        self.layer = ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m)
-        self.history = MessageHistory(self.layer.max_delay_ticks)
+        layer = ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m)
+        self.links = LinkReceiver(layer, deadline_ms=1000 * config.round_deadline_s)
+        self.history = MessageHistory(layer.max_delay_ticks)
         self.final_tick: int | None = None
         """The world's last tick, from its final report (which may overtake that tick's message)."""
         self.inbox = Inbox(session, [self.keys.world_tick, self.keys.world_report,
@@ -90,7 +92,6 @@ class Agent:
         self.liveness = LivenessWatch(session, self.keys, MAX_ROBOTS)
         self.velocity = np.zeros(2)
         self.command = np.zeros(2)
-        self.fates: dict[str, int] = {}
         self.rejected = 0
 
     def _on_message(self, message: codec.Message) -> None:
@@ -118,16 +119,14 @@ class Agent:
             distance = float(np.linalg.norm(world.poses[j, :2] - world.poses[me, :2]))
             if message is None:  # lost by the bus itself or late: nothing to impair
                 if distance < self.config.r_comm_m:
-                    self.fates["missing"] = self.fates.get("missing", 0) + 1
+                    self.links.fates["missing"] += 1
                 continue
             payload = message.entries.get(codec.EVERYONE if round_index != 2 else me)
             if payload is None:  # round 2: j does not count this robot among its neighbours
                 continue
-            decision = self.layer.decide(tick, round_index, j, me, distance)
-            used = self.layer.apply(decision, payload, self.history, deadline_ms=1000 * self.config.round_deadline_s)
+            used, decision = self.links.receive(tick, round_index, int(j), me, distance, payload, self.history)
             if decision.fate != "out_of_range":
                 decisions.append(decision)
-                self.fates[decision.fate] = self.fates.get(decision.fate, 0) + 1
             if used is not None:
                 received[int(j)] = used
         return received
@@ -175,7 +174,7 @@ class Agent:
             token.undeclare()
             self.inbox.close()
             self.liveness.close()
-        return {"robot": me, "ticks": tick, "fates": self.fates, "rejected": self.rejected,
+        return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.rejected,
                 "inbox_drops": dict(self.inbox.drops), "torch_loaded": "torch" in sys.modules,
                 "max_rss_mb": peak_resident_mb()}
 

@@ -37,7 +37,7 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
     model = PlanarModel(runtime.mass_kg, runtime.drag_per_step, runtime.dt_s, runtime.max_speed_m_s)
     period = policy_period_ticks(runtime.dt_s, world_config.control_period_s)
     delivery = ImpairedDelivery(ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m), n,
-                                config.r_comm_m, deadline_ms=1000 * config.round_deadline_s)
+                                deadline_ms=1000 * config.round_deadline_s)
     everyone = np.ones((n, n), dtype=bool)
     backend = make_backend(world_config)
     accounting = Accounting(n)

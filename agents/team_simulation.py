@@ -12,6 +12,7 @@ import torch
 
 from agents.agent import policy_period_ticks
 from controllers.actor import SquashedGaussianActor
+from controllers.rollout import adjacency_within
 from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
 from world.gternal import CONTROL_PERIOD_S
 from world.kinematic import KinematicWorld
@@ -32,7 +33,7 @@ def simulate_team(actor: SquashedGaussianActor, starts: np.ndarray, goals: np.nd
         if tick % period == 0:
             q = poses[-1][:, :2]
             states = np.concatenate([q, a.mass_kg * velocity, goals, np.zeros((n, a.n_extra))], axis=1)
-            adjacency = np.linalg.norm(q[:, None] - q[None], axis=-1) < r_comm_m
+            adjacency = adjacency_within(q, r_comm_m)
             with torch.no_grad():
                 force = actor(torch.as_tensor(states[None], dtype=dtype), torch.as_tensor(adjacency[None]),
                               deterministic=True).action[0].numpy()

@@ -39,7 +39,7 @@ r = robotarium.Robotarium(number_of_robots=N, show_figure=True, sim_in_real_time
 runtime = PolicyRuntime.load(os.path.join(HERE, "weights.npz"))
 model = PlanarModel(runtime.mass_kg, runtime.drag_per_step, runtime.dt_s, runtime.max_speed_m_s)
 layer = ImpairmentLayer(profile_from_mapping(CONFIG["profile"], "profile"), int(CONFIG["seed"]), float(CONFIG["r_comm_m"]))
-delivery = ImpairedDelivery(layer, N, float(CONFIG["r_comm_m"]), deadline_ms=float("inf"))
+delivery = ImpairedDelivery(layer, N, deadline_ms=float("inf"))
 everyone = np.ones((N, N), dtype=bool)
 velocity, desired = np.zeros((N, 2)), np.zeros((N, 2))
 travelled, settled_at, failed_filters = np.zeros(N), np.full(N, -1), 0

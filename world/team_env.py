@@ -19,14 +19,10 @@ from dataclasses import dataclass
 import torch
 import vmas
 
+from controllers.neighbourhood import adjacency_from_positions
+
 from world.scenarios import SCENARIOS
 from world.scenarios.team_scenario import TeamScenario
-
-
-def disc_graph(positions_m: torch.Tensor, r_comm_m: float) -> torch.Tensor:
-    """(B, n, 2) -> (B, n, n) bool: centres strictly closer than r_comm_m, self loops included."""
-    distance = torch.cdist(positions_m, positions_m, compute_mode="donot_use_mm_for_euclid_dist")
-    return (distance < r_comm_m) | torch.eye(positions_m.shape[1], dtype=torch.bool)
 
 
 @dataclass
@@ -66,7 +62,7 @@ class TeamEnv:
 
     def observe(self) -> TeamBatch:
         states = self.scenario.current_team_state()
-        return TeamBatch(states=states, adjacency=disc_graph(states[..., 0:2], self.r_comm_m))
+        return TeamBatch(states=states, adjacency=adjacency_from_positions(states[..., 0:2], self.r_comm_m))
 
     def reset(self) -> TeamBatch:
         self.env.reset()
