@@ -126,9 +126,7 @@ def _export(args: argparse.Namespace) -> int:
 def _rehearse(args: argparse.Namespace) -> int:
     from robotarium_bridge.rehearse import rehearse_package
 
-    if args.backend != "standin":
-        raise ValueError("--backend: only the stand-in is available for rehearsal so far")
-    report = rehearse_package(args.package)
+    report = rehearse_package(args.package, backend=args.backend)
     if args.json:
         print(json.dumps({k: v for k, v in report.items() if k != "log"}))
     elif "error" in report:

@@ -136,3 +136,11 @@ def test_standin_counts_boundary_errors():
     r.step()
     assert r.errors["boundary"] == 1
     assert not r.verdict()["accepted"]
+
+
+def test_rehearsal_in_the_pybullet_world_runs_the_same_package_with_physics(package):
+    kinematic, physical = rehearse_package(package), rehearse_package(package, backend="pybullet")
+    assert physical["accepted"], physical
+    assert physical["robots_too_close"] == physical["robots_outside_boundaries"] == 0
+    assert physical["metrics"]["final_distance_m"] != kinematic["metrics"]["final_distance_m"]  # PyBullet moved them
+    assert np.allclose(physical["metrics"]["final_distance_m"], kinematic["metrics"]["final_distance_m"], atol=0.1)

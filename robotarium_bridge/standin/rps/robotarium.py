@@ -35,6 +35,26 @@ MAX_ROBOTS = 20
 TIME_LIMIT_S = 900.0
 
 
+def _testbed_pybullet_world():
+    """The testbed's PyBulletWorld class (``$PHMARL_TESTBED_ROOT``), imported past the package's own ``world/``.
+
+    A package ships ``world/gternal.py`` only; for the PyBullet backend the testbed's ``world`` package
+    takes its place while the class is imported (the two ``gternal.py`` are the same file).
+    """
+    import importlib
+    import sys
+
+    root = os.environ["PHMARL_TESTBED_ROOT"]
+    shadowed = {name: module for name, module in sys.modules.items() if name == "world" or name.startswith("world.")}
+    for name in shadowed:
+        del sys.modules[name]
+    sys.path.insert(0, root)
+    try:
+        return importlib.import_module("world.pybullet_world").PyBulletWorld
+    finally:
+        sys.path.remove(root)
+
+
 class Robotarium:
     def __init__(self, *, number_of_robots: int = -1, show_figure: bool = True, sim_in_real_time: bool = False,
                  initial_conditions: np.ndarray | None = None):
@@ -57,9 +77,7 @@ class Robotarium:
         self.start_phase_s = self._drive_to_start() if os.environ.get("PHMARL_STANDIN_DRIVE_TO_START") == "1" else 0.0
         self.backend = None
         if os.environ.get("PHMARL_STANDIN_BACKEND") == "pybullet":
-            from world.pybullet_world import PyBulletWorld
-
-            self.backend = PyBulletWorld(number_of_robots, TIME_STEP_S)
+            self.backend = _testbed_pybullet_world()(number_of_robots, TIME_STEP_S)
             self.poses = self.backend.reset(self.poses.T).poses.T.copy()
         self._figure = None
 
