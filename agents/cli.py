@@ -198,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--robots", type=_positive_int, required=True)
     export.add_argument("--impairment", default="perfect", help="impairment profile each robot's view goes through")
     export.add_argument("--seed", type=int, default=0, help="initial conditions, goals and impairment decisions")
-    export.add_argument("--r-comm", type=_positive_float, default=0.75)
+    export.add_argument("--r-comm", type=_positive_float, default=None, help="default: the checkpoint's deployment radius")
     export.add_argument("--out", type=Path, required=True)
     export.add_argument("--json", action="store_true")
     export.set_defaults(handler=_export)

@@ -5,7 +5,7 @@
     robots = 8
     profile = "paper"                               # impairment profile: built-in name or TOML path
     seed = 0                                        # starts, goals and impairment decisions
-    r_comm_m = 0.75
+    r_comm_m = 0.45                                 # default: the checkpoint's deployment radius
     round_deadline_s = 2.0                          # how long an agent waits for its peers in a round
     record = true                                   # write run.mcap
     [world]                                         # world/contract.py WorldConfig (run, n_robots, seed: from above)
@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,16 @@ from world.contract import WorldConfig
 DEFAULT_CHECKPOINT = "checkpoints/robotarium_navigation"
 
 
+DEFAULT_R_COMM_M = 0.75
+"""robotarium_navigation's radius, for checkpoints that record none."""
+
+
+def deployment_r_comm_m(checkpoint: Path) -> float:
+    """The communication radius a checkpoint was made to run with (its training scenario's, or a recorded one)."""
+    record = json.loads((Path(checkpoint) / "checkpoint.json").read_text())
+    return float(record.get("config", {}).get("deployment", {}).get("r_comm_m", DEFAULT_R_COMM_M))
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     run: str = "cosim"
@@ -34,7 +45,8 @@ class ExperimentConfig:
     robots: int = field(default=8, metadata=bounds(1, 50))
     profile: str = "paper"
     seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
-    r_comm_m: float = field(default=0.75, metadata=bounds(1e-3, 100.0))
+    r_comm_m: float | None = field(default=None, metadata=bounds(1e-3, 100.0))
+    """None: the radius the checkpoint records for deployment (checkpoint.json config.deployment.r_comm_m), else 0.75."""
     round_deadline_s: float = field(default=2.0, metadata=bounds(1e-3, 600.0))
     record: bool = True
     world: WorldConfig = WorldConfig(ticks=900)
@@ -51,6 +63,12 @@ class ExperimentConfig:
             given = getattr(self.world, key)
             if given != getattr(defaults, key) and given != getattr(self, own):
                 raise ConfigError(f"world.{key}: set it as the experiment's {own} instead")
+
+    def resolved(self) -> "ExperimentConfig":
+        """This config with r_comm_m filled in from the checkpoint when it was left out."""
+        if self.r_comm_m is not None:
+            return self
+        return dataclasses.replace(self, r_comm_m=deployment_r_comm_m(Path(self.checkpoint)))
 
     def world_config(self) -> WorldConfig:
         return dataclasses.replace(self.world, run=self.run, n_robots=self.robots, seed=self.seed)

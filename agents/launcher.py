@@ -54,7 +54,7 @@ def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfi
     data.update({k: v for k, v in overrides.items() if v is not None})
     if world:
         data["world"] = world
-    return from_mapping(ExperimentConfig, data), text
+    return from_mapping(ExperimentConfig, data).resolved(), text
 
 
 @dataclass

@@ -71,7 +71,8 @@ class StudyConfig:
     profiles: tuple[str, ...] = ("perfect", "paper")
     seeds: int = field(default=10, metadata=bounds(1, 100_000))
     workers: int = field(default=2, metadata=bounds(1, 64))
-    r_comm_m: float = field(default=0.75, metadata=bounds(1e-3, 100.0))
+    r_comm_m: float | None = field(default=None, metadata=bounds(1e-3, 100.0))
+    """None: each checkpoint's deployment radius (agents/experiment.py)."""
     world: WorldConfig = WorldConfig(ticks=900)
     parameter: ParameterSweep | None = None
 

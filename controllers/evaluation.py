@@ -43,13 +43,13 @@ class EvaluationResult:
 
 
 def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episodes: int, seed: int,
-             episode_steps: int | None = None) -> EvaluationResult:
+             episode_steps: int | None = None, r_comm_m: float | None = None) -> EvaluationResult:
     """Run ``episodes`` episodes at once (one VMAS environment each) with the mean action.
 
     The global torch RNG is left as it was (VMAS seeds it when the environments are made).
     """
     with torch.random.fork_rng():
-        env = TeamEnv(scenario, n_robots, episodes, seed=seed, episode_steps=episode_steps)
+        env = TeamEnv(scenario, n_robots, episodes, seed=seed, episode_steps=episode_steps, r_comm_m=r_comm_m)
         start = env.reset()
         states, adjacency = start.states, start.adjacency
         returns = torch.zeros(episodes)

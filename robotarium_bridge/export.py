@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.agent import policy_period_ticks
+from agents.experiment import deployment_r_comm_m
 from bus.impairment.profile import load_profile
 from controllers.checkpoint import load_checkpoint
 from controllers.rollout import GOAL_REACHED_M
@@ -56,13 +57,14 @@ def initial_positions(rng: np.random.Generator, robots: int) -> np.ndarray:
 
 
 def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "perfect", seed: int = 0,
-                   r_comm_m: float = 0.75, iterations: int = ITERATIONS) -> Path:
+                   r_comm_m: float | None = None, iterations: int = ITERATIONS) -> Path:
     """Write the package folder ``out`` and ``out.zip``; returns the zip's path."""
     loaded = load_checkpoint(checkpoint)
     if loaded.architecture.kind != "phmarl":
         raise ValueError(f"--checkpoint: the package runs the numpy runtime of pH-MARL, not {loaded.architecture.kind!r}")
     if not 1 <= robots <= 20:
         raise ValueError(f"--robots: the Robotarium runs 1 to 20 robots, not {robots}")
+    r_comm_m = deployment_r_comm_m(Path(checkpoint)) if r_comm_m is None else r_comm_m
     rng = np.random.default_rng(seed)
     starts = initial_positions(rng, robots)
     headings = rng.uniform(-np.pi, np.pi, robots)

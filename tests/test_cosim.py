@@ -167,3 +167,16 @@ def test_a_bad_experiment_file_names_the_key(tmp_path):
     completed = subprocess.run([sys.executable, "-m", "agents.cli", "cosim", str(bad)], cwd=ROOT, capture_output=True,
                                text=True, timeout=60)
     assert completed.returncode == 2 and "world.backend" in completed.stderr
+
+
+def test_an_experiment_without_r_comm_uses_the_checkpoints_deployment_radius(tmp_path, checkpoint):
+    import shutil
+
+    recorded = tmp_path / "recorded"
+    shutil.copytree(checkpoint, recorded)
+    record = json.loads((recorded / "checkpoint.json").read_text())
+    record["config"]["deployment"] = {"r_comm_m": 0.45}
+    (recorded / "checkpoint.json").write_text(json.dumps(record))
+    assert load_experiment(None, {"checkpoint": str(recorded)})[0].r_comm_m == 0.45
+    assert load_experiment(None, {"checkpoint": str(recorded), "r_comm_m": 0.6})[0].r_comm_m == 0.6
+    assert load_experiment(None, {"checkpoint": str(checkpoint)})[0].r_comm_m == 0.75  # none recorded

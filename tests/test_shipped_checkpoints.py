@@ -15,7 +15,7 @@ from controllers.three_rounds import team_rounds
 from tests.conftest import random_states
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = {"robotarium_navigation": (0.099, 0.375, 0.75), "navigation": (0.1, 1.0, 0.45)}
+SHIPPED = {"robotarium_navigation": (0.099, 0.375, 0.45), "navigation": (0.1, 1.0, 0.45)}
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))

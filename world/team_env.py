@@ -45,7 +45,8 @@ class TeamStep:
 
 
 class TeamEnv:
-    def __init__(self, scenario: str, n_robots: int, num_envs: int, seed: int, episode_steps: int | None = None):
+    def __init__(self, scenario: str, n_robots: int, num_envs: int, seed: int, episode_steps: int | None = None,
+                 r_comm_m: float | None = None):
         if scenario not in SCENARIOS:
             raise ValueError(f"scenario: {scenario!r} is not one of {', '.join(map(repr, sorted(SCENARIOS)))}")
         self.scenario_name = scenario
@@ -55,10 +56,8 @@ class TeamEnv:
         self.env = vmas.make_env(scenario=self.scenario, num_envs=num_envs, device="cpu", continuous_actions=True,
                                  seed=seed, clamp_actions=True, n_agents=n_robots)
         self.elapsed = torch.zeros(num_envs, dtype=torch.long)
-
-    @property
-    def r_comm_m(self) -> float:
-        return self.scenario.r_comm_m
+        self.r_comm_m = self.scenario.r_comm_m if r_comm_m is None else r_comm_m
+        """The interaction graph's radius: the scenario's, or a deployment's (evaluation)."""
 
     def observe(self) -> TeamBatch:
         states = self.scenario.current_team_state()
