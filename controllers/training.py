@@ -130,7 +130,7 @@ class Trainer:
         from world.team_env import TeamEnv  # after seeding: VMAS seeds the global RNG from the run's seed
 
         self.env = TeamEnv(config.scenario.name, n, config.sac.num_envs, seed=config.run.seed + self.step,
-                           episode_steps=config.scenario.episode_steps)
+                           episode_steps=config.scenario.episode_steps, r_comm_m=config.scenario.r_comm_m)
 
     def _initialise_actor(self, path: Path) -> None:
         """Start from another policy's weights: same networks, possibly other dynamics (the law uses this run's)."""
@@ -200,7 +200,8 @@ class Trainer:
     # ----- the loop ------------------------------------------------------------------------------
     def evaluate(self) -> EvaluationResult:
         return evaluate(self.actor, self.config.scenario.name, self.config.scenario.n_robots, self.config.run.eval_episodes,
-                        seed=self.config.run.seed + EVAL_SEED_OFFSET, episode_steps=self.config.run.eval_episode_steps)
+                        seed=self.config.run.seed + EVAL_SEED_OFFSET, episode_steps=self.config.run.eval_episode_steps,
+                        r_comm_m=self.config.scenario.r_comm_m)
 
     def run(self) -> TrainingResult:
         started = time.perf_counter()

@@ -21,6 +21,8 @@ class ScenarioConfig:
     name: str = field(default="robotarium_navigation", metadata=choices(*SCENARIO_NAMES))
     n_robots: int = field(default=4, metadata=bounds(1, 64))
     """Team size during training (Appendix B: 4 for navigation, transport, sampling)."""
+    r_comm_m: float | None = field(default=None, metadata=bounds(1e-3, 100.0))
+    """Communication radius of the interaction graph; None: the scenario's (Appendix B)."""
     episode_steps: int | None = field(default=None, metadata=bounds(1, 100_000))
     """Time limit in steps; None: the scenario's (Appendix B: 400; robotarium_navigation 600)."""
 

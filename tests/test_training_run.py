@@ -194,3 +194,14 @@ def test_a_stage_from_a_training_state_takes_its_networks_and_this_runs_learning
         assert torch.equal(second.sac.critic.state_dict()[name], tensor), name
     assert {g["lr"] for g in second.sac.actor_optimizer.param_groups} == {5e-5}
     assert second.step == 0 and second.buffer.size == 0
+
+
+def test_a_configured_radius_replaces_the_scenarios_in_training_and_evaluation(tmp_path):
+    data = json.loads(json.dumps(TINY))
+    data["scenario"] = {"name": "robotarium_navigation", "n_robots": 3, "episode_steps": 15, "r_comm_m": 0.3}
+    trainer = Trainer(from_mapping(TrainConfig, data), tmp_path, out=open("/dev/null", "w"))
+    assert trainer.env.r_comm_m == 0.3
+    batch = trainer.env.reset()
+    q = batch.states[..., :2]
+    far = torch.cdist(q, q) >= 0.3
+    assert not (batch.adjacency & far).any()
