@@ -25,7 +25,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +44,6 @@ from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel
 
 WORLD_TICK = "tick"
 LIVENESS_POLL_S = 0.05
-MAX_ROBOTS = 1024
 
 
 @dataclass
@@ -59,7 +58,6 @@ class AgentConfig:
     round_deadline_s: float = 2.0
     start_timeout_s: float = 60.0
     projection_m: float = DEFAULT_PROJECTION_M
-    fates: dict = field(default_factory=dict)
 
 
 def policy_period_ticks(policy_dt_s: float, control_period_s: float) -> int:
@@ -89,7 +87,7 @@ class Agent:
         self.publishers = {r: declare_publisher(session, self.keys.robot_round(config.robot, r)) for r in (1, 2, 3)}
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
         self.links_publisher = declare_publisher(session, self.keys.links)
-        self.liveness = LivenessWatch(session, self.keys, MAX_ROBOTS)
+        self.liveness = LivenessWatch(session, self.keys, codec.MAX_ROBOTS)
         self.velocity = np.zeros(2)
         self.command = np.zeros(2)
         self.rejected = 0
