@@ -29,3 +29,4 @@ bench: setup
 	$(VENV)/bin/python benchmarks/world_step.py
 	$(VENV)/bin/python benchmarks/bus_latency.py
 	$(VENV)/bin/python benchmarks/robotarium_rehearsal.py
+	$(VENV)/bin/python benchmarks/barrier_qp.py

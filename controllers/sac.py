@@ -56,7 +56,7 @@ class SoftActorCritic:
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.log_alpha = torch.tensor(math.log(config.alpha_initial), requires_grad=True)
         self.target_entropy = config.target_entropy_per_action * n_robots * 2
-        self.actor_optimizer = torch.optim.Adam(actor.parameters(), lr=config.lr)
+        self.actor_optimizer = torch.optim.Adam(actor.parameters(), lr=config.actor_lr_value)
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
         self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr)
         self.log_alpha_bounds = (math.log(config.alpha_min), math.log(config.alpha_max))

@@ -150,7 +150,7 @@ class Trainer:
             raise ConfigError(f"sac.init_training_state: {path} does not fit this run's networks: {error}") from None
         with torch.no_grad():
             self.sac.log_alpha.clamp_(*self.sac.log_alpha_bounds)
-        for optimizer, lr in ((self.sac.actor_optimizer, self.config.sac.lr), (self.sac.critic_optimizer, self.config.sac.lr),
+        for optimizer, lr in ((self.sac.actor_optimizer, self.config.sac.actor_lr_value), (self.sac.critic_optimizer, self.config.sac.lr),
                               (self.sac.alpha_optimizer, self.config.sac.alpha_lr)):
             for group in optimizer.param_groups:  # this run's learning rates, not the saved ones
                 group["lr"] = lr

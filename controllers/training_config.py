@@ -44,7 +44,10 @@ class SACConfig:
     rho: float = field(default=0.005, metadata=bounds(0.0, 1.0))
     """Target networks: theta' <- (1 - rho) theta' + rho theta."""
     lr: float = field(default=1e-4, metadata=bounds(0.0, 1.0))
-    """Adam learning rate of the actor and the critics."""
+    """Adam learning rate of the critics, and of the actor unless ``actor_lr`` is given (Appendix B: 1e-4 for both)."""
+    actor_lr: float | None = field(default=None, metadata=bounds(0.0, 1.0))
+    """Adam learning rate of the actor; None: ``lr``. A smaller one keeps a policy from an earlier stage from being
+    undone by a critic that is still young."""
     alpha_lr: float = field(default=1e-5, metadata=bounds(0.0, 1.0))
     alpha_initial: float = field(default=5.0, metadata=bounds(1e-8, None))
     alpha_min: float = field(default=0.1, metadata=bounds(1e-8, None))
@@ -60,6 +63,11 @@ class SACConfig:
     (not its replay buffer or counters); empty: none."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
     """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
+
+    @property
+    def actor_lr_value(self) -> float:
+        """The actor's learning rate in force: ``actor_lr``, or ``lr`` when that is not given."""
+        return self.lr if self.actor_lr is None else self.actor_lr
 
     def validate(self) -> None:
         if self.init_checkpoint and self.init_training_state:

@@ -21,6 +21,7 @@ servers offer, inside packages; they agree to solver tolerance (tests).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -60,31 +61,24 @@ def constraints(poses: np.ndarray, settings: BarrierSettings) -> tuple[np.ndarra
     n = len(poses)
     d, gamma, ds = settings.projection_m, settings.gamma, settings.safety_distance_m
     points = poses[:, :2] + d * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
-    rows, bounds = [], []
-    for i in range(n):
-        for j in range(i + 1, n):
-            gap = points[i] - points[j]
-            h = gap @ gap - ds**2
-            row = np.zeros(2 * n)
-            row[2 * i:2 * i + 2], row[2 * j:2 * j + 2] = -2 * gap, 2 * gap
-            rows.append(row)
-            bounds.append(gamma * h**3)
-    half = np.asarray(settings.arena_half_extent_m)
-    for i in range(n):
-        for axis in (0, 1):
-            for sign in (1.0, -1.0):
-                row = np.zeros(2 * n)
-                row[2 * i + axis] = sign
-                rows.append(row)
-                bounds.append(0.4 * gamma * (half[axis] - ds / 2 - sign * points[i, axis]) ** 3)
-    limit = settings.max_speed_m_s / math.sqrt(2)
-    for k in range(2 * n):
-        for sign in (1.0, -1.0):
-            row = np.zeros(2 * n)
-            row[k] = sign
-            rows.append(row)
-            bounds.append(limit)
-    return np.array(rows), np.array(bounds), points
+    first, second = np.triu_indices(n, k=1)
+    gaps = points[first] - points[second]  # (pairs, 2)
+    pair_rows = np.zeros((len(first), 2 * n))
+    index = np.arange(len(first))
+    for axis in (0, 1):
+        pair_rows[index, 2 * first + axis] = -2 * gaps[:, axis]
+        pair_rows[index, 2 * second + axis] = 2 * gaps[:, axis]
+    pair_bounds = gamma * ((gaps**2).sum(axis=1) - ds**2) ** 3
+    # walls, row 4 i + 2 axis + (0 for the upper wall, 1 for the lower): sign u_i,axis <= 0.4 gamma (X - Ds/2 - sign p)^3
+    signs = np.tile([1.0, -1.0], 2 * n)
+    columns = np.repeat(np.arange(2 * n), 2)
+    half = np.repeat(np.tile(np.asarray(settings.arena_half_extent_m, float), n), 2)
+    wall_rows = np.zeros((4 * n, 2 * n))
+    wall_rows[np.arange(4 * n), columns] = signs
+    wall_bounds = 0.4 * gamma * (half - ds / 2 - signs * points.ravel()[columns]) ** 3
+    speed_bounds = np.full(4 * n, settings.max_speed_m_s / math.sqrt(2))  # the same rows as the walls': +/- u_k
+    return (np.vstack([pair_rows, wall_rows, wall_rows]), np.concatenate([pair_bounds, wall_bounds, speed_bounds]),
+            points)
 
 
 def _to_points(poses: np.ndarray, commands: np.ndarray, d: float) -> np.ndarray:
@@ -111,13 +105,20 @@ def solve_cvxopt(desired: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[np.
     return np.array(result["x"]).ravel(), "optimal"
 
 
+@functools.lru_cache(maxsize=32)
+def _casadi_solver(variables: int, rows: int):
+    """A DAQP conic solver for dense problems of this size (building one costs more than a solve)."""
+    import casadi
+
+    problem = {"h": casadi.Sparsity.dense(variables, variables), "a": casadi.Sparsity.dense(rows, variables)}
+    return casadi.conic("barrier", "daqp", problem, {"error_on_fail": False})
+
+
 def solve_casadi(desired: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray | None, str]:
     import casadi
 
     size = len(desired)
-    H = casadi.DM(2.0 * np.eye(size)).sparsity()
-    problem = {"h": H, "a": casadi.DM(A).sparsity()}
-    solver = casadi.conic("barrier", "daqp", problem, {"error_on_fail": False})
+    solver = _casadi_solver(size, len(A))
     solution = solver(h=casadi.DM(2.0 * np.eye(size)), g=casadi.DM(-2.0 * desired), a=casadi.DM(A),
                       lba=-casadi.inf, uba=casadi.DM(b))
     status = solver.stats().get("return_status", "")
