@@ -117,3 +117,10 @@ def test_critic_warmup_updates_leave_the_actor_untouched():
     assert any(not torch.equal(a, b) for a, b in zip(critic_before, sac.critic.parameters()))
     sac.update(transitions(16, seed=2))
     assert any(not torch.equal(a, b) for a, b in zip(actor_before, sac.actor.parameters()))
+
+
+def test_the_actor_learns_at_actor_lr_and_the_critics_at_lr():
+    sac = make_sac(lr=3e-4, actor_lr=1e-5)
+    assert [group["lr"] for group in sac.actor_optimizer.param_groups] == [1e-5]
+    assert [group["lr"] for group in sac.critic_optimizer.param_groups] == [3e-4]
+    assert [group["lr"] for group in make_sac(lr=3e-4).actor_optimizer.param_groups] == [3e-4]
