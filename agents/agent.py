@@ -83,7 +83,7 @@ class Agent:
         """The world's last tick, from its final report (which may overtake that tick's message)."""
         self.inbox = Inbox(session, [self.keys.world_tick, self.keys.world_report,
                                      *(self.keys.all_robots_round(r) for r in (1, 2, 3))], config.run,
-                           on_message=self._on_message)
+                           on_message=self._on_message, receiver=config.robot)
         self.publishers = {r: declare_publisher(session, self.keys.robot_round(config.robot, r)) for r in (1, 2, 3)}
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
         self.links_publisher = declare_publisher(session, self.keys.links)
@@ -106,8 +106,8 @@ class Agent:
         while True:  # every live peer's message, or the deadline; a peer that dies meanwhile is not waited for
             failed = self.liveness.failed_now()
             waiting = [j for j in peers if not failed[j]]
-            if self.inbox.wait_for(lambda m: all(("round", tick, round_index, j) in m for j in waiting),
-                                   timeout_s=min(LIVENESS_POLL_S, max(0.0, deadline - time.monotonic()))):
+            if self.inbox.wait_for_all([("round", tick, round_index, j) for j in waiting],
+                                       timeout_s=min(LIVENESS_POLL_S, max(0.0, deadline - time.monotonic()))):
                 break
             if time.monotonic() >= deadline:
                 break

@@ -5,7 +5,10 @@ Prints, with the machine it ran on:
   a ping-pong between two processes, median and p99;
 - the time for every agent to complete the three rounds of one tick, for 4 and 16 agent processes
   that all hear each other (the worst case: |N| = n): from the world's tick message to the last
-  agent's command, median and p99 over the ticks. Target: 16 agents under 5 ms median.
+  agent's command, median and p99 over the ticks, and the CPU time all agent processes spent per tick.
+  Target: 16 agents under 5 ms median.
+- the same with agents that read only each message's header and wake once per complete round: the
+  floor that Zenoh and Python processes set on this machine, whatever the agents do with messages.
 
 Agents are client sessions of one router (a Python session in router mode), as in the co-simulation.
 Usage: python benchmarks/bus_latency.py [--ticks 200] [--pings 500]
@@ -15,8 +18,10 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -34,32 +39,101 @@ RUN = "bench"
 ROUND_SIZES = {1: 6, 2: 24, 3: 4}
 
 
-def agent(endpoint: str, robot: int, n: int) -> None:
+class InboxWaits:
+    """What agents do: an Inbox that decodes every sample (this robot's round-2 entry only) and keeps it."""
+
+    def __init__(self, session, keys: RunKeys, robot: int):
+        self.inbox = Inbox(session, [keys.world_tick, *(keys.all_robots_round(r) for r in (1, 2, 3))], RUN,
+                           receiver=robot)
+
+    def tick(self, tick: int) -> float | None:
+        if not self.inbox.wait_for(lambda m: ("tick", tick, 0, codec.WORLD_SENDER) in m, timeout_s=30):
+            return None
+        return self.inbox.take(("tick", tick, 0, codec.WORLD_SENDER)).time_s
+
+    def round(self, tick: int, round_index: int, others: list[int]) -> None:
+        self.inbox.wait_for_all([("round", tick, round_index, j) for j in others], timeout_s=5)
+
+    def done(self, tick: int) -> None:
+        self.inbox.forget_before(tick + 1)
+
+    def close(self) -> None:
+        self.inbox.close()
+
+
+class HeaderCounts:
+    """The floor: read only each sample's header, count round messages, wake once a round is complete."""
+
+    def __init__(self, session, keys: RunKeys, robot: int):
+        self.changed = threading.Condition()
+        self.counts: dict[tuple[int, int], int] = {}
+        self.times: dict[int, float] = {}
+        self.expected = 0
+        self.subscribers = [session.declare_subscriber(keys.all_robots_round(r), self._on_round) for r in (1, 2, 3)]
+        self.subscribers.append(session.declare_subscriber(keys.world_tick, self._on_tick))
+
+    def _on_round(self, sample) -> None:
+        header = codec.HEADER.unpack_from(sample.payload.to_bytes())
+        slot = (header[6], header[3])  # (tick, round)
+        with self.changed:
+            self.counts[slot] = self.counts.get(slot, 0) + 1
+            if self.counts[slot] == self.expected:
+                self.changed.notify_all()
+
+    def _on_tick(self, sample) -> None:
+        message = codec.decode(sample.payload.to_bytes())
+        with self.changed:
+            self.times[message.tick] = message.time_s
+            self.changed.notify_all()
+
+    def tick(self, tick: int) -> float | None:
+        with self.changed:
+            if not self.changed.wait_for(lambda: tick in self.times, timeout=30):
+                return None
+            return self.times.pop(tick)
+
+    def round(self, tick: int, round_index: int, others: list[int]) -> None:
+        with self.changed:
+            self.expected = len(others)
+            self.changed.wait_for(lambda: self.counts.get((tick, round_index), 0) >= len(others), timeout=5)
+
+    def done(self, tick: int) -> None:
+        with self.changed:
+            for slot in [slot for slot in self.counts if slot[0] <= tick]:
+                del self.counts[slot]
+
+    def close(self) -> None:
+        for subscriber in self.subscribers:
+            subscriber.undeclare()
+
+
+RECEIVERS = {"inbox": InboxWaits, "headers": HeaderCounts}
+
+
+def agent(endpoint: str, robot: int, n: int, receiver: str) -> None:
     """One agent process: on each tick, the three rounds with every other agent, then a command."""
     keys, rid = RunKeys(RUN), codec.run_id(RUN)
     with open_session(client_config(endpoint)) as session:
-        inbox = Inbox(session, [keys.world_tick, *(keys.all_robots_round(r) for r in (1, 2, 3))], RUN)
+        waits = RECEIVERS[receiver](session, keys, robot)
         publishers = {r: declare_publisher(session, keys.robot_round(robot, r)) for r in (1, 2, 3)}
         command = declare_publisher(session, keys.command(robot))
         token = session.liveliness().declare_token(keys.liveliness("robot", robot))
         others = [j for j in range(n) if j != robot]
         tick = 0
         while True:
-            if not inbox.wait_for(lambda m: ("tick", tick, 0, codec.WORLD_SENDER) in m, timeout_s=30):
-                break
-            world = inbox.take(("tick", tick, 0, codec.WORLD_SENDER))
-            if world.time_s < 0:
+            time_s = waits.tick(tick)
+            if time_s is None or time_s < 0:
                 break
             for r in (1, 2, 3):
                 entries = ({j: np.full(ROUND_SIZES[2], float(robot)) for j in others} if r == 2
                            else {codec.EVERYONE: np.full(ROUND_SIZES[r], float(robot))})
                 publishers[r].put(codec.encode(codec.RoundMessage(rid, tick, r, robot, entries)))
-                inbox.wait_for(lambda m: all(("round", tick, r, j) in m for j in others), timeout_s=5)
+                waits.round(tick, r, others)
             command.put(codec.encode(codec.Command(rid, tick, robot, 0.0, 0.0)))
-            inbox.forget_before(tick + 1)
+            waits.done(tick)
             tick += 1
         token.undeclare()
-        inbox.close()
+        waits.close()
 
 
 def pong(endpoint: str) -> None:
@@ -120,15 +194,17 @@ def one_way_latency(endpoint: str, session, pings: int) -> list[float]:
     return samples
 
 
-def three_rounds(endpoint: str, session, n: int, ticks: int) -> list[float]:
+def three_rounds(endpoint: str, session, n: int, ticks: int, receiver: str = "inbox") -> tuple[list[float], float]:
+    """(durations of the ticks (s), CPU seconds the agent processes spent per tick)."""
     keys, rid = RunKeys(RUN), codec.run_id(RUN)
-    processes = [spawn("agent", endpoint, str(i), str(n)) for i in range(n)]
+    processes = [spawn("agent", endpoint, str(i), str(n), receiver) for i in range(n)]
     wait_alive(session, keys, n)
     inbox = Inbox(session, [keys.all_commands], RUN)
     world = declare_publisher(session, keys.world_tick)
     poses = np.zeros((n, 3))
     time.sleep(0.5)
     durations = []
+    cpu_started = [process_cpu_s(process.pid) for process in processes]
     for tick in range(ticks + 10):
         started = time.perf_counter()
         world.put(codec.encode(codec.WorldTick(rid, tick, tick * 0.033, poses, np.zeros((n, 2)), np.zeros((n, 2)),
@@ -139,12 +215,19 @@ def three_rounds(endpoint: str, session, n: int, ticks: int) -> list[float]:
         if tick >= 10:
             durations.append(time.perf_counter() - started)
         inbox.forget_before(tick + 1)
+    cpu_s = sum(process_cpu_s(process.pid) - started for process, started in zip(processes, cpu_started))
     world.put(codec.encode(codec.WorldTick(rid, ticks + 10, -1.0, poses, np.zeros((n, 2)), np.zeros((n, 2)),
                                            np.ones(n, dtype=bool))))
     for process in processes:
         process.wait(timeout=30)
     inbox.close()
-    return durations
+    return durations, cpu_s / (ticks + 10)
+
+
+def process_cpu_s(pid: int) -> float:
+    """User plus system CPU seconds of a live process, all its threads (/proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def describe(samples: list[float]) -> str:
@@ -162,14 +245,16 @@ def main() -> None:
     with open_session(router_config(endpoint)) as session:
         print(f"one-way latency of a round-2 message (half round trip via the router): "
               f"{describe(one_way_latency(endpoint, session, args.pings))}", flush=True)
-        for n in (4, 16):
-            print(f"three rounds, {n} agent processes, all neighbours: {describe(three_rounds(endpoint, session, n, args.ticks))}",
-                  flush=True)
+        for receiver, what in (("inbox", "agents' inbox"), ("headers", "floor: headers only")):
+            for n in (4, 16):
+                durations, cpu_s = three_rounds(endpoint, session, n, args.ticks, receiver)
+                print(f"three rounds, {n} agent processes, all neighbours ({what}): {describe(durations)}; "
+                      f"agents' CPU {cpu_s * 1000:.1f} ms per tick", flush=True)
 
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "agent":
-        agent(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
+        agent(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5])
     elif len(sys.argv) > 1 and sys.argv[1] == "pong":
         pong(sys.argv[2])
     else:

@@ -34,6 +34,7 @@ import numpy as np
 MAGIC = b"PHB"
 VERSION = 1
 HEADER = struct.Struct("<3sBBBHQIHH")
+_ENTRY_HEADER = struct.Struct("<HH")
 WORLD_SENDER = 0xFFFF
 EVERYONE = 0xFFFF
 MAX_ROBOTS = 1024
@@ -152,8 +153,14 @@ def encode(message: Message) -> bytes:
     raise CodecError(f"cannot encode {type(message).__name__}")
 
 
-def decode(data: bytes, expected_run: int | None = None) -> Message:
-    """The message in ``data``; CodecError for anything else (see the module docstring)."""
+def decode(data: bytes, expected_run: int | None = None, receiver: int | None = None) -> Message:
+    """The message in ``data``; CodecError for anything else (see the module docstring).
+
+    ``receiver``: of a round message keep only the entries addressed to this robot or to EVERYONE.
+    The whole message is still checked for its structure (lengths, receivers, trailing bytes), but
+    only the kept payloads are read and checked for finite values: a receiver validates what it
+    reads. An agent hearing 15 neighbours decodes a round-2 message in a fraction of the time.
+    """
     data = bytes(data)
     if len(data) < HEADER.size:
         raise CodecError(f"{len(data)} bytes is shorter than the {HEADER.size}-byte header")
@@ -189,20 +196,22 @@ def decode(data: bytes, expected_run: int | None = None) -> Message:
     if kind == KIND_ROUND:
         if round_index not in (1, 2, 3) or sender >= MAX_ROBOTS:
             raise CodecError(f"round message: round {round_index}, sender {sender}")
-        entries, offset = {}, 0
+        entries, seen, offset = {}, set(), 0
         for _ in range(count):
             if len(body) - offset < 4:
                 raise CodecError("round message: truncated entry header")
-            receiver, size = struct.unpack_from("<HH", body, offset)
+            addressee, size = _ENTRY_HEADER.unpack_from(body, offset)
             offset += 4
             if size > MAX_FLOATS or len(body) - offset < 8 * size:
                 raise CodecError("round message: truncated payload")
-            if receiver in entries or (receiver != EVERYONE and receiver >= MAX_ROBOTS):
-                raise CodecError(f"round message: bad or repeated receiver {receiver}")
-            payload = np.frombuffer(body, dtype="<f8", count=size, offset=offset).copy()
-            if not np.isfinite(payload).all():
-                raise CodecError("round message: non-finite values")
-            entries[receiver] = payload
+            if addressee in seen or (addressee != EVERYONE and addressee >= MAX_ROBOTS):
+                raise CodecError(f"round message: bad or repeated receiver {addressee}")
+            seen.add(addressee)
+            if receiver is None or addressee == receiver or addressee == EVERYONE:
+                payload = np.frombuffer(body, dtype="<f8", count=size, offset=offset).copy()
+                if not np.isfinite(payload).all():
+                    raise CodecError("round message: non-finite values")
+                entries[addressee] = payload
             offset += 8 * size
         if offset != len(body):
             raise CodecError(f"round message: {len(body) - offset} trailing bytes")

@@ -35,30 +35,41 @@ def slot_of(message: codec.Message) -> Slot:
 
 class Inbox:
     def __init__(self, session: zenoh.Session, key_expressions: Iterable[str], run: str,
-                 on_message: Callable[[codec.Message], None] | None = None):
+                 on_message: Callable[[codec.Message], None] | None = None, receiver: int | None = None):
+        """``receiver``: the robot this inbox belongs to; round messages then keep (and check the values of)
+        only the entries addressed to it or to everyone (``codec.decode``)."""
         self.expected_run = codec.run_id(run)
+        self.receiver = receiver
         self.on_message = on_message
         self.drops: Counter[str] = Counter()
         self.received = 0
         self._messages: dict[Slot, codec.Message] = {}
         self._changed = threading.Condition()
+        self._condition_waiters = 0
+        self._awaited: set[Slot] = set()
+        """The slots a ``wait_for_all`` still waits for; it is woken only when the last one arrives."""
         self._subscribers = [session.declare_subscriber(key, self._on_sample) for key in key_expressions]
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
-            message = codec.decode(sample.payload.to_bytes(), expected_run=self.expected_run)
+            message = codec.decode(sample.payload.to_bytes(), expected_run=self.expected_run, receiver=self.receiver)
         except codec.CodecError as error:
             reason = "foreign_run" if "another run" in str(error) else "undecodable"
             with self._changed:
                 self.drops[reason] += 1
-                self._changed.notify_all()
+                if self._condition_waiters:
+                    self._changed.notify_all()
             return
         if self.on_message is not None:
             self.on_message(message)
+        slot = slot_of(message)
         with self._changed:
-            self._messages[slot_of(message)] = message
+            self._messages[slot] = message
             self.received += 1
-            self._changed.notify_all()
+            completes = slot in self._awaited
+            self._awaited.discard(slot)
+            if self._condition_waiters or (completes and not self._awaited):
+                self._changed.notify_all()
 
     def get(self, slot: Slot) -> codec.Message | None:
         with self._changed:
@@ -72,12 +83,35 @@ class Inbox:
         """Block until ``condition(messages)`` holds (True) or ``timeout_s`` passes (False)."""
         deadline = time.monotonic() + timeout_s
         with self._changed:
-            while not condition(self._messages):
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._changed.wait(left)
-            return True
+            self._condition_waiters += 1
+            try:
+                while not condition(self._messages):
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        return False
+                    self._changed.wait(left)
+                return True
+            finally:
+                self._condition_waiters -= 1
+
+    def wait_for_all(self, slots: Iterable[Slot], timeout_s: float) -> bool:
+        """Block until a message is in every one of ``slots`` (True) or ``timeout_s`` passes (False).
+
+        Unlike ``wait_for`` the waiter is woken once, by the last awaited message, not by every sample:
+        with 16 agents this saves 15 wake-ups per agent and round. One thread waits at a time.
+        """
+        deadline = time.monotonic() + timeout_s
+        with self._changed:
+            self._awaited = {slot for slot in slots if slot not in self._messages}
+            try:
+                while self._awaited:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        return False
+                    self._changed.wait(left)
+                return True
+            finally:
+                self._awaited = set()
 
     def forget_before(self, tick: int) -> None:
         with self._changed:

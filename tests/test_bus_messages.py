@@ -96,3 +96,26 @@ def test_codec_refuses_a_message_of_another_run():
 def test_codec_refuses_non_finite_payloads():
     with pytest.raises(codec.CodecError, match="non-finite"):
         codec.encode(codec.RoundMessage(1, 1, 1, 0, {codec.EVERYONE: np.array([np.nan])}))
+
+
+def round2_bytes(entries: dict[int, np.ndarray]) -> bytes:
+    return codec.encode(codec.RoundMessage(1, 5, 2, 0, entries))
+
+
+def test_a_receiver_decodes_only_its_own_and_broadcast_entries():
+    data = round2_bytes({1: np.arange(3.0), 2: np.ones(2), codec.EVERYONE: np.zeros(1)})
+    message = codec.decode(data, receiver=2)
+    assert set(message.entries) == {2, codec.EVERYONE}
+    np.testing.assert_array_equal(message.entries[2], np.ones(2))
+    assert set(codec.decode(data).entries) == {1, 2, codec.EVERYONE}
+
+
+def test_a_receiver_still_refuses_a_malformed_message_and_its_own_non_finite_entry():
+    data = bytearray(round2_bytes({1: np.arange(3.0), 2: np.ones(2)}))
+    with pytest.raises(codec.CodecError, match="trailing"):
+        codec.decode(bytes(data) + b"\0", receiver=2)
+    own_value_offset = codec.HEADER.size + 4 + 3 * 8 + 4  # past entry 1, past entry 2's header
+    data[own_value_offset:own_value_offset + 8] = np.array([np.inf]).tobytes()
+    with pytest.raises(codec.CodecError, match="non-finite"):
+        codec.decode(bytes(data), receiver=2)
+    assert set(codec.decode(bytes(data), receiver=1).entries) == {1}  # robot 1 does not read robot 2's values

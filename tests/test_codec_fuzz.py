@@ -12,10 +12,11 @@ VALID = [codec.encode(message) for _, message in sample_messages("fuzz")]
 
 
 def decodes_or_refuses(data: bytes) -> None:
-    try:
-        codec.decode(data)
-    except codec.CodecError:
-        pass
+    for receiver in (None, 1):  # the whole message, and one robot's entries of it
+        try:
+            codec.decode(data, receiver=receiver)
+        except codec.CodecError:
+            pass
 
 
 @settings(max_examples=400, deadline=None)
