@@ -1,7 +1,7 @@
 """The ``phmarl`` console script: each subcommand parses its arguments and calls one function of the owner.
 
-Subcommands: ``rollout``, ``train``, ``eval``, ``cosim``, ``replay``, ``sweep``, ``export`` and
-``rehearse``.
+Subcommands: ``rollout``, ``train``, ``eval``, ``transfer``, ``cosim``, ``replay``, ``sweep``, ``export``
+and ``rehearse``.
 """
 
 from __future__ import annotations
@@ -64,6 +64,14 @@ def _eval(args: argparse.Namespace) -> int:
                                  out_dir=args.out, out=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(report))
+    return 0
+
+
+def _transfer(args: argparse.Namespace) -> int:
+    from controllers.transfer import write_transferred_checkpoint
+
+    folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm)
+    print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
     return 0
 
 
@@ -165,6 +173,18 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--out", type=Path, default=None, help="folder for eval.json and eval.png")
     evaluation.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     evaluation.set_defaults(handler=_eval)
+
+    transfer = commands.add_parser("transfer", help="write a checkpoint of a policy deployed on another scenario "
+                                                    "(its robot model, a length scale, a radius)")
+    transfer.add_argument("checkpoint", type=Path)
+    transfer.add_argument("--scenario", required=True, help="the deployment scenario, e.g. robotarium_navigation")
+    transfer.add_argument("--length-scale", type=_positive_float, default=1.0,
+                          help="lengths the policy sees are multiplied by this (training robot radius / deployed radius)")
+    transfer.add_argument("--r-comm", type=_positive_float, default=None,
+                          help="deployment radius in metres (default: the scenario's)")
+    transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
+    transfer.add_argument("--json", action="store_true")
+    transfer.set_defaults(handler=_transfer)
 
     cosim = commands.add_parser("cosim", help="run world, agents and recorder as processes over Zenoh (the main job)")
     cosim.add_argument("experiment", type=Path, nargs="?", default=None,

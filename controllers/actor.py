@@ -16,7 +16,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from controllers.architecture import PolicyArchitecture
+from controllers.architecture import STATE_BASE_DIM, PolicyArchitecture
 from controllers.gsa_policy import GSAPolicy
 from controllers.mlp_policy import MLPPolicy, MLPStdNetwork
 from controllers.msa_policy import MSAPolicy, MSAStdNetwork
@@ -57,12 +57,20 @@ class SquashedGaussianActor(nn.Module):
         self.mean = mean_class(architecture)
         self.std = std_class(architecture)
 
+    def policy_units(self, states: torch.Tensor) -> torch.Tensor:
+        """States as the networks see them: q, p and g times ``architecture.length_scale`` (context as it is)."""
+        scale = self.architecture.length_scale
+        if scale == 1.0:
+            return states
+        return torch.cat([states[..., :STATE_BASE_DIM] * scale, states[..., STATE_BASE_DIM:]], dim=-1)
+
     def log_std(self, raw: torch.Tensor) -> torch.Tensor:
         lo, hi = self.architecture.log_std_min, self.architecture.log_std_max
         return lo + 0.5 * (hi - lo) * (torch.tanh(raw) + 1.0)
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, deterministic: bool = False,
                 create_graph: bool = False, generator: torch.Generator | None = None) -> ActorOutput:
+        states = self.policy_units(states)
         policy = self.mean(states, adjacency, create_graph=create_graph)
         log_std = self.log_std(self.std(states, adjacency, policy.mean))
         scale = self.architecture.action_scale

@@ -66,6 +66,10 @@ class PolicyArchitecture:
     """Speed cap of the robot model after each step (VMAS ``max_speed``); None: uncapped."""
     action_scale: float = field(default=1.0, metadata=bounds(1e-6, None))
     """a = action_scale * tanh(mu + sigma xi) (paper Sec. V-A, scaling the tanh)."""
+    length_scale: float = field(default=1.0, metadata=bounds(1e-3, 1e3))
+    """The policy sees every robot's q, p and g multiplied by this (its forces are applied as they are):
+    a policy trained on robots of radius r_1 runs on robots of radius r_2 with length_scale r_1 / r_2, so
+    that the spacing it learned to keep is measured in robot sizes (1: the training scale)."""
     log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))
     log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
     trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))

@@ -16,6 +16,8 @@ EVAL_SEED = 20_251_212
 
 
 def checkpoint_scenario(config: dict, path: Path) -> str:
+    if isinstance(config.get("scenario"), str):  # a transferred checkpoint names the scenario it is for
+        return config["scenario"]
     try:
         name = config["train"]["scenario"]["name"]
     except (KeyError, TypeError):

@@ -164,6 +164,7 @@ class PolicyRuntime:
         self.max_speed_m_s = None if speed is None else float(speed)
         self.damping_n_s_per_m = self.drag_per_step * self.mass_kg / self.dt_s  # see controllers/dynamics.py
         self.action_scale = float(architecture["action_scale"])
+        self.length_scale = float(architecture.get("length_scale", 1.0))
         self.state_dim = STATE_BASE_DIM + self.n_extra
         expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_H": PHYSICAL_DIM + int(architecture["u_outputs"])}
         activations = meta.get("trunk_activations", {})
@@ -207,6 +208,18 @@ class PolicyRuntime:
             arrays = {key: data[key] for key in data.files if key != META_KEY}
         return cls(arrays, meta)
 
+    def policy_units(self, states: np.ndarray) -> np.ndarray:
+        """States (..., d) in metres as the networks see them: q, p and g times ``length_scale``.
+
+        Messages stay in metres; every robot converts what it receives, so dH/dx (round 2 and 3) is
+        taken in the policy's units, as in the torch actor.
+        """
+        if self.length_scale == 1.0:
+            return states
+        scaled = np.array(states, dtype=np.float64)
+        scaled[..., :STATE_BASE_DIM] *= self.length_scale
+        return scaled
+
     def tokens(self, states: np.ndarray) -> np.ndarray:
         """t^{ij} for the neighbourhood ``states`` (N, d) with robot i first."""
         q = states[:, :POSITION_DIM]
@@ -218,6 +231,7 @@ class PolicyRuntime:
         states = np.asarray(states, dtype=np.float64)
         if states.ndim != 2 or states.shape != (len(ids), self.state_dim):
             raise ValueError(f"states must have shape ({len(ids)}, {self.state_dim}), got {states.shape}")
+        states = self.policy_units(states)
         tokens = self.tokens(states)
         z_r, _ = self.trunks["trunk_R"].forward(tokens)
         z_j, _ = self.trunks["trunk_J"].forward(tokens)
@@ -259,7 +273,7 @@ class PolicyRuntime:
         rows = [0] + [row for row, j in enumerate(blocks.ids) if row > 0 and j in received]
         gradients = np.array([blocks.dH_dx] + [received[blocks.ids[row]] for row in rows[1:]])
         flow = np.einsum("nab,nb->a", blocks.j_blocks[rows] - blocks.r_blocks[rows], gradients)
-        momentum = np.asarray(own_state, dtype=np.float64)[POSITION_DIM:PHYSICAL_DIM]
+        momentum = self.policy_units(np.asarray(own_state, dtype=np.float64))[POSITION_DIM:PHYSICAL_DIM]
         return flow[POSITION_DIM:] + self.damping_n_s_per_m * momentum / self.mass_kg
 
     def squash(self, mean: np.ndarray) -> np.ndarray:

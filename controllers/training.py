@@ -13,6 +13,8 @@ The run folder:
 - ``train_log.csv`` (losses, alpha, entropy, steps/s, recent training R-bar) and ``eval_log.csv``;
 - ``training_curve.png``: evaluation R-bar and success rate against steps and wall-clock minutes;
 - ``checkpoints/latest`` and ``checkpoints/best`` (policy checkpoints, best by success then R-bar);
+- with a ``[transfer]`` table: ``transfer_eval_log.csv`` and ``checkpoints/transfer_best``, the policy as
+  deployed on the transfer scenario (:mod:`controllers.transfer`), best by its success there;
 - ``training_state.pt``: critics, optimisers, temperature, replay buffer, counters and RNG state.
 """
 
@@ -41,7 +43,7 @@ from controllers.evaluation import EvaluationResult, evaluate
 from controllers.replay_buffer import ReplayBuffer, Transitions
 from controllers.sac import SoftActorCritic, UpdateStats
 from controllers.training_config import TrainConfig
-from world.scenarios import SCENARIOS
+from controllers.transfer import transfer_record, transferred_actor, scenario_dynamics
 
 TRAINING_STATE_FILE = "training_state.pt"
 EVAL_SEED_OFFSET = 1_000_003
@@ -49,14 +51,13 @@ TRAIN_LOG_COLUMNS = ("step", "transitions", "updates", "wall_minutes", "steps_pe
                      "actor_loss", "alpha", "entropy", "q_mean", "train_rbar_recent")
 EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "rbar_mean", "rbar_std", "success_rate", "team_success_rate",
                     "collisions", "final_distance_mean_m")
+TRANSFER_EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "scenario", "length_scale", "r_comm_m", "rbar_mean", "rbar_std",
+                             "success_rate", "team_success_rate", "collisions", "final_distance_mean_m")
 
 
 def policy_architecture(config: TrainConfig) -> PolicyArchitecture:
     """The configured architecture with the scenario's robot model and context size; a conflicting value is an error."""
-    scenario = SCENARIOS[config.scenario.name]
-    model = scenario.robot_model
-    scenario_values = {"n_extra": scenario.n_extra, "mass_kg": model.mass_kg, "drag_per_step": model.drag_per_step, "dt_s": model.dt_s,
-                       "max_speed_m_s": model.max_speed_m_s, "action_scale": model.u_range_n}
+    scenario_values = scenario_dynamics(config.scenario.name)
     defaults = PolicyArchitecture()
     for key, value in scenario_values.items():
         given = getattr(config.architecture, key)
@@ -96,8 +97,8 @@ class _CsvLog:
 
 
 def _learning_part(config: dict) -> dict:
-    """What a resumed run must share with the saved one: everything but [run], whose seed excepted."""
-    return {**{k: v for k, v in config.items() if k != "run"}, "seed": config.get("run", {}).get("seed")}
+    """What a resumed run must share with the saved one: everything but [run] (its seed excepted) and [transfer]."""
+    return {**{k: v for k, v in config.items() if k not in ("run", "transfer")}, "seed": config.get("run", {}).get("seed")}
 
 
 def _format(value) -> str:
@@ -124,7 +125,9 @@ class Trainer:
         self.buffer = ReplayBuffer(config.sac.replay_size, n, self.architecture.token_dim)
         self.train_log = _CsvLog(self.run_dir / "train_log.csv", TRAIN_LOG_COLUMNS)
         self.eval_log = _CsvLog(self.run_dir / "eval_log.csv", EVAL_LOG_COLUMNS)
-        self.step, self.wall_s_before, self.best = 0, 0.0, None
+        self.transfer_log = (_CsvLog(self.run_dir / "transfer_eval_log.csv", TRANSFER_EVAL_LOG_COLUMNS)
+                             if config.transfer.scenario else None)
+        self.step, self.wall_s_before, self.best, self.transfer_best = 0, 0.0, None, None
         self.recent_rbar: deque[float] = deque(maxlen=100)
         self._resume()
         from world.team_env import TeamEnv  # after seeding: VMAS seeds the global RNG from the run's seed
@@ -175,6 +178,7 @@ class Trainer:
         self.sac.load_state_dict(state["sac"])
         self.buffer.load_state_dict(state["buffer"])
         self.step, self.wall_s_before, self.best = state["step"], state["wall_s"], state["best"]
+        self.transfer_best = state.get("transfer_best")
         self.recent_rbar.extend(state["recent_rbar"])
         torch.set_rng_state(state["rng"])
         print(f"resuming {self.run_dir} at step {self.step} ({self.sac.updates} updates, "
@@ -182,17 +186,18 @@ class Trainer:
 
     def _save_state(self, wall_s: float) -> None:
         state = {"sac": self.sac.state_dict(), "buffer": self.buffer.state_dict(), "step": self.step, "wall_s": wall_s,
-                 "best": self.best, "recent_rbar": list(self.recent_rbar), "rng": torch.get_rng_state()}
+                 "best": self.best, "transfer_best": self.transfer_best, "recent_rbar": list(self.recent_rbar), "rng": torch.get_rng_state()}
         partial = self.run_dir / (TRAINING_STATE_FILE + ".partial")
         torch.save(state, partial)
         partial.replace(self.run_dir / TRAINING_STATE_FILE)  # never a half-written state
 
-    def _save_policy(self, name: str, evaluation: EvaluationResult | None) -> Path:
-        config = {"train": to_mapping(self.config), "step": self.step, "updates": self.sac.updates}
+    def _save_policy(self, name: str, evaluation: EvaluationResult | None, actor: SquashedGaussianActor | None = None,
+                     config: dict | None = None) -> Path:
+        config = config or {"train": to_mapping(self.config), "step": self.step, "updates": self.sac.updates}
         target = self.run_dir / "checkpoints" / name
         partial = target.with_name(name + ".partial")
         shutil.rmtree(partial, ignore_errors=True)
-        save_checkpoint(partial, self.actor, config=config, evaluation=evaluation.as_dict() if evaluation else None)
+        save_checkpoint(partial, actor or self.actor, config=config, evaluation=evaluation.as_dict() if evaluation else None)
         shutil.rmtree(target, ignore_errors=True)
         partial.replace(target)
         return target
@@ -202,6 +207,26 @@ class Trainer:
         return evaluate(self.actor, self.config.scenario.name, self.config.scenario.n_robots, self.config.run.eval_episodes,
                         seed=self.config.run.seed + EVAL_SEED_OFFSET, episode_steps=self.config.run.eval_episode_steps,
                         r_comm_m=self.config.scenario.r_comm_m)
+
+    def evaluate_transfer(self, wall_s: float) -> None:
+        """The current weights as deployed on ``[transfer].scenario`` (:mod:`controllers.transfer`)."""
+        transfer = self.config.transfer
+        actor = transferred_actor(self.actor, transfer.scenario, transfer.length_scale)
+        evaluation = evaluate(actor, transfer.scenario, self.config.scenario.n_robots, self.config.run.eval_episodes,
+                              seed=self.config.run.seed + EVAL_SEED_OFFSET, r_comm_m=transfer.r_comm_m)
+        self.transfer_log.append({"step": self.step, "updates": self.sac.updates, "wall_minutes": wall_s / 60,
+                                  "scenario": transfer.scenario, "length_scale": transfer.length_scale,
+                                  "r_comm_m": transfer.r_comm_m, **evaluation.as_dict()})
+        score = (evaluation.success_rate or 0.0, evaluation.rbar_mean)
+        if self.transfer_best is None or score > tuple(self.transfer_best):
+            self.transfer_best = score
+            source = {"training": to_mapping(self.config), "step": self.step, "updates": self.sac.updates,
+                      "wall_minutes": wall_s / 60}
+            self._save_policy("transfer_best", evaluation, actor,
+                              transfer_record(transfer.scenario, transfer.length_scale, transfer.r_comm_m, source))
+        goal = "" if evaluation.success_rate is None else f", success {evaluation.success_rate:.3f}"
+        print(f"transfer eval on {transfer.scenario} (length scale {transfer.length_scale}): "
+              f"R-bar {evaluation.rbar_mean:.2f}{goal}, collisions {evaluation.collisions:.2f}", file=self.out)
 
     def run(self) -> TrainingResult:
         started = time.perf_counter()
@@ -296,7 +321,10 @@ class Trainer:
         if self.best is None or score > tuple(self.best):
             self.best = score
             self._save_policy("best", evaluation)
-        plot_training_curve(self.eval_log.rows(), self.run_dir / "training_curve.png", self.config.scenario.name)
+        if self.transfer_log is not None:
+            self.evaluate_transfer(wall_s)
+        plot_training_curve(self.eval_log.rows(), self.run_dir / "training_curve.png", self.config.scenario.name,
+                            self.transfer_log.rows() if self.transfer_log is not None else None)
         goal = ("" if evaluation.success_rate is None else f", success {evaluation.success_rate:.3f}, "
                 f"final distance {evaluation.final_distance_mean_m:.3f} m")
         print(f"\neval at step {self.step} ({wall_s / 60:.1f} min): R-bar {evaluation.rbar_mean:.2f} +/- {evaluation.rbar_std:.2f}"
@@ -313,7 +341,7 @@ class Trainer:
         print(line, end=end, file=self.out, flush=True)
 
 
-def plot_training_curve(rows: list[dict], path: Path, scenario: str) -> None:
+def plot_training_curve(rows: list[dict], path: Path, scenario: str, transfer_rows: list[dict] | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -328,7 +356,12 @@ def plot_training_curve(rows: list[dict], path: Path, scenario: str) -> None:
     left.set_title(f"{scenario}: averaged cumulative reward")
     right.set_xlabel("wall-clock minutes on this machine")
     if rows and rows[0]["success_rate"]:
-        right.plot(minutes, [float(r["success_rate"]) for r in rows], marker="o", color="tab:green")
+        right.plot(minutes, [float(r["success_rate"]) for r in rows], marker="o", color="tab:green", label=scenario)
+        if transfer_rows and transfer_rows[0]["success_rate"]:
+            right.plot([float(r["wall_minutes"]) for r in transfer_rows], [float(r["success_rate"]) for r in transfer_rows],
+                       marker="s", color="tab:purple",
+                       label=f"{transfer_rows[0]['scenario']} (length scale {float(transfer_rows[0]['length_scale']):.3g})")
+            right.legend(loc="lower right", fontsize=8)
         right.set_ylabel("success rate (robots on their goal)")
         right.set_ylim(-0.02, 1.02)
         right.set_title("success rate")

@@ -1,7 +1,7 @@
 """``phmarl train CONFIG.toml``: every value of the paper's Appendix B as a field with the paper's default.
 
-Tables: ``[scenario]``, ``[sac]``, ``[run]`` and ``[architecture]`` (the policy, see
-:mod:`controllers.architecture`). The robots' dynamics in the architecture (mass_kg, drag_per_step,
+Tables: ``[scenario]``, ``[sac]``, ``[run]``, ``[architecture]`` (the policy, see
+:mod:`controllers.architecture`) and ``[transfer]`` (an evaluation on a deployment scenario). The robots' dynamics in the architecture (mass_kg, drag_per_step,
 dt_s, max_speed_m_s) come from the scenario; giving other values is an error that names the key.
 """
 
@@ -97,8 +97,26 @@ class RunConfig:
 
 
 @dataclass(frozen=True)
+class TransferConfig:
+    """Evaluate the policy also as it will be deployed on another scenario (``controllers.transfer``).
+
+    At every evaluation the current weights run with that scenario's robot dynamics, the given length
+    scale and radius; the results go to ``transfer_eval_log.csv`` and the best of them, as a checkpoint
+    for that scenario, to ``checkpoints/transfer_best``. Training itself is unchanged.
+    """
+
+    scenario: str = field(default="", metadata=choices("", *SCENARIO_NAMES))
+    """The deployment scenario; empty: no transfer evaluation."""
+    length_scale: float = field(default=1.0, metadata=bounds(1e-3, 1e3))
+    """``architecture.length_scale`` of the deployed policy (e.g. training robot radius / deployed radius)."""
+    r_comm_m: float | None = field(default=None, metadata=bounds(1e-3, 100.0))
+    """Radius of the deployed interaction graph; None: the deployment scenario's."""
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     scenario: ScenarioConfig = ScenarioConfig()
     sac: SACConfig = SACConfig()
     run: RunConfig = RunConfig()
     architecture: PolicyArchitecture = PolicyArchitecture()
+    transfer: TransferConfig = TransferConfig()

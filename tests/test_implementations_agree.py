@@ -117,3 +117,26 @@ def test_a_malformed_message_is_dropped_and_recorded_like_a_lost_one(runtime, ro
     np.testing.assert_array_equal(corrupted.mean, lost.mean)
     assert [(r.round, r.sender) for r in corrupted.rejected[0]] == [(round_index, 2)]
     assert set(corrupted.rejected) == {0} and not lost.rejected
+
+
+@pytest.mark.parametrize("n_robots,isolated,seed", CASES[::3])
+def test_a_length_scaled_policy_agrees_across_implementations(tmp_path, n_robots, isolated, seed):
+    scaled = random_actor(length_scale=1.364, seed=seed)
+    save_checkpoint(tmp_path / "scaled", scaled)
+    runtime = PolicyRuntime.load(tmp_path / "scaled" / "weights.npz")
+    states = random_states(n_robots, seed=10 * n_robots + seed + 300, n_extra=0)
+    adjacency = random_graph(n_robots, seed=10 * n_robots + seed + 300, isolated=isolated)
+    batched = scaled(states, adjacency, deterministic=True)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
+
+
+def test_a_length_scaled_policy_is_the_unscaled_one_on_magnified_states():
+    unscaled, scaled = random_actor(seed=4), random_actor(seed=4, length_scale=1.5)
+    states = random_states(6, seed=5)
+    adjacency = random_graph(6, seed=5, isolated=(2,))
+    magnified = torch.cat([states[..., :6] * 1.5, states[..., 6:]], dim=-1)
+    expected = unscaled(magnified, adjacency, deterministic=True).policy.mean
+    assert torch.allclose(scaled(states, adjacency, deterministic=True).policy.mean, expected, atol=1e-12)
+    assert not torch.allclose(unscaled(states, adjacency, deterministic=True).policy.mean, expected, atol=1e-3)

@@ -1,0 +1,67 @@
+"""A trained policy deployed on another scenario: the same weights, that scenario's robots, a length scale.
+
+The pH-MARL networks do not depend on the robots' dynamics: the IDA-PBC law (paper Eq.
+open_loop_intro_controller) takes the robot model (mass, drag, time step, force range) as given. So a
+policy trained on one scenario runs on another by swapping the model in its architecture. What does
+not transfer by itself is the geometry the policy learned: the navigation policy keeps robots of
+radius 0.15 m apart, which holds Robotarium robots (radius 0.11 m) 0.08-0.2 m off goals that are
+0.25 m apart. ``length_scale`` (``controllers.architecture``) makes the policy measure lengths in
+robot sizes: with 0.15 / 0.11 it sees the Robotarium robots as big as the ones it was trained on.
+The interaction radius scales with it: the navigation policy's 0.45 m becomes 0.45 / length_scale.
+
+``phmarl transfer`` writes such a checkpoint; training can evaluate one as it goes (``[transfer]``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from controllers.actor import SquashedGaussianActor
+from controllers.architecture import PolicyArchitecture
+from controllers.checkpoint import load_checkpoint, save_checkpoint
+from world.scenarios import SCENARIOS
+
+DYNAMICS_FIELDS = ("n_extra", "mass_kg", "drag_per_step", "dt_s", "max_speed_m_s", "action_scale")
+
+
+def scenario_dynamics(scenario: str) -> dict[str, Any]:
+    """The architecture values a scenario fixes: its robot model and its context size."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"scenario: {scenario!r} is not one of {', '.join(sorted(SCENARIOS))}")
+    definition = SCENARIOS[scenario]
+    model = definition.robot_model
+    return {"n_extra": definition.n_extra, "mass_kg": model.mass_kg, "drag_per_step": model.drag_per_step,
+            "dt_s": model.dt_s, "max_speed_m_s": model.max_speed_m_s, "action_scale": model.u_range_n}
+
+
+def transferred_architecture(architecture: PolicyArchitecture, scenario: str, length_scale: float) -> PolicyArchitecture:
+    dynamics = scenario_dynamics(scenario)
+    if dynamics["n_extra"] != architecture.n_extra:
+        raise ValueError(f"scenario {scenario!r} has {dynamics['n_extra']} context features per robot, the policy "
+                         f"{architecture.n_extra}: its weights cannot run there")
+    return dataclasses.replace(architecture, **dynamics, length_scale=length_scale)
+
+
+def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale: float) -> SquashedGaussianActor:
+    """A copy of ``actor``'s weights with ``scenario``'s robot model and the given length scale."""
+    copy = SquashedGaussianActor(transferred_architecture(actor.architecture, scenario, length_scale))
+    copy.load_state_dict(actor.state_dict())
+    return copy.to(next(actor.parameters()).dtype)
+
+
+def transfer_record(scenario: str, length_scale: float, r_comm_m: float | None, source: dict[str, Any]) -> dict[str, Any]:
+    """The ``config`` of a transferred checkpoint: what it is for, how it was made, how to deploy it."""
+    radius = SCENARIOS[scenario].r_comm_m if r_comm_m is None else r_comm_m
+    return {"scenario": scenario, "deployment": {"r_comm_m": radius},
+            "derived_from": {**source, "length_scale": length_scale}}
+
+
+def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_scale: float,
+                                 r_comm_m: float | None = None) -> Path:
+    """``phmarl transfer``: ``source`` checkpoint -> a checkpoint for ``scenario`` in ``out``."""
+    checkpoint = load_checkpoint(source)
+    actor = transferred_actor(checkpoint.actor, scenario, length_scale)
+    origin = {"checkpoint": str(source), "config": checkpoint.config}
+    return save_checkpoint(out, actor, config=transfer_record(scenario, length_scale, r_comm_m, origin))
