@@ -24,8 +24,7 @@ from controllers.three_rounds import team_rounds
 from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
 from world.accounting import Accounting
 from world.contract import initial_layout
-from world.gternal import scale_to_wheel_limit
-from world.server import make_backend
+from world.server import advance_world, make_backend
 
 
 def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_M) -> dict:
@@ -56,9 +55,7 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
                 commands = planar_to_unicycle(velocity, step.poses, projection_m)
             if tick == world_config.ticks:
                 break
-            limited = scale_to_wheel_limit(commands)
-            step = backend.step(limited)
-            accounting.count_tick(step.poses, commands, alive, step.robot_contacts, step.wall_contacts)
+            step, _, _ = advance_world(backend, accounting, commands, alive)
             poses.append(step.poses)
     finally:
         backend.close()

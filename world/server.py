@@ -20,7 +20,7 @@ from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import declare_publisher
 from world.accounting import Accounting
-from world.backend import WorldBackend
+from world.backend import BackendStep, WorldBackend
 from world.contract import WorldConfig, initial_layout
 from world.gternal import scale_to_wheel_limit
 
@@ -44,6 +44,16 @@ class WorldRun:
     commands: np.ndarray  # (T, n, 2) as applied
     accounting: dict
     failed_robots: list[int]
+
+
+def advance_world(backend: WorldBackend, accounting: Accounting, commands: np.ndarray,
+                  alive: np.ndarray) -> tuple[BackendStep, np.ndarray, dict]:
+    """One control period of the world: the (n, 2) commands scaled to the wheel limit as a whole, the backend
+    stepped, the Robotarium's checks counted (on the commands as sent). Returns (step, applied commands, counts)."""
+    limited = scale_to_wheel_limit(commands)
+    step = backend.step(limited)
+    counts = accounting.count_tick(step.poses, commands, alive, step.robot_contacts, step.wall_contacts)
+    return step, limited, counts
 
 
 class WorldServer:
@@ -101,9 +111,7 @@ class WorldServer:
                     else:
                         accounting.count_deadline_miss(i)
                 inbox.forget_before(tick + 1)
-                limited = scale_to_wheel_limit(commands)
-                step = self.backend.step(limited)
-                counts = accounting.count_tick(step.poses, commands, alive, step.robot_contacts, step.wall_contacts)
+                step, limited, counts = advance_world(self.backend, accounting, commands, alive)
                 applied.append(limited.copy())
                 poses.append(step.poses)
                 report_publisher.put(codec.encode(codec.Report(self.rid, tick, codec.WORLD_SENDER, {"tick_counts": counts})))
