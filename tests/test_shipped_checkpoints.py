@@ -10,12 +10,14 @@ import pytest
 import torch
 
 from controllers.checkpoint import load_checkpoint
+from controllers.eval_report import checkpoint_scenario
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.three_rounds import team_rounds
 from tests.conftest import random_states
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = {"robotarium_navigation": (0.099, 0.375, 0.45), "navigation": (0.1, 1.0, 0.45)}
+SHIPPED = {"robotarium_navigation": (0.099, 0.375, 0.28125), "navigation": (0.1, 1.0, 0.45)}
+"""name -> (dt_s, action_scale, deployment r_comm_m)."""
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -26,7 +28,8 @@ def test_shipped_checkpoint_loads_with_its_scenario_dynamics_and_evaluation(name
     assert checkpoint.architecture.kind == "phmarl"
     assert checkpoint.architecture.dt_s == pytest.approx(dt_s)
     assert checkpoint.architecture.action_scale == pytest.approx(action_scale)
-    assert checkpoint.config["train"]["scenario"]["name"] == name
+    assert checkpoint_scenario(checkpoint.config, folder) == name
+    assert checkpoint.config.get("deployment", {}).get("r_comm_m", 0.45) == pytest.approx(SHIPPED[name][2])
     report = json.loads((folder / "eval.json").read_text())
     assert [r["robots"] for r in report["results"]] == [4, 8, 12, 16]
     assert all(0.0 <= r["success_rate"] <= 1.0 for r in report["results"])
