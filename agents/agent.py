@@ -40,6 +40,7 @@ from bus.keys import RunKeys
 from bus.session import client_config, declare_publisher, open_session
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.three_rounds import RobotRounds
+from robotarium_bridge.barrier_certificates import filter_robot_command
 from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
 
 WORLD_TICK = "tick"
@@ -58,6 +59,8 @@ class AgentConfig:
     round_deadline_s: float = 2.0
     start_timeout_s: float = 60.0
     projection_m: float = DEFAULT_PROJECTION_M
+    barrier_certificate: bool = False
+    """Filter each tick's command through this robot's share of the barrier certificate (every pose is in the tick)."""
 
 
 def policy_period_ticks(policy_dt_s: float, control_period_s: float) -> int:
@@ -91,6 +94,8 @@ class Agent:
         self.velocity = np.zeros(2)
         self.command = np.zeros(2)
         self.rejected = 0
+        self.barrier_stops = 0
+        """Ticks on which no safe command existed and the robot was stopped."""
 
     def _on_message(self, message: codec.Message) -> None:
         if isinstance(message, codec.Report) and message.content.get("final"):
@@ -165,14 +170,18 @@ class Agent:
                 timeout = max(10.0, 20 * self.config.round_deadline_s)
                 if tick % self.period == 0:
                     self.policy_step(tick, world)
-                self.command_publisher.put(codec.encode(codec.Command(self.rid, tick, me, *map(float, self.command))))
+                command = self.command
+                if self.config.barrier_certificate:
+                    safe = filter_robot_command(world.poses, me, self.command)
+                    command, self.barrier_stops = safe.commands[0], self.barrier_stops + (not safe.ok)
+                self.command_publisher.put(codec.encode(codec.Command(self.rid, tick, me, *map(float, command))))
                 self.inbox.forget_before(tick)
                 tick += 1
         finally:
             token.undeclare()
             self.inbox.close()
             self.liveness.close()
-        return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.rejected,
+        return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.rejected, "barrier_stops": self.barrier_stops,
                 "inbox_drops": dict(self.inbox.drops), "torch_loaded": "torch" in sys.modules,
                 "max_rss_mb": peak_resident_mb()}
 
@@ -196,11 +205,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--control-period", type=float, default=0.033)
     parser.add_argument("--round-deadline", type=float, default=2.0)
+    parser.add_argument("--barrier-certificate", action="store_true",
+                        help="filter commands through this robot's share of the barrier certificate")
     parser.add_argument("--summary", type=Path, default=None, help="write the agent's summary JSON here at the end")
     args = parser.parse_args(argv)
     config = AgentConfig(run=args.run, robot=args.robot, checkpoint=args.checkpoint, r_comm_m=args.r_comm,
                          profile=args.profile, seed=args.seed, control_period_s=args.control_period,
-                         round_deadline_s=args.round_deadline)
+                         round_deadline_s=args.round_deadline, barrier_certificate=args.barrier_certificate)
     with open_session(client_config(args.connect)) as session:
         summary = Agent(config, session).run()
     text = json.dumps(summary)

@@ -79,7 +79,8 @@ def _cosim(args: argparse.Namespace) -> int:
     from agents.launcher import run_cosim
 
     overrides = {"robots": args.robots, "profile": args.profile, "seed": args.seed, "checkpoint": args.checkpoint,
-                 "backend": args.backend, "mode": args.mode, "ticks": args.ticks}
+                 "backend": args.backend, "mode": args.mode, "ticks": args.ticks,
+                 "barrier_certificate": False if args.no_barrier_certificate else None}
     if args.run is not None:
         overrides["run"] = args.run
     metrics = run_cosim(args.experiment, overrides, out=sys.stderr)
@@ -197,6 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
     cosim.add_argument("--ticks", type=_positive_int, default=None)
     cosim.add_argument("--checkpoint", default=None)
     cosim.add_argument("--run", default=None, help="run name (the bus namespace)")
+    cosim.add_argument("--no-barrier-certificate", action="store_true",
+                       help="send the policy's commands unfiltered (default: each agent runs its share of the certificate)")
     cosim.add_argument("--json", action="store_true", help="print the team metrics as one JSON object on stdout")
     cosim.set_defaults(handler=_cosim)
 

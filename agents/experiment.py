@@ -7,6 +7,7 @@
     seed = 0                                        # starts, goals and impairment decisions
     r_comm_m = 0.45                                 # default: the checkpoint's deployment radius
     round_deadline_s = 2.0                          # how long an agent waits for its peers in a round
+    barrier_certificate = true                      # each agent filters its own command (decentralised certificate)
     record = true                                   # write run.mcap
     [world]                                         # world/contract.py WorldConfig (run, n_robots, seed: from above)
     backend = "pybullet"
@@ -48,6 +49,10 @@ class ExperimentConfig:
     r_comm_m: float | None = field(default=None, metadata=bounds(1e-3, 100.0))
     """None: the radius the checkpoint records for deployment (checkpoint.json config.deployment.r_comm_m), else 0.75."""
     round_deadline_s: float = field(default=2.0, metadata=bounds(1e-3, 600.0))
+    barrier_certificate: bool = True
+    """Each agent passes its command through its share of the barrier certificate, knowing every pose
+    from the world's tick (``robotarium_bridge.barrier_certificates.filter_robot_command``), as robots on
+    the Robotarium run behind one; false: the policy's commands as they are."""
     record: bool = True
     world: WorldConfig = WorldConfig(ticks=900)
 

@@ -53,6 +53,8 @@ def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfi
             world[key] = overrides.pop(key)
     data.update({k: v for k, v in overrides.items() if v is not None})
     if world:
+        if "robots" in data:  # explicit starts and goals are checked against the team size while the table is read
+            world.setdefault("n_robots", data["robots"])
         data["world"] = world
     return from_mapping(ExperimentConfig, data).resolved(), text
 
@@ -119,7 +121,8 @@ class Launcher:
                                                      "--seed", str(config.seed), "--control-period",
                                                      str(world_config.control_period_s), "--round-deadline",
                                                      str(config.round_deadline_s), "--summary",
-                                                     str(self.run_dir / "logs" / f"agent_{i}.json")])
+                                                     str(self.run_dir / "logs" / f"agent_{i}.json"),
+                                                     *(["--barrier-certificate"] if config.barrier_certificate else [])])
                           for i in range(config.robots)]
                 world = self._start("world", ["world", "--connect", endpoint, "--config-json",
                                               json.dumps(to_mapping(world_config)), "--result", str(world_result)])
@@ -179,8 +182,8 @@ class Launcher:
         metrics = team_metrics(world["poses"], world["goals"], control_period_s, report["accounting"],
                                report["failed_robots"], link_fates)
         metrics["run_dir"] = str(self.run_dir)
-        metrics["agents"] = [{k: s[k] for k in ("robot", "ticks", "rejected", "inbox_drops", "torch_loaded", "max_rss_mb")}
-                             for s in agent_summaries]
+        kept = ("robot", "ticks", "rejected", "barrier_stops", "inbox_drops", "torch_loaded", "max_rss_mb")
+        metrics["agents"] = [{k: s[k] for k in kept} for s in agent_summaries]
         last_links = None
         if config.record and mcap_path.exists():
             recording = read_recording(mcap_path)

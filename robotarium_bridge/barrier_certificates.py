@@ -56,11 +56,16 @@ def _wheel_scaled(commands: np.ndarray) -> np.ndarray:
     return commands * np.minimum(1.0, MAX_WHEEL_RAD_S / np.maximum(peak, 1e-12))
 
 
+def projected_points(poses: np.ndarray, projection_m: float) -> np.ndarray:
+    """(n, 3) poses -> (n, 2) the points ``projection_m`` ahead of the robots that the certificate keeps apart."""
+    return poses[:, :2] + projection_m * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+
+
 def constraints(poses: np.ndarray, settings: BarrierSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, b, projected points): the rows A u <= b over the stacked point velocities u (2n)."""
     n = len(poses)
     d, gamma, ds = settings.projection_m, settings.gamma, settings.safety_distance_m
-    points = poses[:, :2] + d * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+    points = projected_points(poses, d)
     first, second = np.triu_indices(n, k=1)
     gaps = points[first] - points[second]  # (pairs, 2)
     pair_rows = np.zeros((len(first), 2 * n))
@@ -69,16 +74,26 @@ def constraints(poses: np.ndarray, settings: BarrierSettings) -> tuple[np.ndarra
         pair_rows[index, 2 * first + axis] = -2 * gaps[:, axis]
         pair_rows[index, 2 * second + axis] = 2 * gaps[:, axis]
     pair_bounds = gamma * ((gaps**2).sum(axis=1) - ds**2) ** 3
-    # walls, row 4 i + 2 axis + (0 for the upper wall, 1 for the lower): sign u_i,axis <= 0.4 gamma (X - Ds/2 - sign p)^3
-    signs = np.tile([1.0, -1.0], 2 * n)
-    columns = np.repeat(np.arange(2 * n), 2)
-    half = np.repeat(np.tile(np.asarray(settings.arena_half_extent_m, float), n), 2)
-    wall_rows = np.zeros((4 * n, 2 * n))
-    wall_rows[np.arange(4 * n), columns] = signs
+    box_rows, box_bounds = _box_rows(points, settings)
+    return np.vstack([pair_rows, box_rows]), np.concatenate([pair_bounds, box_bounds]), points
+
+
+def _box_rows(points: np.ndarray, settings: BarrierSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The wall rows and then the speed rows of robots at ``points`` (k, 2), over their 2k point velocities.
+
+    Wall row 4 i + 2 axis + (0 for the upper wall, 1 for the lower): sign u_i,axis <= 0.4 gamma (X - Ds/2 - sign p)^3;
+    speed rows, the same left-hand sides: +/- u_k <= v_max / sqrt(2).
+    """
+    k = len(points)
+    gamma, ds = settings.gamma, settings.safety_distance_m
+    signs = np.tile([1.0, -1.0], 2 * k)
+    columns = np.repeat(np.arange(2 * k), 2)
+    half = np.repeat(np.tile(np.asarray(settings.arena_half_extent_m, float), k), 2)
+    wall_rows = np.zeros((4 * k, 2 * k))
+    wall_rows[np.arange(4 * k), columns] = signs
     wall_bounds = 0.4 * gamma * (half - ds / 2 - signs * points.ravel()[columns]) ** 3
-    speed_bounds = np.full(4 * n, settings.max_speed_m_s / math.sqrt(2))  # the same rows as the walls': +/- u_k
-    return (np.vstack([pair_rows, wall_rows, wall_rows]), np.concatenate([pair_bounds, wall_bounds, speed_bounds]),
-            points)
+    speed_bounds = np.full(4 * k, settings.max_speed_m_s / math.sqrt(2))
+    return np.vstack([wall_rows, wall_rows]), np.concatenate([wall_bounds, speed_bounds])
 
 
 def _to_points(poses: np.ndarray, commands: np.ndarray, d: float) -> np.ndarray:
@@ -144,3 +159,67 @@ def filter_commands(poses: np.ndarray, commands: np.ndarray, settings: BarrierSe
         return FilterResult(np.zeros_like(commands), ok=False, status=status)
     safe = _to_unicycle(poses, velocities.reshape(-1, 2), settings.projection_m)
     return FilterResult(_wheel_scaled(safe), ok=True, status=status)
+
+
+# ----- one robot's share (decentralised: what each agent of the co-simulation runs) ----------------------
+
+
+def robot_constraints(poses: np.ndarray, robot: int, settings: BarrierSettings = BarrierSettings()) -> tuple[np.ndarray, np.ndarray]:
+    """(A (m, 2), b (m,)): the rows of robot ``robot``'s point velocity u_i alone, every other robot held still.
+
+    Each pair's row takes half the responsibility, -2 (p_i - p_j)^T u_i <= gamma h_ij^3 / 2, so that two
+    robots that both keep their rows keep the pair's row of the joint certificate whatever the other does
+    (Wang, Ames and Egerstedt's decentralised certificate); a robot that does not move (failed, or not
+    filtering) leaves its neighbour with half the room, which is still safe. Walls and speed as above.
+    """
+    poses = np.asarray(poses, float)
+    d, gamma, ds = settings.projection_m, settings.gamma, settings.safety_distance_m
+    points = projected_points(poses, d)
+    gaps = points[robot] - np.delete(points, robot, axis=0)
+    box_rows, box_bounds = _box_rows(points[robot:robot + 1], settings)
+    return (np.vstack([-2 * gaps, box_rows]),
+            np.concatenate([0.5 * gamma * ((gaps**2).sum(axis=1) - ds**2) ** 3, box_bounds]))
+
+
+def project_onto_polygon(desired: np.ndarray, A: np.ndarray, b: np.ndarray, tolerance: float = 1e-9) -> np.ndarray | None:
+    """argmin ||u - desired|| s.t. A u <= b in the plane, exactly; None when the polygon is empty.
+
+    The optimum is ``desired`` itself, its projection onto one constraint line, or a vertex where two
+    lines cross: every candidate is computed at once and the closest feasible one is returned.
+    """
+    desired = np.asarray(desired, float)
+    norms = (A**2).sum(axis=1)
+    usable = norms > 1e-18
+    A, b, norms = A[usable], b[usable], norms[usable]
+    candidates = [desired[None]]
+    candidates.append(desired - ((A @ desired - b) / norms)[:, None] * A)  # onto each line
+    first, second = np.triu_indices(len(A), k=1)
+    determinant = A[first, 0] * A[second, 1] - A[first, 1] * A[second, 0]
+    crossing = np.abs(determinant) > 1e-12
+    first, second, determinant = first[crossing], second[crossing], determinant[crossing]
+    vertices = np.column_stack([b[first] * A[second, 1] - b[second] * A[first, 1],
+                                A[first, 0] * b[second] - A[second, 0] * b[first]]) / determinant[:, None]
+    candidates.append(vertices)
+    points = np.concatenate(candidates)
+    feasible = (points @ A.T - b <= tolerance * (1.0 + np.abs(b))).all(axis=1)
+    if not feasible.any():
+        return None
+    points = points[feasible]
+    return points[np.argmin(((points - desired) ** 2).sum(axis=1))]
+
+
+def filter_robot_command(poses: np.ndarray, robot: int, command: np.ndarray,
+                         settings: BarrierSettings = BarrierSettings()) -> FilterResult:
+    """Robot ``robot``'s safe [v, w] closest to ``command`` (2,), knowing every robot's pose (n, 3).
+
+    numpy only (a two-variable QP solved exactly by ``project_onto_polygon``); an empty polygon stops the
+    robot and says so (``ok`` False), like the joint filter.
+    """
+    poses = np.asarray(poses, float)
+    own = poses[robot:robot + 1]
+    A, b = robot_constraints(poses, robot, settings)
+    desired = _to_points(own, np.asarray(command, float).reshape(1, 2), settings.projection_m)[0]
+    velocity = project_onto_polygon(desired, A, b)
+    if velocity is None:
+        return FilterResult(np.zeros((1, 2)), ok=False, status="infeasible: no safe velocity")
+    return FilterResult(_wheel_scaled(_to_unicycle(own, velocity[None], settings.projection_m)), ok=True, status="optimal")

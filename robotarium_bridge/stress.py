@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from robotarium_bridge.barrier_certificates import filter_commands
+from robotarium_bridge.barrier_certificates import filter_commands, filter_robot_command
 from robotarium_bridge.standin.rps.robotarium import Robotarium
 from world.contract import separated_points
 
@@ -70,10 +70,13 @@ def hostile_commands(poses: np.ndarray, targets: np.ndarray) -> np.ndarray:
                             np.clip(HEADING_GAIN_PER_S * error, -MAX_TURN_RAD_S, MAX_TURN_RAD_S)])
 
 
-def hostile_run(seed: int, n_robots: int, ticks: int, solver: str = "cvxopt", filtered: bool = True) -> HostileRun:
+def hostile_run(seed: int, n_robots: int, ticks: int, solver: str = "cvxopt", filtered: bool = True,
+                decentralised: bool = False) -> HostileRun:
     """Drive a random team with the hostile controller through the barrier filter in the stand-in simulator.
 
     ``filtered=False`` sends the nominal commands unfiltered: what the filter is up against.
+    ``decentralised=True`` lets every robot filter its own command (``filter_robot_command``), as the
+    co-simulation's agents do, instead of one joint QP.
     """
     rng = np.random.default_rng(seed)
     positions = separated_points(rng, n_robots, PLACEMENT_HALF_EXTENT_M, START_SEPARATION_M)
@@ -89,7 +92,12 @@ def hostile_run(seed: int, n_robots: int, ticks: int, solver: str = "cvxopt", fi
             min_gap = min(min_gap, float(gaps.min()))
         started = time.perf_counter()
         commands = hostile_commands(poses, targets)
-        if filtered:
+        if filtered and decentralised:
+            results = [filter_robot_command(poses, i, commands[i]) for i in range(n_robots)]
+            seconds.append(time.perf_counter() - started)
+            infeasible += sum(not result.ok for result in results)
+            commands = np.concatenate([result.commands for result in results])
+        elif filtered:
             result = filter_commands(poses, commands, solver=solver)
             seconds.append(time.perf_counter() - started)
             infeasible += not result.ok

@@ -67,3 +67,24 @@ def test_the_package_solver_reports_infeasibility_too():
     poses = np.array([[1.7, 0.0, 0.0]])
     result = filter_commands(poses, np.array([[0.1, 0.0]]), BarrierSettings(max_speed_m_s=1e-4), solver="cvxopt")
     assert not result.ok and result.status.startswith("cvxopt")
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_one_robots_exact_projection_equals_the_qp_solver(seed):
+    from robotarium_bridge.barrier_certificates import project_onto_polygon, robot_constraints, solve_cvxopt
+
+    poses, commands = random_team(seed, n=6)
+    poses[1, :2] = poses[0, :2] + [0.2, 0.02]  # a close neighbour, so that rows are active
+    A, b = robot_constraints(poses, 0)
+    desired = np.array([0.15, 0.05]) * (1 if seed % 2 else -1)
+    expected, status = solve_cvxopt(desired, A, b)
+    assert status == "optimal"
+    np.testing.assert_allclose(project_onto_polygon(desired, A, b), expected, atol=1e-6)
+
+
+def test_one_robots_filter_stops_and_says_so_when_no_velocity_is_safe():
+    from robotarium_bridge.barrier_certificates import filter_robot_command
+
+    poses = np.array([[1.7, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    result = filter_robot_command(poses, 0, np.array([0.1, 0.0]), BarrierSettings(max_speed_m_s=1e-4))
+    assert not result.ok and np.abs(result.commands).max() == 0.0

@@ -44,3 +44,12 @@ def test_the_package_solver_keeps_100_hostile_runs_free_of_collisions_boundary_a
 @pytest.mark.slow
 def test_the_testbed_solver_keeps_100_hostile_runs_free_of_collisions_boundary_and_actuator_errors():
     check_hostile_runs("casadi")
+
+
+def test_robots_that_each_filter_their_own_command_keep_40_hostile_runs_free_of_errors():
+    failures = []
+    for seed in range(40):
+        run = hostile_run(seed, team_size(seed), TICKS, decentralised=True)
+        if rejected(run) or run.exceeded_actuator_limits or run.infeasible_calls:
+            failures.append(run)
+    assert failures == []

@@ -45,7 +45,7 @@ def cosim(tmp_path, checkpoint, **overrides) -> dict:
 
 
 def test_multi_process_run_reproduces_the_in_process_team_tick_by_tick(tmp_path, checkpoint):
-    metrics = cosim(tmp_path, checkpoint, run="equivalence")
+    metrics = cosim(tmp_path, checkpoint, run="equivalence", barrier_certificate=False)  # the reference has none
     world = np.load(Path(metrics["run_dir"]) / "world.npz")
     config, _ = load_experiment(None, {"checkpoint": str(checkpoint), "robots": 4, "seed": 5, "backend": "kinematic",
                                        "ticks": 100})
@@ -180,3 +180,30 @@ def test_an_experiment_without_r_comm_uses_the_checkpoints_deployment_radius(tmp
     assert load_experiment(None, {"checkpoint": str(recorded)})[0].r_comm_m == 0.45
     assert load_experiment(None, {"checkpoint": str(recorded), "r_comm_m": 0.6})[0].r_comm_m == 0.6
     assert load_experiment(None, {"checkpoint": str(checkpoint)})[0].r_comm_m == 0.75  # none recorded
+
+
+CROSSING = """
+checkpoint = "{checkpoint}"
+robots = 4
+profile = "perfect"
+barrier_certificate = {barrier}
+[world]
+backend = "kinematic"
+ticks = 300
+starts = [-0.6, 0.0, 0.0, 0.6, 0.02, 3.1416, 0.02, -0.6, 1.5708, -0.02, 0.6, -1.5708]
+goals = [0.6, 0.0, -0.6, 0.0, 0.0, 0.6, 0.0, -0.6]
+"""
+
+
+def test_agents_behind_their_barrier_certificate_never_come_too_close(tmp_path):
+    """Four robots of the shipped policy cross the arena's centre at once, head-on in pairs."""
+    results = {}
+    for barrier in ("false", "true"):
+        experiment = tmp_path / f"crossing_{barrier}.toml"
+        experiment.write_text(CROSSING.format(checkpoint=ROOT / "checkpoints" / "robotarium_navigation", barrier=barrier))
+        results[barrier] = run_cosim(experiment, {"run": f"crossing_{barrier}"}, out=open(os.devnull, "w"),
+                                     runs_root=tmp_path)
+    assert results["false"]["collisions"] > 0, "unfiltered, the crossing must bring robots too close"
+    filtered = results["true"]
+    assert filtered["collisions"] == 0 and filtered["boundary_errors"] == 0
+    assert all(agent["barrier_stops"] == 0 for agent in filtered["agents"])
