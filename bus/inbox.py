@@ -81,16 +81,10 @@ class Inbox:
 
     def wait_for(self, condition: Callable[[dict[Slot, codec.Message]], bool], timeout_s: float) -> bool:
         """Block until ``condition(messages)`` holds (True) or ``timeout_s`` passes (False)."""
-        deadline = time.monotonic() + timeout_s
         with self._changed:
             self._condition_waiters += 1
             try:
-                while not condition(self._messages):
-                    left = deadline - time.monotonic()
-                    if left <= 0:
-                        return False
-                    self._changed.wait(left)
-                return True
+                return self._wait_locked(lambda: condition(self._messages), timeout_s)
             finally:
                 self._condition_waiters -= 1
 
@@ -100,18 +94,22 @@ class Inbox:
         Unlike ``wait_for`` the waiter is woken once, by the last awaited message, not by every sample:
         with 16 agents this saves 15 wake-ups per agent and round. One thread waits at a time.
         """
-        deadline = time.monotonic() + timeout_s
         with self._changed:
             self._awaited = {slot for slot in slots if slot not in self._messages}
             try:
-                while self._awaited:
-                    left = deadline - time.monotonic()
-                    if left <= 0:
-                        return False
-                    self._changed.wait(left)
-                return True
+                return self._wait_locked(lambda: not self._awaited, timeout_s)
             finally:
                 self._awaited = set()
+
+    def _wait_locked(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """With the lock held: wait on it until ``done()`` (True) or ``timeout_s`` passes (False)."""
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            self._changed.wait(left)
+        return True
 
     def forget_before(self, tick: int) -> None:
         with self._changed:
