@@ -181,8 +181,8 @@ class Agent:
             token.undeclare()
             self.inbox.close()
             self.liveness.close()
-        return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.rejected, "barrier_stops": self.barrier_stops,
-                "inbox_drops": dict(self.inbox.drops), "torch_loaded": "torch" in sys.modules,
+        return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.rejected,
+                "barrier_stops": self.barrier_stops, "inbox_drops": dict(self.inbox.drops), "torch_loaded": "torch" in sys.modules,
                 "max_rss_mb": peak_resident_mb()}
 
 
