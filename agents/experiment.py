@@ -5,7 +5,7 @@
     robots = 8
     profile = "paper"                               # impairment profile: built-in name or TOML path
     seed = 0                                        # starts, goals and impairment decisions
-    r_comm_m = 0.45                                 # default: the checkpoint's deployment radius
+    r_comm_m = 0.28125                              # default: the checkpoint's deployment radius
     round_deadline_s = 2.0                          # how long an agent waits for its peers in a round
     barrier_certificate = true                      # each agent filters its own command (decentralised certificate)
     record = true                                   # write run.mcap
