@@ -21,16 +21,11 @@ from agents.impaired_delivery import ImpairedDelivery
 from bus.impairment import ImpairmentLayer, load_profile
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.three_rounds import team_rounds
-from robotarium_bridge.barrier_certificates import filter_robot_command
+from robotarium_bridge.barrier_certificates import filter_each_robot
 from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
 from world.accounting import Accounting
 from world.contract import initial_layout
 from world.server import advance_world, make_backend
-
-
-def safe_commands(poses: np.ndarray, commands: np.ndarray) -> np.ndarray:
-    """Each robot's command through its own share of the barrier certificate, as every agent does."""
-    return np.concatenate([filter_robot_command(poses, i, commands[i]).commands for i in range(len(commands))])
 
 
 def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_M) -> dict:
@@ -61,7 +56,8 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
                 commands = planar_to_unicycle(velocity, step.poses, projection_m)
             if tick == world_config.ticks:
                 break
-            sent = safe_commands(step.poses, commands) if config.barrier_certificate else commands
+            sent = (np.concatenate([safe.commands for safe in filter_each_robot(step.poses, commands)])
+                    if config.barrier_certificate else commands)  # each agent's share of the certificate
             step, _, _ = advance_world(backend, accounting, sent, alive)
             poses.append(step.poses)
     finally:

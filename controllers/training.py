@@ -43,7 +43,7 @@ from controllers.evaluation import EvaluationResult, evaluate
 from controllers.replay_buffer import ReplayBuffer, Transitions
 from controllers.sac import SoftActorCritic, UpdateStats
 from controllers.training_config import TrainConfig
-from controllers.transfer import transfer_record, transferred_actor, scenario_dynamics
+from controllers.transfer import ROBOT_MODEL_FIELDS, scenario_dynamics, transfer_record, transferred_actor
 
 TRAINING_STATE_FILE = "training_state.pt"
 EVAL_SEED_OFFSET = 1_000_003
@@ -138,8 +138,8 @@ class Trainer:
     def _initialise_actor(self, path: Path) -> None:
         """Start from another policy's weights: same networks, possibly other dynamics (the law uses this run's)."""
         start = load_checkpoint(path)
-        dynamics = ("mass_kg", "drag_per_step", "dt_s", "max_speed_m_s", "action_scale")
-        if dataclasses.replace(start.architecture, **{k: getattr(self.architecture, k) for k in dynamics}) != self.architecture:
+        if (dataclasses.replace(start.architecture, **{k: getattr(self.architecture, k) for k in ROBOT_MODEL_FIELDS})
+                != self.architecture):
             raise ConfigError(f"sac.init_checkpoint: {path} holds other networks than this run's (kind, sizes or context)")
         self.actor.load_state_dict(start.actor.state_dict())
 

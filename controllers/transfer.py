@@ -23,7 +23,8 @@ from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from world.scenarios import SCENARIOS
 
-DYNAMICS_FIELDS = ("n_extra", "mass_kg", "drag_per_step", "dt_s", "max_speed_m_s", "action_scale")
+ROBOT_MODEL_FIELDS = ("mass_kg", "drag_per_step", "dt_s", "max_speed_m_s", "action_scale")
+"""The architecture fields the robot model fixes; a policy's weights run with any values of them."""
 
 
 def scenario_dynamics(scenario: str) -> dict[str, Any]:

@@ -223,3 +223,9 @@ def filter_robot_command(poses: np.ndarray, robot: int, command: np.ndarray,
     if velocity is None:
         return FilterResult(np.zeros((1, 2)), ok=False, status="infeasible: no safe velocity")
     return FilterResult(_wheel_scaled(_to_unicycle(own, velocity[None], settings.projection_m)), ok=True, status="optimal")
+
+
+def filter_each_robot(poses: np.ndarray, commands: np.ndarray,
+                      settings: BarrierSettings = BarrierSettings()) -> list[FilterResult]:
+    """Every robot's ``filter_robot_command`` on the same poses: what a team of agents sends in one tick."""
+    return [filter_robot_command(poses, i, commands[i], settings) for i in range(len(commands))]

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from robotarium_bridge.barrier_certificates import filter_commands, filter_robot_command
+from robotarium_bridge.barrier_certificates import filter_commands, filter_each_robot
 from robotarium_bridge.standin.rps.robotarium import Robotarium
 from world.contract import separated_points
 
@@ -93,7 +93,7 @@ def hostile_run(seed: int, n_robots: int, ticks: int, solver: str = "cvxopt", fi
         started = time.perf_counter()
         commands = hostile_commands(poses, targets)
         if filtered and decentralised:
-            results = [filter_robot_command(poses, i, commands[i]) for i in range(n_robots)]
+            results = filter_each_robot(poses, commands)
             seconds.append(time.perf_counter() - started)
             infeasible += sum(not result.ok for result in results)
             commands = np.concatenate([result.commands for result in results])
