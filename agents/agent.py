@@ -2,18 +2,16 @@
 
     python -m agents.agent --run RUN --connect ENDPOINT --robot I --checkpoint DIR [--profile paper --seed S]
 
-Numpy and Zenoh only (never torch): the policy runs on controllers/numpy_runtime.py. Per world tick t
-(world/contract.py), every ``period_ticks`` ticks (the policy's step over the world's control period,
-3 for robotarium_navigation) the agent runs the three rounds of controllers/three_rounds.py:
+Numpy and Zenoh only (never torch). Per world tick t (world/contract.py) the robot's policy step and
+command come from controllers/robot_runtime.RobotRuntime, the one copy of the per-robot step that
+fast mode, Robotarium packages and the reference team run too. What is the agent's own is the bus:
 
-1. it publishes its state x^i = [q^i, m v^i, g^i] (q the robot's centre, v the velocity it integrates);
-2. in each round it waits until every live peer (the tick's alive flags, less peers whose liveliness
-   token vanishes meanwhile) has published that round or ``round_deadline_s`` passes, then passes each received message through the impairment layer
-   on the link j -> i (r_comm on the tick's poses, then the profile: bus/impairment) and keeps what
-   arrives; messages that do not decode are counted and dropped (bus/inbox.py);
-3. with the mean action u^i it integrates v^i with the trained model, maps v^i to (v, w) with the
-   near-identity projection (robotarium_bridge/unicycle_mapping.py) and holds that command until
-   its next policy step.
+1. each round it publishes the runtime's messages, then waits until every live peer (the tick's alive
+   flags, less peers whose liveliness token vanishes meanwhile) has published that round or
+   ``round_deadline_s`` passes (bus/inbox.Inbox.collect_round);
+2. it hands what came to its bus/impairment/receiver.LinkReceiver (r_comm on the tick's poses, the
+   profile's loss, delay on the world's clock, disturbance; counted by fate), and the runtime uses
+   what that returns; messages that do not decode are counted and dropped by the inbox.
 
 It publishes a command on every tick (the world's lockstep waits for it), a link report of its
 decisions, and holds a liveliness token. It ends on the world's final report.
@@ -24,27 +22,21 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from agents.wire import pack_round2, unpack_round2
 from bus import codec
-from agents.impaired_delivery import LinkReceiver
-from bus.impairment import ImpairmentLayer, MessageHistory, link_report, load_profile
-from bus.inbox import Inbox
+from bus.impairment import ImpairmentLayer, link_report, load_profile
+from bus.impairment.receiver import LinkReceiver
+from bus.inbox import Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import client_config, declare_publisher, open_session
 from controllers.numpy_runtime import PolicyRuntime
-from controllers.three_rounds import RobotRounds
-from robotarium_bridge.barrier_certificates import filter_robot_command
-from robotarium_bridge.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
-
-WORLD_TICK = "tick"
-LIVENESS_POLL_S = 0.05
+from controllers.robot_runtime import BROADCAST, CONTROL_PERIOD_S, RobotRuntime
+from controllers.unicycle_mapping import DEFAULT_PROJECTION_M
 
 
 @dataclass
@@ -55,7 +47,7 @@ class AgentConfig:
     r_comm_m: float
     profile: str = "perfect"
     seed: int = 0
-    control_period_s: float = 0.033
+    control_period_s: float = CONTROL_PERIOD_S
     round_deadline_s: float = 2.0
     start_timeout_s: float = 60.0
     projection_m: float = DEFAULT_PROJECTION_M
@@ -63,25 +55,15 @@ class AgentConfig:
     """Filter each tick's command through this robot's share of the barrier certificate (every pose is in the tick)."""
 
 
-def policy_period_ticks(policy_dt_s: float, control_period_s: float) -> int:
-    """How many world ticks one policy step spans; the policy's dt must be a whole number of them."""
-    ticks = round(policy_dt_s / control_period_s)
-    if ticks < 1 or abs(ticks * control_period_s - policy_dt_s) > 1e-6 * max(1.0, policy_dt_s):
-        raise ValueError(f"the policy's step {policy_dt_s} s is not a whole number of control periods of "
-                         f"{control_period_s} s")
-    return ticks
-
-
 class Agent:
     def __init__(self, config: AgentConfig, session):
         self.config, self.session = config, session
         self.keys, self.rid = RunKeys(config.run), codec.run_id(config.run)
-        self.runtime = PolicyRuntime.load(Path(config.checkpoint) / "weights.npz")
-        self.model = PlanarModel(self.runtime.mass_kg, self.runtime.drag_per_step, self.runtime.dt_s, self.runtime.max_speed_m_s)
-        self.period = policy_period_ticks(self.runtime.dt_s, config.control_period_s)
+        self.robot = RobotRuntime(PolicyRuntime.load(Path(config.checkpoint) / "weights.npz"), config.robot,
+                                  control_period_s=config.control_period_s, projection_m=config.projection_m,
+                                  barrier_certificate=config.barrier_certificate)
         layer = ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m)
-        self.links = LinkReceiver(layer, deadline_ms=1000 * config.round_deadline_s)
-        self.history = MessageHistory(layer.max_delay_ticks)
+        self.links = LinkReceiver(layer, config.robot, deadline_ms=1000 * config.round_deadline_s)
         self.final_tick: int | None = None
         """The world's last tick, from its final report (which may overtake that tick's message)."""
         self.inbox = Inbox(session, [self.keys.world_tick, self.keys.world_report,
@@ -91,68 +73,24 @@ class Agent:
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
         self.links_publisher = declare_publisher(session, self.keys.links)
         self.liveness = LivenessWatch(session, self.keys, codec.MAX_ROBOTS)
-        self.velocity = np.zeros(2)
-        self.command = np.zeros(2)
-        self.rejected = 0
-        self.barrier_stops = 0
-        """Ticks on which no safe command existed and the robot was stopped."""
 
     def _on_message(self, message: codec.Message) -> None:
         if isinstance(message, codec.Report) and message.content.get("final"):
             self.final_tick = int(message.content.get("ticks", 0))  # the inbox wakes its waiters after this callback
 
-    # ----- one round ------------------------------------------------------------------------------
-    def _exchange(self, tick: int, round_index: int, entries: dict[int, np.ndarray], world: codec.WorldTick,
-                  decisions: list) -> dict[int, np.ndarray]:
+    def _exchange(self, tick: int, world: codec.WorldTick):
+        """The runtime's ``exchange`` for the step at ``tick``: publish, collect from live peers, receive."""
         me = self.config.robot
-        self.publishers[round_index].put(codec.encode(codec.RoundMessage(self.rid, tick, round_index, me, entries)))
-        peers = [j for j in np.flatnonzero(world.alive) if j != me]
-        deadline = time.monotonic() + self.config.round_deadline_s
-        while True:  # every live peer's message, or the deadline; a peer that dies meanwhile is not waited for
-            failed = self.liveness.failed_now()
-            waiting = [j for j in peers if not failed[j]]
-            if self.inbox.wait_for_all([("round", tick, round_index, j) for j in waiting],
-                                       timeout_s=min(LIVENESS_POLL_S, max(0.0, deadline - time.monotonic()))):
-                break
-            if time.monotonic() >= deadline:
-                break
-        received = {}
-        for j in peers:
-            message = self.inbox.take(("round", tick, round_index, j))
-            distance = float(np.linalg.norm(world.poses[j, :2] - world.poses[me, :2]))
-            if message is None:  # lost by the bus itself or late: nothing to impair
-                if distance < self.config.r_comm_m:
-                    self.links.fates["missing"] += 1
-                continue
-            payload = message.entries.get(codec.EVERYONE if round_index != 2 else me)
-            if payload is None:  # round 2: j does not count this robot among its neighbours
-                continue
-            used, decision = self.links.receive(tick, round_index, int(j), me, distance, payload, self.history)
-            if decision.fate != "out_of_range":
-                decisions.append(decision)
-            if used is not None:
-                received[int(j)] = used
-        return received
+        peers = [int(j) for j in np.flatnonzero(world.alive) if j != me]
 
-    def policy_step(self, tick: int, world: codec.WorldTick) -> None:
-        me = self.config.robot
-        rounds = RobotRounds(self.runtime, me)
-        state = np.concatenate([world.poses[me, :2], self.model.mass_kg * self.velocity, world.goals[me],
-                                np.zeros(self.runtime.n_extra)])
-        decisions: list = []
-        own = rounds.round1_message(state)
-        states = self._exchange(tick, 1, {codec.EVERYONE: own}, world, decisions)
-        outgoing = rounds.round2_messages(states)
-        blocks = self._exchange(tick, 2, {j: pack_round2(m) for j, m in outgoing.items()}, world, decisions)
-        unpacked = {j: m for j, m in ((j, unpack_round2(p)) for j, p in blocks.items()) if m is not None}
-        gradient = rounds.round3_message(unpacked)
-        gradients = self._exchange(tick, 3, {codec.EVERYONE: gradient}, world, decisions)
-        force = self.runtime.squash(rounds.mean_action(gradients))
-        self.rejected += len(rounds.rejected)
-        self.velocity = self.model.integrate(self.velocity[None], force[None])[0]
-        self.command = planar_to_unicycle(self.velocity[None], world.poses[me][None], self.config.projection_m)[0]
-        if decisions:
-            self.links_publisher.put(codec.encode(link_report(self.config.run, tick, decisions)))
+        def exchange(round_index: int, outgoing: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
+            entries = {(codec.EVERYONE if j == BROADCAST else j): payload for j, payload in outgoing.items()}
+            self.publishers[round_index].put(codec.encode(codec.RoundMessage(self.rid, tick, round_index, me, entries)))
+            offered = self.inbox.collect_round(tick, round_index, peers, self.liveness.failed_now,
+                                               self.config.round_deadline_s)
+            return self.links.receive(tick, round_index, offered, world.poses[:, :2])
+
+        return exchange
 
     # ----- the loop -------------------------------------------------------------------------------
     def run(self) -> dict:
@@ -161,19 +99,19 @@ class Agent:
         tick, timeout = 0, self.config.start_timeout_s
         try:
             while True:
-                slot = (WORLD_TICK, tick, 0, codec.WORLD_SENDER)
+                slot = Slot.world_tick(tick)
                 self.inbox.wait_for(lambda m: slot in m or (self.final_tick is not None and tick > self.final_tick),
                                     timeout_s=timeout)
                 world = self.inbox.take(slot)
                 if world is None:  # past the world's last tick, or the world is gone
                     break
                 timeout = max(10.0, 20 * self.config.round_deadline_s)
-                if tick % self.period == 0:
-                    self.policy_step(tick, world)
-                command = self.command
-                if self.config.barrier_certificate:
-                    safe = filter_robot_command(world.poses, me, self.command)
-                    command, self.barrier_stops = safe.commands[0], self.barrier_stops + (not safe.ok)
+                if self.robot.due(tick):
+                    self.robot.policy_step(world.poses, world.goals[me], self._exchange(tick, world))
+                    decisions = self.links.take_decisions()
+                    if decisions:
+                        self.links_publisher.put(codec.encode(link_report(self.config.run, tick, decisions)))
+                command = self.robot.tick_command(world.poses)
                 self.command_publisher.put(codec.encode(codec.Command(self.rid, tick, me, *map(float, command))))
                 self.inbox.forget_before(tick)
                 tick += 1
@@ -181,9 +119,9 @@ class Agent:
             token.undeclare()
             self.inbox.close()
             self.liveness.close()
-        return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.rejected,
-                "barrier_stops": self.barrier_stops, "inbox_drops": dict(self.inbox.drops), "torch_loaded": "torch" in sys.modules,
-                "max_rss_mb": peak_resident_mb()}
+        return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.robot.rejected,
+                "barrier_stops": self.robot.barrier_stops, "inbox_drops": dict(self.inbox.drops),
+                "torch_loaded": "torch" in sys.modules, "max_rss_mb": peak_resident_mb()}
 
 
 def peak_resident_mb() -> float:

@@ -12,6 +12,8 @@ import os
 import sys
 from pathlib import Path
 
+from configuration import project_path
+
 
 def _positive_int(text: str) -> int:
     value = int(text)
@@ -152,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed")
     commands = parser.add_subparsers(dest="command", required=True)
     rollout = commands.add_parser("rollout", help="roll a team out in-process with the robots' three-round numpy runtime")
-    rollout.add_argument("--checkpoint", type=Path, default=None, help="checkpoint folder (default: random weights)")
+    rollout.add_argument("--checkpoint", type=project_path, default=None, help="checkpoint folder (default: random weights)")
     rollout.add_argument("--robots", type=_positive_int, default=4)
     rollout.add_argument("--steps", type=_positive_int, default=100, help="steps of the policy's dt (0.1 s for VMAS)")
     rollout.add_argument("--seed", type=int, default=0, help="seeds the team layout and, without a checkpoint, the weights")
@@ -166,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=_train)
 
     evaluation = commands.add_parser("eval", help="evaluate a checkpoint at several team sizes")
-    evaluation.add_argument("checkpoint", type=Path)
+    evaluation.add_argument("checkpoint", type=project_path)
     evaluation.add_argument("--robots", type=_robot_list, default=[4, 8, 12, 16], help="team sizes, e.g. 4,8,12,16")
     evaluation.add_argument("--episodes", type=_positive_int, default=10)
     evaluation.add_argument("--seed", type=int, default=20_251_212, help="seeds the episodes' starts and goals")
@@ -177,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     transfer = commands.add_parser("transfer", help="write a checkpoint of a policy deployed on another scenario "
                                                     "(its robot model, a length scale, a radius)")
-    transfer.add_argument("checkpoint", type=Path)
+    transfer.add_argument("checkpoint", type=project_path)
     transfer.add_argument("--scenario", required=True, help="the deployment scenario, e.g. robotarium_navigation")
     transfer.add_argument("--length-scale", type=_positive_float, default=1.0,
                           help="lengths the policy sees are multiplied by this (training robot radius / deployed radius)")
@@ -217,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(handler=_sweep)
 
     export = commands.add_parser("export", help="write a Robotarium submission package (folder and zip)")
-    export.add_argument("checkpoint", type=Path)
+    export.add_argument("checkpoint", type=project_path)
     export.add_argument("--robots", type=_positive_int, required=True)
     export.add_argument("--impairment", default="perfect", help="impairment profile each robot's view goes through")
     export.add_argument("--seed", type=int, default=0, help="initial conditions, goals and impairment decisions")

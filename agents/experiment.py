@@ -18,25 +18,15 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from bus.keys import check_run_name
-from configuration import ConfigError, bounds
+from configuration import ConfigError, bounds, project_path
+from controllers.robot_runtime import deployment_r_comm_m
 from world.contract import WorldConfig
 
 DEFAULT_CHECKPOINT = "checkpoints/robotarium_navigation"
-
-
-DEFAULT_R_COMM_M = 0.75
-"""robotarium_navigation's radius, for checkpoints that record none."""
-
-
-def deployment_r_comm_m(checkpoint: Path) -> float:
-    """The communication radius a checkpoint was made to run with (its training scenario's, or a recorded one)."""
-    record = json.loads((Path(checkpoint) / "checkpoint.json").read_text())
-    return float(record.get("config", {}).get("deployment", {}).get("r_comm_m", DEFAULT_R_COMM_M))
 
 
 @dataclass(frozen=True)
@@ -51,7 +41,7 @@ class ExperimentConfig:
     round_deadline_s: float = field(default=2.0, metadata=bounds(1e-3, 600.0))
     barrier_certificate: bool = True
     """Each agent passes its command through its share of the barrier certificate, knowing every pose
-    from the world's tick (``robotarium_bridge.barrier_certificates.filter_robot_command``), as robots on
+    from the world's tick (``controllers.barrier_certificates.filter_robot_command``), as robots on
     the Robotarium run behind one; false: the policy's commands as they are."""
     record: bool = True
     world: WorldConfig = WorldConfig(ticks=900)
@@ -61,7 +51,7 @@ class ExperimentConfig:
             check_run_name(self.run)
         except ValueError as error:
             raise ConfigError(str(error)) from None
-        if not (Path(self.checkpoint) / "weights.npz").is_file():
+        if not (project_path(self.checkpoint) / "weights.npz").is_file():
             raise ConfigError(f"checkpoint: {self.checkpoint!r} is not a checkpoint folder (no weights.npz)")
         defaults = WorldConfig()
         for key, own in (("run", "run"), ("n_robots", "robots"), ("seed", "seed")):
@@ -70,10 +60,11 @@ class ExperimentConfig:
                 raise ConfigError(f"world.{key}: set it as the experiment's {own} instead")
 
     def resolved(self) -> "ExperimentConfig":
-        """This config with r_comm_m filled in from the checkpoint when it was left out."""
-        if self.r_comm_m is not None:
-            return self
-        return dataclasses.replace(self, r_comm_m=deployment_r_comm_m(Path(self.checkpoint)))
+        """This config with the checkpoint's path resolved (``configuration.project_path``) and r_comm_m filled in
+        from the checkpoint when it was left out."""
+        checkpoint = project_path(self.checkpoint)
+        r_comm_m = deployment_r_comm_m(checkpoint) if self.r_comm_m is None else self.r_comm_m
+        return dataclasses.replace(self, checkpoint=str(checkpoint), r_comm_m=r_comm_m)
 
     def world_config(self) -> WorldConfig:
         return dataclasses.replace(self.world, run=self.run, n_robots=self.robots, seed=self.seed)

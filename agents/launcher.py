@@ -33,16 +33,15 @@ from bus.inbox import Inbox
 from bus.keys import RunKeys
 from bus.recording import read_recording
 from bus.session import free_tcp_endpoint, open_session, router_config
-from configuration import ConfigError, from_mapping, to_mapping
+from configuration import ConfigError, from_mapping, project_path, to_mapping
 
 STOP_GRACE_S = 3.0
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfig, str | None]:
     data, text = {}, None
     if path is not None:
-        text = Path(path).read_text()
+        text = project_path(path).read_text()
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:
@@ -69,7 +68,7 @@ class Process:
 class Launcher:
     def __init__(self, config: ExperimentConfig, run_dir: Path, experiment_text: str | None = None,
                  out: TextIO = sys.stderr):
-        self.config, self.run_dir, self.out = config, Path(run_dir), out
+        self.config, self.run_dir, self.out = config, Path(run_dir).resolve(), out
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "logs").mkdir(exist_ok=True)
         (self.run_dir / "experiment.json").write_text(json.dumps(to_mapping(config), indent=2) + "\n")
@@ -81,8 +80,8 @@ class Launcher:
     def _start(self, name: str, arguments: list[str]) -> Process:
         log = self.run_dir / "logs" / f"{name}.log"
         handle = log.open("w")
-        popen = subprocess.Popen([sys.executable, "-m", *arguments], cwd=ROOT, stdout=handle, stderr=subprocess.STDOUT,
-                                 start_new_session=True)
+        popen = subprocess.Popen([sys.executable, "-m", *arguments], stdout=handle, stderr=subprocess.STDOUT,
+                                 start_new_session=True)  # in the caller's folder: relative paths mean the same
         process = Process(name, popen, log)
         self.processes.append(process)
         return process

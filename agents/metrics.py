@@ -13,7 +13,7 @@ import numpy as np
 
 from bus import codec
 from bus.recording import Recording
-from controllers.rollout import GOAL_REACHED_M
+from controllers.robot_runtime import GOAL_REACHED_M
 
 
 def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float) -> list[dict]:

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import TextIO
 
 from bus.impairment.profile import load_profile
-from configuration import ConfigError, bounds, choices, from_mapping, to_mapping
+from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
 from world.contract import WorldConfig
 
 ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance_m", "success", "boundary_errors",
@@ -78,7 +78,7 @@ class StudyConfig:
 
     def validate(self) -> None:
         for checkpoint in self.checkpoints:
-            if not (Path(checkpoint) / "weights.npz").is_file():
+            if not (project_path(checkpoint) / "weights.npz").is_file():
                 raise ConfigError(f"checkpoints: {checkpoint!r} is not a checkpoint folder (no weights.npz)")
         for profile in self.profiles:
             load_profile(profile)
@@ -106,7 +106,7 @@ class Cell:
 
 
 def load_study(path: Path) -> tuple[StudyConfig, str]:
-    text = Path(path).read_text()
+    text = project_path(path).read_text()
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
@@ -125,6 +125,8 @@ def parameter_profiles(study: StudyConfig, folder: Path) -> list[tuple[str, str,
         label = f"{sweep.profile}-{sweep.model}-{sweep.name}-{value:g}"
         path = folder / f"{label}.toml"
         lines = [f'name = "{label}"', f'description = "{sweep.profile} with {sweep.model}.{sweep.name} = {value:g}"']
+        if "max_age_ticks" in base:
+            lines.append(f"max_age_ticks = {base['max_age_ticks']}")
         for model in models:
             lines.append("\n[[model]]")
             lines += [f"{k} = {json.dumps(v)}" for k, v in model.items()]

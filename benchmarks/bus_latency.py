@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.machine import describe_machine  # noqa: E402
 from bus import codec  # noqa: E402
-from bus.inbox import Inbox  # noqa: E402
+from bus.inbox import Inbox, Slot  # noqa: E402
 from bus.keys import RunKeys  # noqa: E402
 from bus.session import client_config, declare_publisher, free_tcp_endpoint, open_session, router_config  # noqa: E402
 
@@ -47,12 +47,12 @@ class InboxWaits:
                            receiver=robot)
 
     def tick(self, tick: int) -> float | None:
-        if not self.inbox.wait_for(lambda m: ("tick", tick, 0, codec.WORLD_SENDER) in m, timeout_s=30):
+        if not self.inbox.wait_for(lambda m: Slot.world_tick(tick) in m, timeout_s=30):
             return None
-        return self.inbox.take(("tick", tick, 0, codec.WORLD_SENDER)).time_s
+        return self.inbox.take(Slot.world_tick(tick)).time_s
 
     def round(self, tick: int, round_index: int, others: list[int]) -> None:
-        self.inbox.wait_for_all([("round", tick, round_index, j) for j in others], timeout_s=5)
+        self.inbox.wait_for_all([Slot.policy_round(tick, round_index, j) for j in others], timeout_s=5)
 
     def done(self, tick: int) -> None:
         self.inbox.forget_before(tick + 1)
@@ -209,7 +209,7 @@ def three_rounds(endpoint: str, session, n: int, ticks: int, receiver: str = "in
         started = time.perf_counter()
         world.put(codec.encode(codec.WorldTick(rid, tick, tick * 0.033, poses, np.zeros((n, 2)), np.zeros((n, 2)),
                                                np.ones(n, dtype=bool))))
-        ok = inbox.wait_for(lambda m: all(("command", tick, 0, i) in m for i in range(n)), timeout_s=10)
+        ok = inbox.wait_for(lambda m: all(Slot.command(tick, i) in m for i in range(n)), timeout_s=10)
         if not ok:
             raise RuntimeError(f"tick {tick}: not every agent answered")
         if tick >= 10:

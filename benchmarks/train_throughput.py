@@ -30,7 +30,7 @@ from controllers.replay_buffer import ReplayBuffer, Transitions  # noqa: E402
 from controllers.sac import SoftActorCritic  # noqa: E402
 from controllers.training import policy_architecture  # noqa: E402
 from controllers.training_config import SACConfig, ScenarioConfig, TrainConfig  # noqa: E402
-from world.team_env import TeamEnv  # noqa: E402
+from controllers.team_env import TeamEnv  # noqa: E402
 
 SCENARIO = "robotarium_navigation"
 

@@ -15,7 +15,8 @@ BLAKE2b of the run name (``run_id``), so a receiver drops messages of other runs
   n floats. Round 1 carries x^i, round 2 one entry per neighbour j {dH^i/dx^j, Z^R_ij, Z^J_ij},
   round 3 dH/dx^i (the layouts are the policy's, see controllers/three_rounds.py).
 - LINKS (impairment reports): ``count`` decisions of sender u16, receiver u16, round u8, fate u8
-  (FATES), delay u16 (ticks).
+  (FATES), delay u16 (the ticks the message of this tick is delayed by), age u16 (how many ticks before
+  this one the message the receiver used was sent: 0 for a fresh one).
 - REPORT (world or launcher): a JSON object in UTF-8 (accounting, final reports).
 
 ``decode`` raises :class:`CodecError`, and only that, for anything that is not a well-formed message
@@ -32,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 MAGIC = b"PHB"
-VERSION = 1
+VERSION = 2
 HEADER = struct.Struct("<3sBBBHQIHH")
 _ENTRY_HEADER = struct.Struct("<HH")
 WORLD_SENDER = 0xFFFF
@@ -42,9 +43,10 @@ MAX_FLOATS = 4096
 
 KIND_TICK, KIND_COMMAND, KIND_ROUND, KIND_LINKS, KIND_REPORT = 1, 2, 3, 4, 5
 MAX_REPORT_BYTES = 1 << 20
-FATES = {0: "delivered", 1: "dropped", 2: "disturbed", 3: "delayed", 4: "delayed_disturbed", 5: "out_of_range"}
+FATES = {0: "delivered", 1: "dropped", 2: "disturbed", 3: "delayed", 4: "delayed_disturbed", 5: "out_of_range", 6: "stale"}
 FATE_CODES = {name: code for code, name in FATES.items()}
-LINK_DECISION = np.dtype([("sender", "<u2"), ("receiver", "<u2"), ("round", "u1"), ("fate", "u1"), ("delay", "<u2")])
+LINK_DECISION = np.dtype([("sender", "<u2"), ("receiver", "<u2"), ("round", "u1"), ("fate", "u1"), ("delay", "<u2"),
+                          ("age", "<u2")])
 TICK_ROBOT = np.dtype([("pose", "<f8", (3,)), ("velocity", "<f8", (2,)), ("goal", "<f8", (2,)), ("alive", "u1")])
 
 

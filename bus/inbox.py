@@ -2,8 +2,12 @@
 
 An Inbox subscribes to key expressions of one run. Each sample is decoded with the run's id; a
 sample that does not decode (garbage, another run, another version) is dropped and counted by
-reason, never raised. Valid messages are kept by (kind, tick, round, sender) until taken, and
-``wait_for`` blocks until a condition on them holds or a deadline passes.
+reason, never raised. Valid messages are kept by their :class:`Slot` (kind, tick, round, sender)
+until taken, and ``wait_for`` blocks until a condition on them holds or a deadline passes.
+
+``collect_round`` is an agent's side of a round: it waits until every live peer has published the
+round (or the deadline passes) and hands what came, peer by peer, to the robot's
+bus/impairment/receiver.LinkReceiver, the one receive path of agents and fast mode.
 """
 
 from __future__ import annotations
@@ -12,25 +16,48 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable
+from typing import NamedTuple
 
+import numpy as np
 import zenoh
 
 from bus import codec
 
-Slot = tuple[str, int, int, int]
-"""(kind name, tick, round, sender)."""
+LIVENESS_POLL_S = 0.05
+"""How often a round's wait looks again at which peers are alive."""
+
+
+class Slot(NamedTuple):
+    """Where the inbox keeps a message: its kind, tick, round (0 outside the policy's rounds) and sender."""
+
+    kind: str
+    tick: int
+    round: int
+    sender: int
+
+    @classmethod
+    def world_tick(cls, tick: int) -> "Slot":
+        return cls("tick", tick, 0, codec.WORLD_SENDER)
+
+    @classmethod
+    def command(cls, tick: int, robot: int) -> "Slot":
+        return cls("command", tick, 0, robot)
+
+    @classmethod
+    def policy_round(cls, tick: int, round_index: int, sender: int) -> "Slot":
+        return cls("round", tick, round_index, sender)
 
 
 def slot_of(message: codec.Message) -> Slot:
     if isinstance(message, codec.WorldTick):
-        return ("tick", message.tick, 0, codec.WORLD_SENDER)
+        return Slot.world_tick(message.tick)
     if isinstance(message, codec.Command):
-        return ("command", message.tick, 0, message.robot)
+        return Slot.command(message.tick, message.robot)
     if isinstance(message, codec.RoundMessage):
-        return ("round", message.tick, message.round, message.sender)
+        return Slot.policy_round(message.tick, message.round, message.sender)
     if isinstance(message, codec.Report):
-        return ("report", message.tick, 0, message.sender)
-    return ("links", message.tick, 0, codec.WORLD_SENDER)
+        return Slot("report", message.tick, 0, message.sender)
+    return Slot("links", message.tick, 0, codec.WORLD_SENDER)
 
 
 class Inbox:
@@ -110,6 +137,32 @@ class Inbox:
                 return False
             self._changed.wait(left)
         return True
+
+    def collect_round(self, tick: int, round_index: int, peers: Iterable[int], failed_now: Callable[[], np.ndarray],
+                      deadline_s: float) -> dict[int, np.ndarray | None]:
+        """Every peer's payload for this inbox's robot in a round (None: nothing came), after waiting until every
+        peer still alive (``failed_now()`` (n,) bool, polled) has published it or ``deadline_s`` passes.
+
+        Round 2 is addressed: a peer whose message holds no entry for this robot does not count it among its
+        neighbours and is left out. Taken messages leave the inbox."""
+        peers = [int(j) for j in peers]
+        deadline = time.monotonic() + deadline_s
+        while True:  # a peer that dies meanwhile is not waited for
+            failed = failed_now()
+            waiting = [Slot.policy_round(tick, round_index, j) for j in peers if not failed[j]]
+            if self.wait_for_all(waiting, timeout_s=min(LIVENESS_POLL_S, max(0.0, deadline - time.monotonic()))):
+                break
+            if time.monotonic() >= deadline:
+                break
+        key = self.receiver if round_index == 2 else codec.EVERYONE
+        offered: dict[int, np.ndarray | None] = {}
+        for j in peers:
+            message = self.take(Slot.policy_round(tick, round_index, j))
+            if message is None:
+                offered[j] = None
+            elif key in message.entries:
+                offered[j] = message.entries[key]
+        return offered
 
     def forget_before(self, tick: int) -> None:
         with self._changed:

@@ -42,14 +42,13 @@ class Recording:
                 "alive": np.array([t.alive for t in ticks])}
 
     def link_decisions(self, expected_run: int | None = None) -> np.ndarray:
-        """Every reported link decision, with its tick: fields tick, sender, receiver, round, fate, delay."""
+        """Every reported link decision, with its tick: fields tick, sender, receiver, round, fate, delay, age."""
         rows = []
         for _, message in self.messages(expected_run):
             if isinstance(message, codec.LinkReport):
                 for d in message.decisions:
-                    rows.append((message.tick, d["sender"], d["receiver"], d["round"], d["fate"], d["delay"]))
-        dtype = [("tick", "<u4"), ("sender", "<u2"), ("receiver", "<u2"), ("round", "u1"), ("fate", "u1"), ("delay", "<u2")]
-        return np.array(rows, dtype=dtype)
+                    rows.append((message.tick, *(d[name] for name in codec.LINK_DECISION.names)))
+        return np.array(rows, dtype=[("tick", "<u4"), *((name, codec.LINK_DECISION[name]) for name in codec.LINK_DECISION.names)])
 
 
 def read_recording(path: str | Path) -> Recording:

@@ -18,6 +18,19 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+"""Where the project's packages are: the repository, or site-packages after a regular ``pip install``."""
+
+
+def project_path(path: str | Path) -> Path:
+    """``path`` as given when it exists from the working directory; else, when relative, the project's own file of
+    that name (the shipped checkpoints and experiment files travel with the installed packages); else as given."""
+    given = Path(path)
+    if given.exists() or given.is_absolute():
+        return given
+    shipped = PROJECT_ROOT / given
+    return shipped if shipped.exists() else given
+
 
 class ConfigError(ValueError):
     """A configuration value is unknown, of the wrong type, or out of its allowed range."""

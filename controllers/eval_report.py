@@ -9,7 +9,7 @@ from typing import TextIO
 
 from controllers.checkpoint import CheckpointError, load_checkpoint
 from controllers.evaluation import RBAR_DEFINITION, evaluate
-from controllers.rollout import GOAL_REACHED_M
+from controllers.robot_runtime import GOAL_REACHED_M
 from world.scenarios import SCENARIOS
 
 EVAL_SEED = 20_251_212

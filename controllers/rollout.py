@@ -17,8 +17,6 @@ from controllers.dynamics import DampedDoubleIntegrator
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.three_rounds import team_rounds
 
-GOAL_REACHED_M = 0.075
-"""Success radius of the paper's Robotarium metrics (and of the Robotarium deployment script)."""
 
 
 def adjacency_within(positions_m: np.ndarray, r_comm_m: float) -> np.ndarray:

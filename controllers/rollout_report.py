@@ -21,7 +21,8 @@ from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.neighbourhood import adjacency_from_positions
 from controllers.numpy_runtime import PolicyRuntime
-from controllers.rollout import GOAL_REACHED_M, adjacency_within, random_team, rollout
+from controllers.robot_runtime import GOAL_REACHED_M
+from controllers.rollout import adjacency_within, random_team, rollout
 
 
 def _policy(checkpoint: Path | None, seed: int, workdir: Path) -> tuple[SquashedGaussianActor, PolicyRuntime, str]:

@@ -130,7 +130,7 @@ class Trainer:
         self.step, self.wall_s_before, self.best, self.transfer_best = 0, 0.0, None, None
         self.recent_rbar: deque[float] = deque(maxlen=100)
         self._resume()
-        from world.team_env import TeamEnv  # after seeding: VMAS seeds the global RNG from the run's seed
+        from controllers.team_env import TeamEnv  # after seeding: VMAS seeds the global RNG from the run's seed
 
         self.env = TeamEnv(config.scenario.name, n, config.sac.num_envs, seed=config.run.seed + self.step,
                            episode_steps=config.scenario.episode_steps, r_comm_m=config.scenario.r_comm_m)

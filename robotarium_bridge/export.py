@@ -4,37 +4,32 @@ The package: ``main.py`` (written from robotarium_bridge/main_template.py agains
 keyword-only constructor with a plain int, ``show_figure=True``, explicit initial conditions 0.45 m
 apart and 0.2 m inside the walls, a fixed number of iterations, ``get_poses()`` once per ``step()``,
 ``debug()`` with the older ``call_at_scripts_end()`` as fallback), ``policy_config.json`` (team size,
-goals, initial conditions, impairment profile, seed), ``weights.npz``, the testbed's numpy-only
-modules the script imports (the numpy runtime and three rounds, the impairment layer, the unicycle
-mapping and barrier certificates) and a README. It imports numpy, and cvxopt for the certificate,
-nothing else, and never ships ``rps``.
+goals, initial conditions, impairment profile, seed), ``weights.npz``, the testbed's modules the
+script needs (``shipped_modules``: what main.py imports of the project, and what those import, read
+from the sources: the robot runtime controllers/robot_runtime.py and the receiving end of the
+impairment layer) and a README. It never ships ``rps``.
 """
 
 from __future__ import annotations
 
+import ast
 import json
 import shutil
 from pathlib import Path
 
 import numpy as np
 
-from agents.agent import policy_period_ticks
-from agents.experiment import deployment_r_comm_m
 from bus.impairment.profile import load_profile
 from controllers.checkpoint import load_checkpoint
-from controllers.rollout import GOAL_REACHED_M
+from controllers.robot_runtime import CONTROL_PERIOD_S, GOAL_REACHED_M, deployment_r_comm_m, policy_period_ticks
 from configuration import ConfigError
 from world.contract import separated_points
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED_MODULES = ("agents/__init__.py", "agents/wire.py", "agents/impaired_delivery.py", "bus/__init__.py",
-                   "bus/codec.py", "bus/impairment", "configuration/__init__.py", "controllers/__init__.py",
-                   "controllers/numpy_runtime.py", "controllers/three_rounds.py", "robotarium_bridge/__init__.py",
-                   "robotarium_bridge/unicycle_mapping.py", "robotarium_bridge/barrier_certificates.py",
-                   "world/__init__.py", "world/gternal.py")
+MAIN_TEMPLATE = ROOT / "robotarium_bridge" / "main_template.py"
+PROJECT_PACKAGES = ("agents", "bus", "configuration", "controllers", "robotarium_bridge", "world")
 ITERATIONS = 1800
 """59.4 s of experiment: with the drive to start it stays far inside the 900 s limit."""
-ROBOTARIUM_STEP_S = 0.033
 
 
 START_SEPARATION_M = 0.45
@@ -56,9 +51,43 @@ def initial_positions(rng: np.random.Generator, robots: int) -> np.ndarray:
         return np.clip(grid + rng.uniform(-jitter, jitter, grid.shape), [-hx, -hy], [hx, hy])
 
 
+def _module_file(module: str) -> Path | None:
+    """The source file of a project module (a package's ``__init__.py``), None when it is not one of ours."""
+    if module.split(".")[0] not in PROJECT_PACKAGES:
+        return None
+    path = ROOT.joinpath(*module.split("."))
+    return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+
+
+def shipped_modules(entry: Path = MAIN_TEMPLATE) -> list[Path]:
+    """Every project source file ``entry`` imports, directly or through another (with the ``__init__.py`` of each
+    package on the way), relative to the project root, sorted."""
+    found: set[Path] = set()
+    pending = [Path(entry)]
+    while pending:
+        tree = ast.parse(pending.pop().read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:  # the module, or a submodule
+                names = [node.module, *(f"{node.module}.{alias.name}" for alias in node.names)]
+            else:
+                continue
+            for module in names:
+                parts = module.split(".")
+                for depth in range(1, len(parts) + 1):
+                    source = _module_file(".".join(parts[:depth]))
+                    if source is not None and source.is_file() and source not in found:
+                        found.add(source)
+                        pending.append(source)
+    return sorted(path.relative_to(ROOT) for path in found)
+
+
 def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "perfect", seed: int = 0,
-                   r_comm_m: float | None = None, iterations: int = ITERATIONS) -> Path:
-    """Write the package folder ``out`` and ``out.zip``; returns the zip's path."""
+                   r_comm_m: float | None = None, iterations: int = ITERATIONS, log_links: bool = False) -> Path:
+    """Write the package folder ``out`` and ``out.zip``; returns the zip's path.
+
+    ``log_links``: the package also writes every link decision into its metrics.json (tests compare them)."""
     loaded = load_checkpoint(checkpoint)
     if loaded.architecture.kind != "phmarl":
         raise ValueError(f"--checkpoint: the package runs the numpy runtime of pH-MARL, not {loaded.architecture.kind!r}")
@@ -73,24 +102,21 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
-    for relative in SHIPPED_MODULES:
-        source = ROOT / relative
-        if source.is_dir():
-            shutil.copytree(source, out / relative, ignore=shutil.ignore_patterns("__pycache__"))
-        else:
-            (out / relative).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(source, out / relative)
-    shutil.copy2(ROOT / "robotarium_bridge" / "main_template.py", out / "main.py")
+    for relative in shipped_modules():
+        (out / relative).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / relative, out / relative)
+    shutil.copy2(MAIN_TEMPLATE, out / "main.py")
     shutil.copy2(loaded.weights_path, out / "weights.npz")
     config = {"robots": robots, "iterations": iterations,
-              "period_iterations": policy_period_ticks(loaded.architecture.dt_s, ROBOTARIUM_STEP_S),
+              "period_iterations": policy_period_ticks(loaded.architecture.dt_s, CONTROL_PERIOD_S),
+              "log_links": log_links,
               "goal_reached_m": GOAL_REACHED_M, "goals": goals.tolist(),
               "initial_conditions": np.vstack([starts.T, headings]).tolist(), "profile": load_profile(profile).as_dict(),
               "seed": seed, "r_comm_m": r_comm_m, "checkpoint": str(checkpoint)}
     (out / "policy_config.json").write_text(json.dumps(config, indent=2) + "\n")
     (out / "README.md").write_text(
         f"# pH-MARL on the Robotarium ({robots} robots)\n\nMain file: `main.py`. Upload every file of this folder "
-        f"(not `rps`). It runs {iterations} iterations ({iterations * ROBOTARIUM_STEP_S:.1f} s), each robot on its own "
+        f"(not `rps`). It runs {iterations} iterations ({iterations * CONTROL_PERIOD_S:.1f} s), each robot on its own "
         f"view with the `{config['profile']['name']}` impairment profile, through a barrier certificate (cvxopt), "
         f"and writes `metrics.json` to the working directory. Made by phmarl-testbed from `{checkpoint}`.\n")
     archive = shutil.make_archive(str(out), "zip", root_dir=out)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from robotarium_bridge.barrier_certificates import filter_commands, filter_each_robot
+from controllers.barrier_certificates import filter_commands, filter_each_robot
 from robotarium_bridge.standin.rps.robotarium import Robotarium
 from world.contract import separated_points
 

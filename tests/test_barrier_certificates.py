@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotarium_bridge.barrier_certificates import BarrierSettings, filter_commands
+from controllers.barrier_certificates import BarrierSettings, filter_commands
 from world.accounting import outside_arena, too_close_pairs
 from world.gternal import wheel_speeds
 from world.kinematic import unicycle_arc
@@ -71,7 +71,7 @@ def test_the_package_solver_reports_infeasibility_too():
 
 @pytest.mark.parametrize("seed", range(20))
 def test_one_robots_exact_projection_equals_the_qp_solver(seed):
-    from robotarium_bridge.barrier_certificates import project_onto_polygon, robot_constraints, solve_cvxopt
+    from controllers.barrier_certificates import project_onto_polygon, robot_constraints, solve_cvxopt
 
     poses, commands = random_team(seed, n=6)
     poses[1, :2] = poses[0, :2] + [0.2, 0.02]  # a close neighbour, so that rows are active
@@ -83,7 +83,7 @@ def test_one_robots_exact_projection_equals_the_qp_solver(seed):
 
 
 def test_one_robots_filter_stops_and_says_so_when_no_velocity_is_safe():
-    from robotarium_bridge.barrier_certificates import filter_robot_command
+    from controllers.barrier_certificates import filter_robot_command
 
     poses = np.array([[1.7, 0.0, 0.0], [0.0, 0.0, 0.0]])
     result = filter_robot_command(poses, 0, np.array([0.1, 0.0]), BarrierSettings(max_speed_m_s=1e-4))

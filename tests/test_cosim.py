@@ -16,13 +16,14 @@ import pytest
 import torch
 
 from agents.launcher import load_experiment, run_cosim
-from agents.team_simulation import simulate_team
+from agents.team_simulation import simulate_team_batched
 from bus import codec
 from bus.keys import RunKeys
 from bus.recording import read_recording
 from bus.session import client_config, declare_publisher, open_session
 from configuration import ConfigError
 from controllers.checkpoint import load_checkpoint, save_checkpoint
+from controllers.numpy_runtime import PolicyRuntime
 from tests.conftest import random_actor
 from world.contract import initial_layout
 
@@ -51,7 +52,8 @@ def test_multi_process_run_reproduces_the_in_process_team_tick_by_tick(tmp_path,
                                        "ticks": 100})
     starts, goals = initial_layout(config.world_config())
     actor = load_checkpoint(checkpoint, dtype=torch.float64).actor
-    reference = simulate_team(actor, starts, goals, 100, config.r_comm_m)
+    runtime = PolicyRuntime.load(Path(checkpoint) / "weights.npz")
+    reference = simulate_team_batched(actor, starts, goals, 100, config.r_comm_m, runtime)
     assert world["poses"].shape == reference.shape == (101, 4, 3)
     assert np.abs(world["poses"][:, :, :2] - reference[:, :, :2]).max() < 1e-6
     assert np.abs(reference[-1, :, :2] - reference[0, :, :2]).max() > 0.05  # the robots did move

@@ -9,7 +9,7 @@ import torch
 
 from world.scenarios.goal_team import sample_separated
 from world.scenarios.robotarium_navigation import POLICY_DT_S
-from world.team_env import TeamEnv
+from controllers.team_env import TeamEnv
 
 
 def placed(scenario: str, starts: list, goals: list) -> TeamEnv:

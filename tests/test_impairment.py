@@ -1,4 +1,4 @@
-"""The impairment layer: deterministic decisions, the paper profile's statistics, the models, the history."""
+"""The impairment layer: deterministic decisions, the paper profile's statistics, the models, what arrives when."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from bus import codec
-from bus.impairment import ImpairmentLayer, MessageHistory, link_report, load_profile
+from bus.impairment import ArrivalBuffer, ImpairmentLayer, link_report, load_profile
 from bus.impairment.models.distance_loss import DistanceLoss
 from bus.impairment.profile import profile_from_mapping
 from configuration import ConfigError
@@ -60,12 +60,12 @@ def test_paper_delays_are_uniform_on_one_to_ten_ticks():
 
 def test_paper_disturbance_has_variance_0_05():
     layer = ImpairmentLayer(load_profile("paper"), 5, r_comm_m=0.75)
-    history = MessageHistory(layer.max_delay_ticks)
+    arrived = ArrivalBuffer(layer.max_age_ticks)
     noise = []
     for tick in range(LINK_TICKS):
         decision = layer.decide(tick, 1, 0, 1, 0.3)
         payload = np.zeros(6)
-        used = layer.apply(decision, payload, history)
+        used = layer.apply(decision, payload, arrived)
         if decision.fate == "disturbed":
             noise.append(used)
     noise = np.concatenate(noise)
@@ -73,25 +73,90 @@ def test_paper_disturbance_has_variance_0_05():
     assert abs(noise.var() - 0.05) <= 0.005 and abs(noise.mean()) <= 0.01
 
 
-def test_delayed_link_delivers_the_message_from_k_ticks_earlier():
+def test_a_delayed_link_uses_the_newest_message_that_has_arrived():
     layer = ImpairmentLayer(load_profile("paper"), 2, r_comm_m=0.75)
-    history = MessageHistory(layer.max_delay_ticks)
+    arrived = ArrivalBuffer(layer.max_age_ticks)
+    arrivals: dict[int, int] = {}  # sent tick -> arrival tick, of every message not lost
     seen = 0
-    for tick in range(400):
+    for tick in range(0, 1200, 3):  # a sender that steps every 3 ticks
         decision = layer.decide(tick, 3, 2, 0, 0.2)
-        used = layer.apply(decision, np.full(4, float(tick)), history)
+        used = layer.apply(decision, np.full(4, float(tick)), arrived)
+        if decision.fate != "dropped":
+            arrivals[tick] = tick + decision.delay_ticks
+        if decision.fate in ("dropped", "stale"):
+            continue
+        newest = max(s for s, a in arrivals.items() if a <= tick and tick - s <= layer.max_age_ticks)
+        assert decision.age_ticks == tick - newest
+        if "disturbed" not in decision.fate:
+            assert used.tolist() == [float(newest)] * 4
         if decision.fate == "delayed":
-            assert used.tolist() == [float(tick - decision.delay_ticks)] * 4
+            assert decision.age_ticks >= 3 and decision.age_ticks % 3 == 0
             seen += 1
     assert seen > 10
 
 
-def test_delay_beyond_the_history_becomes_a_drop_and_says_why():
+def test_a_delayed_message_with_nothing_fresh_arrived_is_stale_and_says_why():
     layer = ImpairmentLayer(load_profile("paper"), 2, r_comm_m=0.75)
-    history = MessageHistory(layer.max_delay_ticks)
+    arrived = ArrivalBuffer(layer.max_age_ticks)
     decision = next(d for d in (layer.decide(t, 1, 0, 1, 0.1) for t in range(10, 500)) if d.fate == "delayed")
-    assert layer.apply(decision, np.zeros(6), history) is None
-    assert decision.fate == "dropped" and "delayed_message_not_in_history" in decision.reasons
+    assert layer.apply(decision, np.zeros(6), arrived) is None
+    assert decision.fate == "stale" and "nothing_fresh_arrived" in decision.reasons
+
+
+def test_a_message_older_than_max_age_ticks_is_never_used():
+    profile = profile_from_mapping({"max_age_ticks": 4, "model": [{"kind": "delay", "probability": 1.0, "min_ticks": 5,
+                                                                   "max_ticks": 5}]}, "late")
+    layer = ImpairmentLayer(profile, 0, r_comm_m=1.0)
+    arrived = ArrivalBuffer(layer.max_age_ticks)
+    fates = []
+    for tick in range(0, 60, 3):
+        decision = layer.decide(tick, 1, 0, 1, 0.1)
+        layer.apply(decision, np.zeros(6), arrived)
+        fates.append(decision.fate)
+    assert set(fates) == {"stale"}  # every message arrives 5 ticks late, older than the 4 allowed
+
+
+def test_a_bad_max_age_names_the_key():
+    with pytest.raises(ConfigError, match="max_age_ticks"):
+        profile_from_mapping({"max_age_ticks": -1}, "bad")
+
+
+def _link_step_losses(profile: dict, pairs: int = 40, steps: int = 300) -> np.ndarray:
+    """(steps, pairs, 2 directions, 3 rounds) bool: lost, for robots 2k -> 2k + 1 and back at ticks 0, 3, 6, ..."""
+    layer = ImpairmentLayer(profile_from_mapping(profile, "loss"), 7, r_comm_m=1.0)
+    return np.array([[[[layer.decide(3 * step, r, a, b, 0.5).fate == "dropped" for r in (1, 2, 3)]
+                       for a, b in ((2 * k, 2 * k + 1), (2 * k + 1, 2 * k))] for k in range(pairs)]
+                     for step in range(steps)])
+
+
+def test_paper_loss_removes_a_link_for_the_whole_step_in_both_directions_one_time_in_ten():
+    lost = _link_step_losses({"model": [to_mapping_of_paper_loss()]})
+    assert (lost == lost[..., :1]).all(), "the three rounds of a step share the link's fate"
+    assert (lost[:, :, 0] == lost[:, :, 1]).all(), "both directions share it"
+    links = lost[:, :, 0, 0]
+    p, count = links.mean(), links.size  # 12000 independent link-steps
+    assert abs(p - 0.1) <= 3 * math.sqrt(0.1 * 0.9 / count)
+    consecutive = (links[1:] & links[:-1]).mean()  # independent between steps: P(lost twice) = 0.01
+    assert abs(consecutive - 0.01) <= 3 * math.sqrt(0.01 * 0.99 / links[1:].size)
+
+
+def to_mapping_of_paper_loss() -> dict:
+    return next(m for m in load_profile("paper").as_dict()["model"] if m["kind"] == "bernoulli_loss")
+
+
+def test_message_loss_decides_every_round_and_direction_on_its_own():
+    lost = _link_step_losses({"model": [{"kind": "bernoulli_loss", "probability": 0.1, "scope": "message"}]})
+    assert abs(lost.mean() - 0.1) <= 3 * math.sqrt(0.1 * 0.9 / lost.size)
+    rounds_differ = (lost[..., 0] != lost[..., 1]).mean()  # 2 p (1 - p) = 0.18 for independent rounds
+    assert abs(rounds_differ - 0.18) <= 3 * math.sqrt(0.18 * 0.82 / lost[..., 0].size)
+
+
+def test_directed_link_step_loss_shares_rounds_but_not_directions():
+    lost = _link_step_losses({"model": [{"kind": "bernoulli_loss", "probability": 0.1, "scope": "link_step",
+                                         "undirected": False}]})
+    assert (lost == lost[..., :1]).all()
+    directions_differ = (lost[:, :, 0, 0] != lost[:, :, 1, 0]).mean()
+    assert abs(directions_differ - 0.18) <= 3 * math.sqrt(0.18 * 0.82 / lost[:, :, 0, 0].size)
 
 
 def test_links_at_or_beyond_r_comm_do_not_exist():
@@ -161,14 +226,15 @@ def test_every_decision_goes_into_the_tick_report():
     assert len(report.decisions) == len(decisions)
     assert [codec.FATES[int(f)] for f in report.decisions["fate"]] == [d.fate for d in decisions]
     assert report.decisions["delay"].tolist() == [d.delay_ticks for d in decisions]
+    assert report.decisions["age"].tolist() == [d.age_ticks for d in decisions]
 
 
 def test_a_message_later_than_the_round_deadline_is_dropped_as_late():
     profile = profile_from_mapping({"model": [{"kind": "latency", "mean_ms": 30.0, "jitter_ms": 0.0}]}, "slow")
     layer = ImpairmentLayer(profile, 1, r_comm_m=1.0)
-    history = MessageHistory(0)
+    arrived = ArrivalBuffer(0)
     on_time = layer.decide(0, 1, 0, 1, 0.1)
-    assert layer.apply(on_time, np.ones(4), history, deadline_ms=50.0) is not None
+    assert layer.apply(on_time, np.ones(4), arrived, deadline_ms=50.0) is not None
     late = layer.decide(1, 1, 0, 1, 0.1)
-    assert layer.apply(late, np.ones(4), history, deadline_ms=20.0) is None
+    assert layer.apply(late, np.ones(4), arrived, deadline_ms=20.0) is None
     assert late.fate == "dropped" and "late" in late.reasons

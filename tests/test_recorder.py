@@ -50,7 +50,7 @@ def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple
         publisher.put(tick_message(tick))
         if tick % 10 == 0:
             links.put(codec.encode(codec.LinkReport(codec.run_id(RUN), tick, np.array(
-                [(0, 1, 1, 0, 0), (1, 0, 1, 1, 0)], dtype=codec.LINK_DECISION))))
+                [(0, 1, 1, 0, 0, 0), (1, 0, 1, 1, 0, 0)], dtype=codec.LINK_DECISION))))
         sent.append((tick, time.monotonic()))
         tick += 1
         time.sleep(1 / rate_hz)

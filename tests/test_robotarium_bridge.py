@@ -65,7 +65,7 @@ def test_package_imports_only_what_the_servers_offer(package):
     lazily_imported_in_the_testbed_only = {"casadi"}
     outside = imported_top_levels(package) - own - set(sys.stdlib_module_names) - SERVER_PACKAGES - {"rps"}
     assert outside <= lazily_imported_in_the_testbed_only, outside
-    text = (package / "robotarium_bridge" / "barrier_certificates.py").read_text()
+    text = (package / "controllers" / "barrier_certificates.py").read_text()
     assert "\nimport casadi" not in text  # casadi only inside the testbed's solver function
 
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 from vmas.scenarios.sampling import Scenario as VmasSampling
 
-from world.team_env import TeamEnv
+from controllers.team_env import TeamEnv
 
 
 def at(entity, *xy: float) -> None:

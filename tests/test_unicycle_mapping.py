@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from controllers.dynamics import DampedDoubleIntegrator
-from robotarium_bridge.unicycle_mapping import PlanarModel, planar_to_unicycle, projected_points
+from controllers.unicycle_mapping import PlanarModel, planar_to_unicycle, projected_points
 from world.gternal import wheel_speeds
 from world.kinematic import unicycle_arc
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from bus import codec
-from bus.inbox import Inbox
+from bus.inbox import Inbox, Slot
 from bus.keys import RunKeys
 from bus.session import client_config, declare_publisher, open_session
 from configuration import ConfigError, from_mapping
@@ -45,9 +45,9 @@ class FakeRobot(threading.Thread):
             self.ready.set()
             tick = 0
             while not self.finished.is_set():
-                if not inbox.wait_for(lambda m: ("tick", tick, 0, codec.WORLD_SENDER) in m, timeout_s=0.1):
+                if not inbox.wait_for(lambda m: Slot.world_tick(tick) in m, timeout_s=0.1):
                     continue
-                message = inbox.take(("tick", tick, 0, codec.WORLD_SENDER))
+                message = inbox.take(Slot.world_tick(tick))
                 self.ticks_seen.append(message)
                 if self.die_at is not None and tick >= self.die_at:
                     break

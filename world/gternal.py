@@ -21,6 +21,8 @@ MAX_WHEEL_RAD_S = 12.5
 MAX_LINEAR_SPEED_M_S = 0.2
 ARENA_HALF_EXTENT_M = (1.6, 1.0)
 MAX_ROBOTS = 20
+GOAL_REACHED_M = 0.075
+"""On its goal: within this distance of it (the paper's Robotarium success radius and the authors' deployment script's)."""
 
 
 def wheel_speeds(commands: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 import zenoh
 
 from bus import codec
-from bus.inbox import Inbox
+from bus.inbox import Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import declare_publisher
@@ -96,14 +96,14 @@ class WorldServer:
                 alive_history.append(alive)
                 tick_publisher.put(self._tick_message(tick, step, goals, alive))
                 if config.mode == "lockstep":
-                    inbox.wait_for(lambda m: all(("command", tick, 0, i) in m for i in np.flatnonzero(liveness.alive())),
+                    inbox.wait_for(lambda m: all(Slot.command(tick, i) in m for i in np.flatnonzero(liveness.alive())),
                                    timeout_s=config.command_deadline_s)
                 else:
                     next_time += config.control_period_s
                     time.sleep(max(0.0, next_time - time.monotonic()))
                 alive = liveness.alive()
                 for i in range(n):
-                    message = inbox.take(("command", tick, 0, i))
+                    message = inbox.take(Slot.command(tick, i))
                     if not alive[i]:
                         commands[i] = 0.0
                     elif message is not None:

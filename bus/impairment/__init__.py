@@ -5,7 +5,7 @@ profile files; models live one per file in ``bus/impairment/models`` and are reg
 ``MODELS`` by the name profiles use.
 """
 
-from bus.impairment.layer import ImpairmentLayer, LinkDecision, MessageHistory, link_report
+from bus.impairment.layer import ImpairmentLayer, LinkDecision, ArrivalBuffer, link_report
 from bus.impairment.profile import MODELS, ImpairmentProfile, load_profile
 
-__all__ = ["MODELS", "ImpairmentLayer", "ImpairmentProfile", "LinkDecision", "MessageHistory", "link_report", "load_profile"]
+__all__ = ["MODELS", "ArrivalBuffer", "ImpairmentLayer", "ImpairmentProfile", "LinkDecision", "link_report", "load_profile"]

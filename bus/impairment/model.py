@@ -60,6 +60,13 @@ class Draws:
         link = self.link
         return normals(self.seed, link.tick, link.round, link.sender, link.receiver, self.stream, count)
 
+    def link_step(self, undirected: bool) -> float:
+        """One uniform per link and policy step (the link's tick), shared by the step's three rounds; with
+        ``undirected`` also by both directions of the pair."""
+        link = self.link
+        a, b = sorted((link.sender, link.receiver)) if undirected else (link.sender, link.receiver)
+        return float(uniforms(self.seed, link.tick, 0, a, b, self.stream, 1)[0])
+
     def channel(self, tick: int) -> float:
         """One uniform per tick for the link's channel state, shared by the tick's rounds."""
         link = self.link

@@ -2,6 +2,7 @@
 
     name = "paper"
     description = "..."
+    max_age_ticks = 10           # how old (world ticks) a message may be and still be used; default: the largest delay
     [[model]]
     kind = "bernoulli_loss"      # a key of MODELS
     probability = 0.1
@@ -34,6 +35,7 @@ MODELS: dict[str, type] = {
     "latency": Latency,
 }
 PROFILE_DIR = Path(__file__).resolve().parents[1] / "profiles"
+MAX_AGE_LIMIT_TICKS = 10_000
 
 
 @dataclass(frozen=True)
@@ -41,13 +43,21 @@ class ImpairmentProfile:
     name: str
     description: str
     models: tuple[tuple[str, ImpairmentModel], ...]
+    max_age_ticks: int | None = None
+    """"Fresh enough": a receiver uses a message at most this many world ticks old; None: ``max_delay_ticks``."""
 
     @property
     def max_delay_ticks(self) -> int:
         return max((model.max_delay_ticks for _, model in self.models), default=0)
 
+    @property
+    def freshness_ticks(self) -> int:
+        """The age in ticks up to which an arrived message is used (``max_age_ticks`` or the largest delay)."""
+        return self.max_delay_ticks if self.max_age_ticks is None else self.max_age_ticks
+
     def as_dict(self) -> dict:
-        return {"name": self.name, "description": self.description,
+        extra = {} if self.max_age_ticks is None else {"max_age_ticks": self.max_age_ticks}
+        return {"name": self.name, "description": self.description, **extra,
                 "model": [{"kind": kind, **to_mapping(model)} for kind, model in self.models]}
 
 
@@ -56,9 +66,13 @@ def builtin_profiles() -> list[str]:
 
 
 def profile_from_mapping(data: dict, source: str) -> ImpairmentProfile:
-    unknown = sorted(set(data) - {"name", "description", "model"})
+    unknown = sorted(set(data) - {"name", "description", "max_age_ticks", "model"})
     if unknown:
-        raise ConfigError(f"{source}: {unknown[0]}: unknown key (allowed keys: description, model, name)")
+        raise ConfigError(f"{source}: {unknown[0]}: unknown key (allowed keys: description, max_age_ticks, model, name)")
+    max_age = data.get("max_age_ticks")
+    if max_age is not None and (not isinstance(max_age, int) or isinstance(max_age, bool)
+                                or not 0 <= max_age <= MAX_AGE_LIMIT_TICKS):
+        raise ConfigError(f"{source}: max_age_ticks: {max_age!r} is not a whole number of ticks in [0, {MAX_AGE_LIMIT_TICKS}]")
     models = []
     for index, table in enumerate(data.get("model", [])):
         key = f"{source}: model[{index}]"
@@ -72,7 +86,8 @@ def profile_from_mapping(data: dict, source: str) -> ImpairmentProfile:
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ConfigError(f"{source}: name: expected a string, got {name!r}")
-    return ImpairmentProfile(name=name, description=str(data.get("description", "")), models=tuple(models))
+    return ImpairmentProfile(name=name, description=str(data.get("description", "")), models=tuple(models),
+                             max_age_ticks=max_age)
 
 
 def load_profile(name_or_path: str | Path) -> ImpairmentProfile:

@@ -8,12 +8,14 @@ from world.scenarios.grassland import Grassland
 from world.scenarios.navigation import Navigation
 from world.scenarios.reverse_transport import ReverseTransport
 from world.scenarios.robotarium_navigation import RobotariumNavigation
+from world.scenarios.robotarium_navigation_native import RobotariumNavigationNative
 from world.scenarios.sampling import Sampling
 from world.scenarios.team_scenario import TeamScenario
 
 SCENARIOS: dict[str, type[TeamScenario]] = {
     "navigation": Navigation,
     "robotarium_navigation": RobotariumNavigation,
+    "robotarium_navigation_native": RobotariumNavigationNative,
     "reverse_transport": ReverseTransport,
     "sampling": Sampling,
     "food_collection": FoodCollection,

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import torch
 from vmas.simulator.core import Agent
 
-from controllers.rollout import GOAL_REACHED_M  # the one definition of "on its goal": 0.075 m
+from world.gternal import GOAL_REACHED_M  # the one definition of "on its goal": 0.075 m
 
 
 @dataclass(frozen=True)

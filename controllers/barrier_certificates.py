@@ -27,10 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-ARENA_HALF_EXTENT_M = (1.6, 1.0)
-MAX_WHEEL_RAD_S = 12.5
-WHEEL_RADIUS_M = 0.016
-AXLE_LENGTH_M = 0.11
+from world.gternal import ARENA_HALF_EXTENT_M, scale_to_wheel_limit
 
 
 @dataclass(frozen=True)
@@ -47,13 +44,6 @@ class FilterResult:
     commands: np.ndarray  # (n, 2) safe [v, w]
     ok: bool
     status: str
-
-
-def _wheel_scaled(commands: np.ndarray) -> np.ndarray:
-    v, w = commands[:, 0], commands[:, 1]
-    wheels = np.stack([(v - w * AXLE_LENGTH_M / 2), (v + w * AXLE_LENGTH_M / 2)], axis=-1) / WHEEL_RADIUS_M
-    peak = np.abs(wheels).max(axis=-1, keepdims=True)
-    return commands * np.minimum(1.0, MAX_WHEEL_RAD_S / np.maximum(peak, 1e-12))
 
 
 def projected_points(poses: np.ndarray, projection_m: float) -> np.ndarray:
@@ -158,7 +148,7 @@ def filter_commands(poses: np.ndarray, commands: np.ndarray, settings: BarrierSe
     if velocities is None:
         return FilterResult(np.zeros_like(commands), ok=False, status=status)
     safe = _to_unicycle(poses, velocities.reshape(-1, 2), settings.projection_m)
-    return FilterResult(_wheel_scaled(safe), ok=True, status=status)
+    return FilterResult(scale_to_wheel_limit(safe), ok=True, status=status)
 
 
 # ----- one robot's share (decentralised: what each agent of the co-simulation runs) ----------------------
@@ -222,7 +212,7 @@ def filter_robot_command(poses: np.ndarray, robot: int, command: np.ndarray,
     velocity = project_onto_polygon(desired, A, b)
     if velocity is None:
         return FilterResult(np.zeros((1, 2)), ok=False, status="infeasible: no safe velocity")
-    return FilterResult(_wheel_scaled(_to_unicycle(own, velocity[None], settings.projection_m)), ok=True, status="optimal")
+    return FilterResult(scale_to_wheel_limit(_to_unicycle(own, velocity[None], settings.projection_m)), ok=True, status="optimal")
 
 
 def filter_each_robot(poses: np.ndarray, commands: np.ndarray,

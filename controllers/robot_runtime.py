@@ -1,0 +1,220 @@
+"""One robot's policy step, written once: what agents, fast mode, Robotarium packages and the reference team run.
+
+Numpy only (with the barrier math beside it), so that a Robotarium package ships this module and
+what it imports. Per world tick t (0.033 s; world/contract.py), a :class:`RobotRuntime`:
+
+- every ``period_ticks`` ticks (the policy's step over the world's tick, 3 for robotarium_navigation)
+  runs a **policy step**: its state x^i = [q^i, m v^i, g^i, 0] (q from the tick's pose, v the planar
+  velocity it integrates itself), the three rounds of controllers/three_rounds.py, each round's
+  messages through a **delivery** (``Delivery``: the impairment layer's receiving end,
+  bus/impairment/receiver.py, passed in so that controllers never imports bus), the mean action
+  a^i = s tanh(mu^i) **integrated with the trained model** (v <- (1 - drag) v + dt a / m, capped) and
+  **mapped to a unicycle command** (controllers/unicycle_mapping.py), held until its next step;
+- on every tick passes that command through **its share of the barrier certificate**
+  (controllers/barrier_certificates.filter_robot_command, knowing every pose of the tick) if asked.
+
+**What a delayed message means to the receiver** (bus/impairment/layer.py: it uses the newest
+message of that sender that has arrived, of age a ticks, a multiple of the sender's step):
+
+- round 1: x^j(t - a) stands in for x^j(t) in robot i's tokens t^{ij} (Eq. R_layers), so Z^R_ij,
+  Z^J_ij, H^i and dH^i/dx^j are computed with j where it was a ticks ago;
+- round 2: {dH^j/dx^i, Z^R_ji, Z^J_ji} of j's step at t - a: in dH/dx^i = sum_{j in N^i} dH^j/dx^i
+  (Eq. partial_partial) j's term is the one j computed then, beside the current terms of the
+  others, and the pair blocks [R]_ij (Eq. Restimate) and J_ij = Z^J_ij - (Z^J_ji)^T (Eq.
+  Jestimate) mix robot i's current Z_ij with j's older Z_ji;
+- round 3: dH/dx^j(t - a) enters mu^i = [sum_j (J_ij - R_ij) dH/dx^j]_p + b p^i / m
+  (Eq. open_loop_intro_controller_ind_distributed) with the current blocks J_ij, R_ij.
+
+A round-2 message is addressed: j sends one to i only when i was j's neighbour in that step.
+
+:class:`TeamRuntime` runs every robot of a team in one process, each through its own delivery,
+round by round, exactly as the agents do over the bus. The constants every place uses are here:
+``policy_period_ticks``, the on-goal radius, the deployment radius, the robot model
+(``PlanarModel``) and the GTernal's numbers (from world/gternal.py, whose own source they are: the
+world may not import controllers).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from controllers.barrier_certificates import filter_robot_command
+from controllers.numpy_runtime import PHYSICAL_DIM, PolicyRuntime, Round2Message
+from controllers.three_rounds import RobotRounds
+from controllers.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
+from world.gternal import (ARENA_HALF_EXTENT_M, AXLE_LENGTH_M, CONTROL_PERIOD_S, GOAL_REACHED_M, MAX_LINEAR_SPEED_M_S,
+                           MAX_ROBOTS, MAX_WHEEL_RAD_S, ROBOT_RADIUS_M, WHEEL_RADIUS_M)
+
+__all__ = ["ARENA_HALF_EXTENT_M", "AXLE_LENGTH_M", "BROADCAST", "CONTROL_PERIOD_S", "DEFAULT_R_COMM_M", "Delivery",
+           "GOAL_REACHED_M", "MAX_LINEAR_SPEED_M_S", "MAX_ROBOTS", "MAX_WHEEL_RAD_S", "PlanarModel", "ROBOT_RADIUS_M",
+           "RobotRuntime", "TeamRuntime", "WHEEL_RADIUS_M", "deployment_r_comm_m", "pack_round2", "policy_period_ticks",
+           "unpack_round2"]
+
+DEFAULT_R_COMM_M = 0.75
+"""robotarium_navigation's radius, for checkpoints that record no deployment radius."""
+BROADCAST = -1
+"""The receiver key of a message for every neighbour (rounds 1 and 3)."""
+ROUND2_SIZE = 2 * PHYSICAL_DIM + PHYSICAL_DIM**2
+"""Round 2 as a payload: [dH^j/dx^i (4), Z^R_ji (4), Z^J_ji (16, row-major)]."""
+
+Payload = np.ndarray
+Outgoing = dict[int, Payload]
+"""A round's messages of one robot: receiver (or BROADCAST) -> flat float64 payload."""
+
+
+class Delivery(Protocol):
+    """A robot's receiving end of its links (bus/impairment/receiver.LinkReceiver is the one implementation)."""
+
+    def receive(self, tick: int, round_index: int, offered: Mapping[int, Payload | None],
+                positions_m: np.ndarray) -> dict[int, Payload]: ...
+
+
+def policy_period_ticks(policy_dt_s: float, control_period_s: float = CONTROL_PERIOD_S) -> int:
+    """How many world ticks one policy step spans; the policy's dt must be a whole number of them."""
+    ticks = round(policy_dt_s / control_period_s)
+    if ticks < 1 or abs(ticks * control_period_s - policy_dt_s) > 1e-6 * max(1.0, policy_dt_s):
+        raise ValueError(f"the policy's step {policy_dt_s} s is not a whole number of control periods of "
+                         f"{control_period_s} s")
+    return ticks
+
+
+def deployment_r_comm_m(checkpoint: str | Path) -> float:
+    """The communication radius a checkpoint was made to run with (checkpoint.json config.deployment.r_comm_m)."""
+    record = json.loads((Path(checkpoint) / "checkpoint.json").read_text())
+    return float(record.get("config", {}).get("deployment", {}).get("r_comm_m", DEFAULT_R_COMM_M))
+
+
+def pack_round2(message: Round2Message) -> Payload:
+    return np.concatenate([np.ravel(message.dH_dx), np.ravel(message.z_r), np.ravel(message.z_j)]).astype(np.float64)
+
+
+def unpack_round2(payload: Payload) -> Round2Message | None:
+    """The round-2 message in ``payload``; None for a payload of the wrong size (the message is dropped)."""
+    payload = np.asarray(payload, dtype=np.float64)
+    if payload.shape != (ROUND2_SIZE,):
+        return None
+    return Round2Message(dH_dx=payload[:PHYSICAL_DIM], z_r=payload[PHYSICAL_DIM:2 * PHYSICAL_DIM],
+                         z_j=payload[2 * PHYSICAL_DIM:].reshape(PHYSICAL_DIM, PHYSICAL_DIM))
+
+
+Exchange = Callable[[int, Outgoing], Mapping[int, Payload]]
+"""exchange(round, this robot's messages) -> what it uses of its neighbours' (sender -> payload)."""
+
+
+class RobotRuntime:
+    """One robot's policy step and command; see the module docstring. Call the rounds in order, or ``policy_step``."""
+
+    def __init__(self, policy: PolicyRuntime, robot: int, control_period_s: float = CONTROL_PERIOD_S,
+                 projection_m: float = DEFAULT_PROJECTION_M, barrier_certificate: bool = False):
+        self.policy, self.robot = policy, int(robot)
+        self.model = PlanarModel(policy.mass_kg, policy.drag_per_step, policy.dt_s, policy.max_speed_m_s)
+        self.period_ticks = policy_period_ticks(policy.dt_s, control_period_s)
+        self.projection_m, self.barrier_certificate = projection_m, barrier_certificate
+        self.velocity_m_s = np.zeros(2)
+        self.command = np.zeros(2)
+        """The unicycle command [v (m/s), w (rad/s)] of the last policy step, before the certificate."""
+        self.rejected = 0
+        """Received messages dropped as malformed (controllers/three_rounds.RobotRounds)."""
+        self.barrier_stops = 0
+        """Ticks on which no safe command existed and the robot was stopped."""
+        self._rounds: RobotRounds | None = None
+        self._pose: np.ndarray | None = None
+
+    def due(self, tick: int) -> bool:
+        """Whether ``tick`` starts a policy step."""
+        return tick % self.period_ticks == 0
+
+    # ----- a policy step, round by round ---------------------------------------------------------
+    def round1(self, poses: np.ndarray, goal_m: np.ndarray) -> Outgoing:
+        """Start a step on the tick's poses (n, 3) with this robot's goal: the round-1 message x^i."""
+        self._pose = np.asarray(poses[self.robot], float)
+        self._rounds = RobotRounds(self.policy, self.robot)
+        state = np.concatenate([self._pose[:2], self.model.mass_kg * self.velocity_m_s, np.asarray(goal_m, float),
+                                np.zeros(self.policy.n_extra)])
+        return {BROADCAST: self._rounds.round1_message(state)}
+
+    def round2(self, received: Mapping[int, Payload]) -> Outgoing:
+        """Neighbours' states x^j -> {dH^i/dx^j, Z^R_ij, Z^J_ij} addressed to each neighbour j."""
+        return {j: pack_round2(message) for j, message in self._rounds.round2_messages(received).items()}
+
+    def round3(self, received: Mapping[int, Payload]) -> Outgoing:
+        """Neighbours' round-2 messages to this robot -> dH/dx^i for every neighbour."""
+        unpacked = {j: m for j, m in ((j, unpack_round2(p)) for j, p in received.items()) if m is not None}
+        self.rejected += len(received) - len(unpacked)
+        return {BROADCAST: self._rounds.round3_message(unpacked)}
+
+    def finish(self, received: Mapping[int, Payload]) -> None:
+        """Neighbours' dH/dx^j -> the action, integrated and mapped to this step's unicycle command."""
+        rounds = self._rounds
+        self.actuate(self.policy.squash(rounds.mean_action(received)))
+        self.rejected += len(rounds.rejected)
+
+    def actuate(self, force_n: np.ndarray) -> None:
+        """End the step: integrate the planar velocity with the trained model under ``force_n`` (2,), map it to (v, w)."""
+        self._rounds = None
+        self.velocity_m_s = self.model.integrate(self.velocity_m_s[None], np.asarray(force_n, float)[None])[0]
+        self.command = planar_to_unicycle(self.velocity_m_s[None], self._pose[None], self.projection_m)[0]
+
+    def policy_step(self, poses: np.ndarray, goal_m: np.ndarray, exchange: Exchange) -> None:
+        """The whole step, each round's messages through ``exchange`` (an agent's bus)."""
+        received = exchange(1, self.round1(poses, goal_m))
+        received = exchange(2, self.round2(received))
+        received = exchange(3, self.round3(received))
+        self.finish(received)
+
+    # ----- every tick ----------------------------------------------------------------------------
+    def tick_command(self, poses: np.ndarray) -> np.ndarray:
+        """The command to send on a tick with these poses (n, 3): the step's, through this robot's certificate."""
+        if not self.barrier_certificate:
+            return self.command
+        safe = filter_robot_command(poses, self.robot, self.command)
+        self.barrier_stops += not safe.ok
+        return safe.commands[0]
+
+
+class TeamRuntime:
+    """Every robot of a team in one process (fast mode, packages, the reference team), each through its own delivery."""
+
+    def __init__(self, policy: PolicyRuntime, deliveries: Sequence[Delivery], **robot_options):
+        self.robots = [RobotRuntime(policy, i, **robot_options) for i in range(len(deliveries))]
+        self.deliveries = list(deliveries)
+        self.period_ticks = self.robots[0].period_ticks
+
+    def tick(self, tick: int, poses: np.ndarray, goals_m: np.ndarray,
+             team_force: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+        """(n, 2) commands for the tick: a policy step first when one is due.
+
+        ``team_force(states (n, d)) -> forces (n, 2)`` replaces the three rounds by a policy that acts for the
+        whole team at once (the batched torch policy of the reference check; perfect communication only).
+        """
+        poses = np.asarray(poses, float)
+        if tick % self.period_ticks == 0:
+            outgoing = [robot.round1(poses, goal) for robot, goal in zip(self.robots, goals_m)]
+            if team_force is not None:
+                states = np.array([out[BROADCAST] for out in outgoing])
+                for robot, force in zip(self.robots, team_force(states)):
+                    robot.actuate(force)
+            else:
+                received = self._exchange(tick, 1, outgoing, poses)
+                received = self._exchange(tick, 2, [r.round2(got) for r, got in zip(self.robots, received)], poses)
+                received = self._exchange(tick, 3, [r.round3(got) for r, got in zip(self.robots, received)], poses)
+                for robot, got in zip(self.robots, received):
+                    robot.finish(got)
+        return np.array([robot.tick_command(poses) for robot in self.robots])
+
+    def _exchange(self, tick: int, round_index: int, outgoing: list[Outgoing], poses: np.ndarray) -> list[dict]:
+        positions = poses[:, :2]
+        received = []
+        for b, delivery in enumerate(self.deliveries):
+            offered = {}
+            for a, messages in enumerate(outgoing):
+                payload = messages.get(b, messages.get(BROADCAST))
+                if a != b and payload is not None:
+                    offered[a] = payload
+            received.append(delivery.receive(tick, round_index, offered, positions))
+        return received

@@ -1,0 +1,24 @@
+"""The Robotarium's arena, robots and goals in VMAS's native time: the training half of the time-scaling route.
+
+Everything a deployed robot sees in space is robotarium_navigation's: the walled 3.2 x 2 m arena,
+robots of radius 0.11 m, starts and goals in [-1.4, 1.4] x [-0.7, 0.7] (goals 0.25 m apart),
+r_comm = 0.75 m, and the same reward (-distance to its own goal, +1 on it, -5 per overlap). Only
+time differs: the robots follow VMAS's own damped double integrator (dt 0.1 s, drag 0.25, mass 1 kg,
+|u| <= 1 N, no speed cap, so up to 0.4 m/s), the regime in which navigation learns in minutes.
+
+Deployed on the Robotarium (0.2 m/s at most), the policy runs *slower than it was trained*: one
+policy step spans k world ticks of 0.033 s and the velocity the policy integrates is sent scaled by
+0.1 / (k 0.033 s) (``architecture.time_scale``, see controllers/robot_runtime.py). Positions, and so
+every length the policy sees, are exact; the robot only takes longer to cover them. 200 steps of
+0.1 s = 20 s of policy time.
+"""
+
+from __future__ import annotations
+
+from world.scenarios.robotarium_navigation import RobotariumNavigation
+from world.scenarios.team_scenario import RobotModel
+
+
+class RobotariumNavigationNative(RobotariumNavigation):
+    robot_model = RobotModel(dt_s=0.1, drag_per_step=0.25, mass_kg=1.0, max_speed_m_s=None, u_range_n=1.0)
+    episode_steps = 200
