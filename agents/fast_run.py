@@ -15,7 +15,7 @@ import numpy as np
 
 from agents.experiment import ExperimentConfig
 from agents.metrics import team_metrics
-from bus.impairment import ImpairmentLayer, load_profile
+from bus.impairment import ImpairmentLayer, LinkDecision, load_profile
 from bus.impairment.receiver import LinkReceiver, total_fates
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.robot_runtime import TeamRuntime
@@ -32,12 +32,15 @@ def team_links(profile: str, seed: int, r_comm_m: float, n_robots: int, deadline
     return [LinkReceiver(layer, i, deadline_ms=deadline_ms, keep_decisions=keep_decisions) for i in range(n_robots)]
 
 
-def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_M) -> dict:
-    """The team metrics of the experiment (the same keys as the co-simulation's metrics.json)."""
+def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_M,
+             link_log: list[LinkDecision] | None = None) -> dict:
+    """The team metrics of the experiment (the same keys as the co-simulation's metrics.json); every link decision
+    is appended to ``link_log`` when one is given."""
     world_config = config.world_config()
     n = config.robots
     starts, goals = initial_layout(world_config)
-    links = team_links(config.profile, config.seed, config.r_comm_m, n, 1000 * config.round_deadline_s)
+    links = team_links(config.profile, config.seed, config.r_comm_m, n, 1000 * config.round_deadline_s,
+                       keep_decisions=link_log is not None)
     team = TeamRuntime(PolicyRuntime.load(Path(config.checkpoint) / "weights.npz"), links,
                        control_period_s=world_config.control_period_s, projection_m=projection_m,
                        barrier_certificate=config.barrier_certificate)
@@ -52,6 +55,8 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
             step, _, _ = advance_world(backend, accounting, commands, alive)
             poses.append(step.poses)
         team.tick(world_config.ticks, step.poses, goals)  # the agents also run the rounds on the world's final tick
+        if link_log is not None:
+            link_log += [d for receiver in links for d in receiver.take_decisions()]
     finally:
         backend.close()
     metrics = team_metrics(np.array(poses), goals, world_config.control_period_s, accounting.as_dict(), [],
