@@ -72,7 +72,8 @@ def _eval(args: argparse.Namespace) -> int:
 def _transfer(args: argparse.Namespace) -> int:
     from controllers.transfer import write_transferred_checkpoint
 
-    folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm)
+    folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm,
+                                          args.time_scale)
     print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
     return 0
 
@@ -185,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="lengths the policy sees are multiplied by this (training robot radius / deployed radius)")
     transfer.add_argument("--r-comm", type=_positive_float, default=None,
                           help="deployment radius in metres (default: the scenario's)")
+    transfer.add_argument("--time-scale", type=_positive_float, default=1.0,
+                          help="a policy step lasts this times dt deployed, and the velocity is sent divided by it "
+                               "(default: %(default)s)")
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     transfer.add_argument("--json", action="store_true")
     transfer.set_defaults(handler=_transfer)

@@ -32,6 +32,7 @@ ACTION_DIM = POSITION_DIM
 """n_u: a planar force per robot."""
 
 POLICY_KINDS = ("phmarl", "mlp", "msa", "gsa")
+POTENTIALS = ("plain", "goal_gated")
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,16 @@ class PolicyArchitecture:
     """The policy sees every robot's q, p and g multiplied by this (its forces are applied as they are):
     a policy trained on robots of radius r_1 runs on robots of radius r_2 with length_scale r_1 / r_2, so
     that the spacing it learned to keep is measured in robot sizes (1: the training scale)."""
+    potential: str = field(default="plain", metadata=choices(*POTENTIALS))
+    """How U^i enters H^i (Eq. Hestimate): "plain", the paper's sum of the Z^U outputs over the neighbourhood;
+    "goal_gated", each neighbour j's outputs times g(e^j) = |e^j|^2 / (1 + |e^j|^2), which is 0 with a zero
+    gradient at e^j = 0, so that the team at rest on its goals is an equilibrium of the closed loop by
+    construction (a plain U's gradient need not vanish there: robots settle off their goals), and which
+    keeps the bound H^i >= -0.2785 u_outputs |N^i| (g < 1)."""
+    time_scale: float = field(default=1.0, metadata=bounds(1e-3, 1e3))
+    """Deployed, one policy step lasts time_scale * dt_s of the world's time and the velocity the policy
+    integrates is sent divided by time_scale: robots trained fast run slower, along the same paths (positions,
+    so every length the policy sees, stay exact; 1: the training time)."""
     log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))
     log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
     trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))

@@ -165,6 +165,8 @@ class PolicyRuntime:
         self.damping_n_s_per_m = self.drag_per_step * self.mass_kg / self.dt_s  # see controllers/dynamics.py
         self.action_scale = float(architecture["action_scale"])
         self.length_scale = float(architecture.get("length_scale", 1.0))
+        self.time_scale = float(architecture.get("time_scale", 1.0))
+        self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
         self.state_dim = STATE_BASE_DIM + self.n_extra
         expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_H": PHYSICAL_DIM + int(architecture["u_outputs"])}
         activations = meta.get("trunk_activations", {})
@@ -241,10 +243,16 @@ class PolicyRuntime:
         error = np.concatenate([states[:, :POSITION_DIM] - states[:, PHYSICAL_DIM:STATE_BASE_DIM],
                                 states[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
         squared_error = error * error
-        hamiltonian = float((z_m * squared_error).sum() + z_u.sum())
+        potentials = z_u.sum(axis=1)  # per neighbour
+        gate, d_gate = np.ones(len(ids)), np.zeros(len(ids))  # the weight of j's potential, and its d/d|e^j|^2
+        if self.goal_gated:
+            squared_norm = squared_error.sum(axis=1)
+            gate, d_gate = squared_norm / (1.0 + squared_norm), 1.0 / (1.0 + squared_norm) ** 2
+        hamiltonian = float((z_m * squared_error).sum() + (gate * potentials).sum())
         # Reverse pass: H^i depends on (q, p) through the tokens (H trunk) and the error state.
-        d_tokens = self.trunks["trunk_H"].backward(tape_h, np.concatenate([squared_error * dz_m, dz_u], axis=1))
-        d_error = 2.0 * z_m * error
+        d_tokens = self.trunks["trunk_H"].backward(tape_h, np.concatenate([squared_error * dz_m, gate[:, None] * dz_u],
+                                                                          axis=1))
+        d_error = 2.0 * (z_m + (potentials * d_gate)[:, None]) * error
         dH_dx = np.empty((len(ids), PHYSICAL_DIM))
         dH_dx[:, :POSITION_DIM] = d_tokens[:, :POSITION_DIM] - d_tokens[:, PHYSICAL_DIM:STATE_BASE_DIM] + d_error[:, :POSITION_DIM]
         dH_dx[0, :POSITION_DIM] -= d_tokens[:, :POSITION_DIM].sum(axis=0)  # t^{ij} holds q^j - q^i

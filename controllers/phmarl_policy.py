@@ -17,7 +17,8 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
 - H^i = e^T diag(vec Z^M_i) e + 1^T Z^U_i 1 over the neighbourhood's error states e^j (Eq. Hestimate).
   Appendix A sizes H as one trunk with d_W = 25: its first 4 outputs per token are diag Z^M (softplus,
   > 0, so the quadratic form is PSD) and the other 21 are Z^U (swish, bounded below), whence
-  H^i >= -0.2785 * 21 |N^i|.
+  H^i >= -0.2785 * 21 |N^i|. With ``architecture.potential = "goal_gated"`` neighbour j's Z^U outputs are
+  weighted by |e^j|^2 / (1 + |e^j|^2): the goals are then an equilibrium by construction.
 - dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by autograd here.
 - mu^i = F^+ ( sum_j (J_ij - R_ij) dH/dx^j - (J^i - R^i) dH^i_open/dx^i )
   (Eq. open_loop_intro_controller_ind_distributed) with the damped double integrator of
@@ -95,7 +96,11 @@ class PHMARLPolicy(nn.Module):
         z_m = F.softplus(z_h[..., :PHYSICAL_DIM]) * keep
         z_u = F.silu(z_h[..., PHYSICAL_DIM:]) * keep
         error = gather_robots(error_state(physical, context), hoods.index)  # e^j in every slot
-        hamiltonians = (z_m * error.square()).sum(dim=(-1, -2)) + z_u.sum(dim=(-1, -2))
+        potentials = z_u.sum(dim=-1)
+        if self.architecture.potential == "goal_gated":
+            squared_norm = error.square().sum(dim=-1)
+            potentials = potentials * squared_norm / (1.0 + squared_norm)
+        hamiltonians = (z_m * error.square()).sum(dim=(-1, -2)) + potentials.sum(dim=-1)
         return PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
 
     def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,

@@ -3,13 +3,15 @@
 Numpy only (with the barrier math beside it), so that a Robotarium package ships this module and
 what it imports. Per world tick t (0.033 s; world/contract.py), a :class:`RobotRuntime`:
 
-- every ``period_ticks`` ticks (the policy's step over the world's tick, 3 for robotarium_navigation)
-  runs a **policy step**: its state x^i = [q^i, m v^i, g^i, 0] (q from the tick's pose, v the planar
+- every ``period_ticks`` ticks (the policy's step, ``time_scale`` x dt, over the world's tick: 3 for
+  robotarium_navigation) runs a **policy step**: its state x^i = [q^i, m v^i, g^i, 0] (q from the tick's pose, v the planar
   velocity it integrates itself), the three rounds of controllers/three_rounds.py, each round's
   messages through a **delivery** (``Delivery``: the impairment layer's receiving end,
   bus/impairment/receiver.py, passed in so that controllers never imports bus), the mean action
-  a^i = s tanh(mu^i) **integrated with the trained model** (v <- (1 - drag) v + dt a / m, capped) and
-  **mapped to a unicycle command** (controllers/unicycle_mapping.py), held until its next step;
+  a^i = s tanh(mu^i) **integrated with the trained model** (v <- (1 - drag) v + dt a / m, capped) and,
+  divided by the policy's ``time_scale`` (a policy trained in a faster time runs slower along the same
+  path; controllers/architecture.py), **mapped to a unicycle command** (controllers/unicycle_mapping.py),
+  held until its next step;
 - on every tick passes that command through **its share of the barrier certificate**
   (controllers/barrier_certificates.filter_robot_command, knowing every pose of the tick) if asked.
 
@@ -113,7 +115,7 @@ class RobotRuntime:
                  projection_m: float = DEFAULT_PROJECTION_M, barrier_certificate: bool = False):
         self.policy, self.robot = policy, int(robot)
         self.model = PlanarModel(policy.mass_kg, policy.drag_per_step, policy.dt_s, policy.max_speed_m_s)
-        self.period_ticks = policy_period_ticks(policy.dt_s, control_period_s)
+        self.period_ticks = policy_period_ticks(policy.dt_s * policy.time_scale, control_period_s)
         self.projection_m, self.barrier_certificate = projection_m, barrier_certificate
         self.velocity_m_s = np.zeros(2)
         self.command = np.zeros(2)
@@ -155,10 +157,12 @@ class RobotRuntime:
         self.rejected += len(rounds.rejected)
 
     def actuate(self, force_n: np.ndarray) -> None:
-        """End the step: integrate the planar velocity with the trained model under ``force_n`` (2,), map it to (v, w)."""
+        """End the step: integrate the planar velocity with the trained model under ``force_n`` (2,), map it, in the
+        world's time, to (v, w)."""
         self._rounds = None
         self.velocity_m_s = self.model.integrate(self.velocity_m_s[None], np.asarray(force_n, float)[None])[0]
-        self.command = planar_to_unicycle(self.velocity_m_s[None], self._pose[None], self.projection_m)[0]
+        world_velocity = self.velocity_m_s / self.policy.time_scale
+        self.command = planar_to_unicycle(world_velocity[None], self._pose[None], self.projection_m)[0]
 
     def policy_step(self, poses: np.ndarray, goal_m: np.ndarray, exchange: Exchange) -> None:
         """The whole step, each round's messages through ``exchange`` (an agent's bus)."""

@@ -37,32 +37,35 @@ def scenario_dynamics(scenario: str) -> dict[str, Any]:
             "dt_s": model.dt_s, "max_speed_m_s": model.max_speed_m_s, "action_scale": model.u_range_n}
 
 
-def transferred_architecture(architecture: PolicyArchitecture, scenario: str, length_scale: float) -> PolicyArchitecture:
+def transferred_architecture(architecture: PolicyArchitecture, scenario: str, length_scale: float,
+                             time_scale: float = 1.0) -> PolicyArchitecture:
     dynamics = scenario_dynamics(scenario)
     if dynamics["n_extra"] != architecture.n_extra:
         raise ValueError(f"scenario {scenario!r} has {dynamics['n_extra']} context features per robot, the policy "
                          f"{architecture.n_extra}: its weights cannot run there")
-    return dataclasses.replace(architecture, **dynamics, length_scale=length_scale)
+    return dataclasses.replace(architecture, **dynamics, length_scale=length_scale, time_scale=time_scale)
 
 
-def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale: float) -> SquashedGaussianActor:
-    """A copy of ``actor``'s weights with ``scenario``'s robot model and the given length scale."""
-    copy = SquashedGaussianActor(transferred_architecture(actor.architecture, scenario, length_scale))
+def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale: float,
+                      time_scale: float = 1.0) -> SquashedGaussianActor:
+    """A copy of ``actor``'s weights with ``scenario``'s robot model and the given length and time scales."""
+    copy = SquashedGaussianActor(transferred_architecture(actor.architecture, scenario, length_scale, time_scale))
     copy.load_state_dict(actor.state_dict())
     return copy.to(next(actor.parameters()).dtype)
 
 
-def transfer_record(scenario: str, length_scale: float, r_comm_m: float | None, source: dict[str, Any]) -> dict[str, Any]:
+def transfer_record(scenario: str, length_scale: float, r_comm_m: float | None, source: dict[str, Any],
+                    time_scale: float = 1.0) -> dict[str, Any]:
     """The ``config`` of a transferred checkpoint: what it is for, how it was made, how to deploy it."""
     radius = SCENARIOS[scenario].r_comm_m if r_comm_m is None else r_comm_m
     return {"scenario": scenario, "deployment": {"r_comm_m": radius},
-            "derived_from": {**source, "length_scale": length_scale}}
+            "derived_from": {**source, "length_scale": length_scale, "time_scale": time_scale}}
 
 
 def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_scale: float,
-                                 r_comm_m: float | None = None) -> Path:
+                                 r_comm_m: float | None = None, time_scale: float = 1.0) -> Path:
     """``phmarl transfer``: ``source`` checkpoint -> a checkpoint for ``scenario`` in ``out``."""
     checkpoint = load_checkpoint(source)
-    actor = transferred_actor(checkpoint.actor, scenario, length_scale)
+    actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale)
     origin = {"checkpoint": str(source), "config": checkpoint.config}
-    return save_checkpoint(out, actor, config=transfer_record(scenario, length_scale, r_comm_m, origin))
+    return save_checkpoint(out, actor, config=transfer_record(scenario, length_scale, r_comm_m, origin, time_scale))

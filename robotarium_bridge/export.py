@@ -108,7 +108,8 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     shutil.copy2(MAIN_TEMPLATE, out / "main.py")
     shutil.copy2(loaded.weights_path, out / "weights.npz")
     config = {"robots": robots, "iterations": iterations,
-              "period_iterations": policy_period_ticks(loaded.architecture.dt_s, CONTROL_PERIOD_S),
+              "period_iterations": policy_period_ticks(loaded.architecture.dt_s * loaded.architecture.time_scale,
+                                                       CONTROL_PERIOD_S),
               "log_links": log_links,
               "goal_reached_m": GOAL_REACHED_M, "goals": goals.tolist(),
               "initial_conditions": np.vstack([starts.T, headings]).tolist(), "profile": load_profile(profile).as_dict(),

@@ -140,3 +140,28 @@ def test_a_length_scaled_policy_is_the_unscaled_one_on_magnified_states():
     expected = unscaled(magnified, adjacency, deterministic=True).policy.mean
     assert torch.allclose(scaled(states, adjacency, deterministic=True).policy.mean, expected, atol=1e-12)
     assert not torch.allclose(unscaled(states, adjacency, deterministic=True).policy.mean, expected, atol=1e-3)
+
+
+@pytest.mark.parametrize("n_robots,isolated,seed", CASES[::3])
+def test_a_goal_gated_policy_agrees_across_implementations(tmp_path, n_robots, isolated, seed):
+    gated = random_actor(potential="goal_gated", seed=seed)
+    save_checkpoint(tmp_path / "gated", gated)
+    runtime = PolicyRuntime.load(tmp_path / "gated" / "weights.npz")
+    states = random_states(n_robots, seed=10 * n_robots + seed + 400)
+    adjacency = random_graph(n_robots, seed=10 * n_robots + seed + 400, isolated=isolated)
+    batched = gated(states, adjacency, deterministic=True)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
+
+
+def test_a_goal_gated_team_at_rest_on_its_goals_is_an_equilibrium_and_a_plain_one_is_not():
+    states = random_states(6, seed=9)
+    states[..., 2:4] = 0.0  # at rest
+    states[..., 0:2] = states[..., 4:6]  # on the goals
+    adjacency = random_graph(6, seed=9, edge_probability=0.7)
+    for potential, at_rest in (("goal_gated", True), ("plain", False)):
+        actor = random_actor(potential=potential, seed=2)
+        output = actor.mean(states, adjacency)
+        assert (output.dH_dx.abs().max().item() < 1e-12) == at_rest, potential
+        assert (actor(states, adjacency, deterministic=True).policy.mean.abs().max().item() < 1e-12) == at_rest

@@ -1,0 +1,68 @@
+"""The one robot runtime: its period, its time scale, and one step equal to the pieces it is made of."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.checkpoint import save_checkpoint
+from controllers.numpy_runtime import PolicyRuntime
+from controllers.robot_runtime import BROADCAST, RobotRuntime, TeamRuntime, policy_period_ticks
+from controllers.three_rounds import team_rounds
+from controllers.unicycle_mapping import planar_to_unicycle
+from tests.conftest import random_actor
+
+NATIVE = {"dt_s": 0.1, "drag_per_step": 0.25, "max_speed_m_s": None}
+
+
+def runtime_of(tmp_path, **architecture) -> PolicyRuntime:
+    save_checkpoint(tmp_path / "policy", random_actor(seed=5, **architecture))
+    return PolicyRuntime.load(tmp_path / "policy" / "weights.npz")
+
+
+class Perfect:
+    """A delivery that hands every offered payload over (no impairment, every link in range)."""
+
+    def receive(self, tick, round_index, offered, positions_m):
+        return {j: p for j, p in offered.items() if p is not None}
+
+
+def test_a_policy_step_spans_its_time_scaled_dt_in_world_ticks(tmp_path):
+    runtime = runtime_of(tmp_path, time_scale=2.64, **NATIVE)
+    assert RobotRuntime(runtime, 0).period_ticks == 8 == policy_period_ticks(0.264)
+    with pytest.raises(ValueError, match="whole number"):
+        RobotRuntime(runtime_of(tmp_path, time_scale=2.5, **NATIVE), 0)
+
+
+def test_a_time_scaled_robot_sends_its_policy_velocity_divided_by_the_time_scale(tmp_path):
+    fast, slow = RobotRuntime(runtime_of(tmp_path, **NATIVE | {"dt_s": 0.099}), 0), \
+        RobotRuntime(runtime_of(tmp_path, time_scale=2.0, **NATIVE | {"dt_s": 0.099}), 0)
+    poses = np.array([[0.2, -0.1, 0.4], [0.5, 0.3, -1.0]])
+    for robot in (fast, slow):
+        robot.round1(poses, np.array([1.0, 0.5]))
+        robot.actuate(np.array([0.8, 0.3]))
+    np.testing.assert_allclose(fast.velocity_m_s, slow.velocity_m_s)  # the policy's own time: the same step
+    np.testing.assert_allclose(slow.command, planar_to_unicycle(fast.velocity_m_s[None] / 2.0, poses[:1])[0])
+    assert abs(slow.command[0]) < abs(fast.command[0])
+
+
+def test_a_team_step_equals_the_three_rounds_integrated_and_mapped(tmp_path):
+    runtime = runtime_of(tmp_path, dt_s=0.099, drag_per_step=0.2475, max_speed_m_s=0.15)
+    rng = np.random.default_rng(2)
+    poses = np.column_stack([rng.uniform(-0.5, 0.5, (5, 2)), rng.uniform(-np.pi, np.pi, 5)])
+    goals = rng.uniform(-1, 1, (5, 2))
+    team = TeamRuntime(runtime, [Perfect() for _ in range(5)])
+    commands = team.tick(0, poses, goals)
+    states = np.concatenate([poses[:, :2], np.zeros((5, 2)), goals], axis=1)
+    expected = team_rounds(runtime, states, np.ones((5, 5), dtype=bool)).action
+    velocity = team.robots[0].model.integrate(np.zeros((5, 2)), expected)
+    np.testing.assert_allclose(commands, planar_to_unicycle(velocity, poses), atol=1e-12)
+    assert team.tick(1, poses, goals) is not None and all(not r.due(1) for r in team.robots)
+
+
+def test_round2_goes_only_to_the_neighbours_a_robot_heard(tmp_path):
+    robot = RobotRuntime(runtime_of(tmp_path, dt_s=0.099, drag_per_step=0.2475, max_speed_m_s=0.15), 1)
+    poses = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.6, 0.0, 0.0]])
+    state = robot.round1(poses, np.zeros(2))[BROADCAST]
+    heard = {2: state + 0.1}
+    assert set(robot.round2(heard)) == {2}
