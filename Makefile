@@ -30,3 +30,4 @@ bench: setup
 	$(VENV)/bin/python benchmarks/bus_latency.py
 	$(VENV)/bin/python benchmarks/robotarium_rehearsal.py
 	$(VENV)/bin/python benchmarks/barrier_qp.py
+	$(VENV)/bin/phmarl cosim > /dev/null && $(VENV)/bin/python benchmarks/link_fates.py

@@ -20,6 +20,7 @@ decisions, and holds a liveliness token. It ends on the world's final report.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from dataclasses import dataclass
@@ -120,7 +121,7 @@ class Agent:
             self.inbox.close()
             self.liveness.close()
         return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.robot.rejected,
-                "barrier_stops": self.robot.barrier_stops, "inbox_drops": dict(self.inbox.drops),
+                "barrier": dataclasses.asdict(self.robot.barrier), "inbox_drops": dict(self.inbox.drops),
                 "torch_loaded": "torch" in sys.modules, "max_rss_mb": peak_resident_mb()}
 
 

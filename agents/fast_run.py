@@ -18,7 +18,7 @@ from agents.metrics import team_metrics
 from bus.impairment import ImpairmentLayer, LinkDecision, load_profile
 from bus.impairment.receiver import LinkReceiver, total_fates
 from controllers.numpy_runtime import PolicyRuntime
-from controllers.robot_runtime import TeamRuntime
+from controllers.robot_runtime import BarrierRecord, TeamRuntime
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M
 from world.accounting import Accounting
 from world.contract import initial_layout
@@ -59,7 +59,8 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
             link_log += [d for receiver in links for d in receiver.take_decisions()]
     finally:
         backend.close()
+    barrier = BarrierRecord.total([robot.barrier for robot in team.robots]).as_metrics()
     metrics = team_metrics(np.array(poses), goals, world_config.control_period_s, accounting.as_dict(), [],
-                           total_fates(links))
+                           total_fates(links), barrier if config.barrier_certificate else None)
     metrics["mode"] = "fast"
     return metrics

@@ -28,6 +28,7 @@ import numpy as np
 from agents.experiment import ExperimentConfig
 from agents.metrics import metrics_from_recording, team_metrics
 from agents.trajectory_plot import plot_trajectories
+from controllers.robot_runtime import BarrierRecord
 from bus import codec
 from bus.inbox import Inbox
 from bus.keys import RunKeys
@@ -178,10 +179,11 @@ class Launcher:
                     link_fates[fate] = link_fates.get(fate, 0) + count
         world = np.load(world_result)
         report = json.loads(str(world["report"]))
+        barrier = BarrierRecord.total([BarrierRecord(**s["barrier"]) for s in agent_summaries]).as_metrics()
         metrics = team_metrics(world["poses"], world["goals"], control_period_s, report["accounting"],
-                               report["failed_robots"], link_fates)
+                               report["failed_robots"], link_fates, barrier if config.barrier_certificate else None)
         metrics["run_dir"] = str(self.run_dir)
-        kept = ("robot", "ticks", "rejected", "barrier_stops", "inbox_drops", "torch_loaded", "max_rss_mb")
+        kept = ("robot", "ticks", "rejected", "barrier", "inbox_drops", "torch_loaded", "max_rss_mb")
         metrics["agents"] = [{k: s[k] for k in kept} for s in agent_summaries]
         last_links = None
         if config.record and mcap_path.exists():

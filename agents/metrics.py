@@ -3,8 +3,12 @@
 Per robot: travel distance (m, path length of its centre), time to goal (s, the first tick from
 which it stays within 0.075 m of its goal to the end; None if it never settles), success (within
 0.075 m at the end), boundary errors and deadline misses (the world's accounting). Per team: the
-success rate, collisions (the Robotarium's too-close pair-ticks), boundary errors, deadline misses,
-failed robots, and the links' fates (counts per fate from every agent's link reports).
+success rate, collisions (the Robotarium's too-close pair-ticks: pairs whose centres, shifted 0.025 m
+forward, are within 0.135 m, counted per tick), the minimum separation (the smallest distance between
+two robots' centres over the run), boundary errors, deadline misses, failed robots, the links' fates
+(counts per fate from every agent's link reports) and what the barrier certificates did
+(controllers/robot_runtime.BarrierRecord: interventions, their mean size, stops; None where the run
+does not know, as in a replay).
 """
 
 from __future__ import annotations
@@ -33,8 +37,18 @@ def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float)
     return rows
 
 
+def min_separation_m(poses: np.ndarray) -> float | None:
+    """The smallest distance between two robots' centres over (T + 1, n, 3) poses; None for one robot."""
+    n = poses.shape[1]
+    if n < 2:
+        return None
+    first, second = np.triu_indices(n, k=1)
+    return float(np.linalg.norm(poses[:, first, :2] - poses[:, second, :2], axis=-1).min())
+
+
 def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, accounting: dict,
-                 failed_robots: list[int], link_fates: dict[str, int]) -> dict:
+                 failed_robots: list[int], link_fates: dict[str, int], barrier: dict | None = None) -> dict:
+    """``barrier``: BarrierRecord.as_metrics() of the whole team, None when unknown."""
     robots = robot_metrics(poses, goals, control_period_s)
     for row in robots:
         i = row["robot"]
@@ -47,6 +61,7 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         "ticks": int(poses.shape[0] - 1),
         "success_rate": float(np.mean([r["success"] for r in robots])),
         "collisions": int(accounting.get("too_close", 0)),
+        "min_separation_m": min_separation_m(poses),
         "boundary_errors": int(accounting.get("boundary_violations", 0)),
         "actuator_overruns": int(accounting.get("actuator_overruns", 0)),
         "physics_contacts": int(accounting.get("robot_contacts", 0)),
@@ -56,6 +71,7 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         "time_to_goal_mean_s": float(np.mean(times)) if times else None,
         "final_distance_mean_m": float(np.mean([r["final_distance_m"] for r in robots])),
         "link_fates": dict(sorted(link_fates.items())),
+        **(barrier or {"barrier_interventions": None, "barrier_mean_change_m_s": None, "barrier_stops": None}),
         "per_robot": robots,
     }
 

@@ -6,7 +6,8 @@
     checkpoints = ["checkpoints/robotarium_navigation"]
     robots = [4, 8, 12, 16]
     profiles = ["perfect", "paper"]     # built-in names or TOML files
-    seeds = 10                          # seeds 0..9 (or a list)
+    seeds = 10                          # seeds 0..9
+    barrier_certificates = [true]       # with and/or without each robot's share of the barrier certificate
     workers = 2                         # cells at once (fast mode)
     [world]                             # world/contract.py WorldConfig (backend, ticks, ...)
     backend = "pybullet"
@@ -20,7 +21,9 @@
 The study folder (``runs/sweep/<name>/``) holds the study file, ``cells/<cell>.json`` (a cell is done
 when its file exists: an interrupted sweep resumes without rerunning those), the generated
 profiles of a parameter sweep, ``results.csv`` (one row per run and robot), ``summary.csv`` and
-``summary.md`` (mean and 95% interval over seeds per checkpoint, profile and team size) and plots:
+``summary.md`` (per checkpoint, profile, certificate and team size: the mean over seeds with a 95% interval,
+Wilson's for the success rate, a proportion of robots pooled over the seeds, and Student's t for the
+other metrics) and plots:
 ``vs_team_size.png`` (travel distance, travel time, success rate against team size, one line per
 profile, the paper's figures) and, with ``[parameter]``, ``vs_parameter.png``.
 """
@@ -46,12 +49,10 @@ from world.contract import WorldConfig
 
 ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance_m", "success", "boundary_errors",
                  "deadline_misses", "failed")
-TEAM_COLUMNS = ("success_rate", "collisions", "boundary_errors", "deadline_misses", "travel_distance_mean_m",
-                "time_to_goal_mean_s", "final_distance_mean_m")
-T_975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-         11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086,
-         25: 2.060, 30: 2.042}
-"""Student's t 0.975 quantiles by degrees of freedom (beyond 30: 1.96)."""
+TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_errors", "deadline_misses",
+                "travel_distance_mean_m", "time_to_goal_mean_s", "final_distance_mean_m", "barrier_interventions",
+                "barrier_mean_change_m_s")
+CONFIDENCE = 0.95
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,8 @@ class StudyConfig:
     robots: tuple[int, ...] = field(default=(4, 8, 12, 16), metadata=bounds(1, 50, min_length=1))
     profiles: tuple[str, ...] = ("perfect", "paper")
     seeds: int = field(default=10, metadata=bounds(1, 100_000))
+    barrier_certificates: tuple[bool, ...] = field(default=(True,), metadata=bounds(min_length=1))
+    """Run every cell with (true) and/or without (false) each robot's share of the barrier certificate."""
     workers: int = field(default=2, metadata=bounds(1, 64))
     r_comm_m: float | None = field(default=None, metadata=bounds(1e-3, 100.0))
     """None: each checkpoint's deployment radius (agents/experiment.py)."""
@@ -99,10 +102,12 @@ class Cell:
     profile_label: str
     seed: int
     parameter_value: float | None = None
+    barrier_certificate: bool = True
 
     @property
     def key(self) -> str:
-        return f"{Path(self.checkpoint).name}_n{self.robots}_{self.profile_label}_s{self.seed}"
+        base = f"{Path(self.checkpoint).name}_n{self.robots}_{self.profile_label}_s{self.seed}"
+        return base if self.barrier_certificate else f"{base}_uncertified"
 
 
 def load_study(path: Path) -> tuple[StudyConfig, str]:
@@ -114,6 +119,13 @@ def load_study(path: Path) -> tuple[StudyConfig, str]:
     return from_mapping(StudyConfig, data), text
 
 
+def _like(current, value: float):
+    """``value`` as the type of the parameter it replaces (a whole number for an integer parameter)."""
+    if isinstance(current, int) and not isinstance(current, bool) and float(value).is_integer():
+        return int(value)
+    return value
+
+
 def parameter_profiles(study: StudyConfig, folder: Path) -> list[tuple[str, str, float]]:
     """(profile file, label, value) for each value of the swept parameter, written into ``folder``."""
     sweep = study.parameter
@@ -121,7 +133,8 @@ def parameter_profiles(study: StudyConfig, folder: Path) -> list[tuple[str, str,
     folder.mkdir(parents=True, exist_ok=True)
     profiles = []
     for value in sweep.values:
-        models = [dict(m, **({sweep.name: value} if m["kind"] == sweep.model else {})) for m in base["model"]]
+        models = [dict(m, **({sweep.name: _like(m.get(sweep.name), value)} if m["kind"] == sweep.model else {}))
+                  for m in base["model"]]
         label = f"{sweep.profile}-{sweep.model}-{sweep.name}-{value:g}"
         path = folder / f"{label}.toml"
         lines = [f'name = "{label}"', f'description = "{sweep.profile} with {sweep.model}.{sweep.name} = {value:g}"']
@@ -140,8 +153,9 @@ def cells_of(study: StudyConfig, folder: Path) -> list[Cell]:
     profiles = [(p, Path(p).stem if p.endswith(".toml") else p, None) for p in study.profiles]
     if study.parameter is not None:
         profiles += parameter_profiles(study, folder / "profiles")
-    return [Cell(c, n, profile, label, seed, value) for c in study.checkpoints for n in study.robots
-            for profile, label, value in profiles for seed in range(study.seeds)]
+    return [Cell(c, n, profile, label, seed, value, certified) for c in study.checkpoints for n in study.robots
+            for profile, label, value in profiles for certified in study.barrier_certificates
+            for seed in range(study.seeds)]
 
 
 def run_cell(study: StudyConfig, cell: Cell, scratch: Path) -> dict:
@@ -149,6 +163,7 @@ def run_cell(study: StudyConfig, cell: Cell, scratch: Path) -> dict:
     from agents.launcher import load_experiment
 
     overrides = {"checkpoint": cell.checkpoint, "robots": cell.robots, "profile": cell.profile, "seed": cell.seed,
+                 "barrier_certificate": cell.barrier_certificate,
                  "r_comm_m": study.r_comm_m, "record": study.mode == "full", "run": f"sweep-{cell.key}"[:64].replace(".", "_")}
     world = {k: v for k, v in to_mapping(study.world).items() if k not in ("run", "n_robots", "seed")}
     config, _ = load_experiment(None, {**overrides, "world": world})
@@ -204,18 +219,32 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
     return summarise(study, folder)
 
 
-def _interval(values: list[float]) -> tuple[float, float]:
-    """(mean, half-width of the 95% interval of the mean)."""
+def t_interval(values: list[float | None]) -> tuple[float, float, float]:
+    """(mean, low, high): the 95% Student's t interval of the mean (scipy's quantile); NaN bounds for < 2 values."""
+    from scipy.stats import t
+
     values = [v for v in values if v is not None and not math.isnan(v)]
     if not values:
-        return float("nan"), float("nan")
+        return float("nan"), float("nan"), float("nan")
     mean = sum(values) / len(values)
     if len(values) < 2:
-        return mean, float("nan")
+        return mean, float("nan"), float("nan")
     sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1))
-    df = len(values) - 1
-    t = T_975.get(df) or (1.96 if df > 30 else T_975[max(k for k in T_975 if k <= df)])
-    return mean, t * sd / math.sqrt(len(values))
+    half = float(t.ppf(0.5 + CONFIDENCE / 2, len(values) - 1)) * sd / math.sqrt(len(values))
+    return mean, mean - half, mean + half
+
+
+def wilson_interval(successes: float, trials: int) -> tuple[float, float, float]:
+    """(proportion, low, high): Wilson's 95% score interval, inside [0, 1] by construction."""
+    from scipy.stats import norm
+
+    if trials <= 0:
+        return float("nan"), float("nan"), float("nan")
+    z = float(norm.ppf(0.5 + CONFIDENCE / 2))
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return p, max(0.0, centre - half), min(1.0, centre + half)
 
 
 def summarise(study: StudyConfig, folder: Path) -> dict:
@@ -234,13 +263,20 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
     groups: dict[tuple, list[dict]] = {}
     for entry in finished:
         cell = entry["cell"]
-        groups.setdefault((cell["checkpoint"], cell["profile_label"], cell["parameter_value"], cell["robots"]), []).append(
-            entry["metrics"])
+        groups.setdefault((cell["checkpoint"], cell["profile_label"], cell.get("barrier_certificate", True),
+                           cell["parameter_value"], cell["robots"]), []).append(entry["metrics"])
     rows = []
-    for (checkpoint, profile, value, robots), runs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][3])):
-        row = {"checkpoint": checkpoint, "profile": profile, "parameter_value": value, "robots": robots, "runs": len(runs)}
+    for (checkpoint, profile, certified, value, robots), runs in sorted(
+            groups.items(), key=lambda kv: (kv[0][0], kv[0][1], not kv[0][2], -1 if kv[0][3] is None else kv[0][3], kv[0][4])):
+        row = {"checkpoint": checkpoint, "profile": profile, "barrier_certificate": certified, "parameter_value": value,
+               "robots": robots, "runs": len(runs)}
         for column in TEAM_COLUMNS:
-            row[column], row[f"{column}_ci95"] = _interval([r[column] for r in runs])
+            if column == "success_rate":
+                robots_total = sum(r["robots"] for r in runs)
+                estimate = wilson_interval(sum(r["success_rate"] * r["robots"] for r in runs), robots_total)
+            else:
+                estimate = t_interval([r.get(column) for r in runs])
+            row[column], row[f"{column}_low"], row[f"{column}_high"] = estimate
         rows.append(row)
     if rows:
         with (folder / "summary.csv").open("w", newline="") as handle:
@@ -254,68 +290,86 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
     return {"folder": str(folder), "cells": len(cells), "finished": len(finished), "summary": rows}
 
 
+MARKDOWN_COLUMNS = (("success rate", "success_rate", 2), ("too-close pair-ticks", "collisions", 0),
+                    ("min separation (m)", "min_separation_m", 3), ("time to goal (s)", "time_to_goal_mean_s", 1),
+                    ("travel distance (m)", "travel_distance_mean_m", 2),
+                    ("certificate interventions", "barrier_interventions", 0),
+                    ("mean change (m/s)", "barrier_mean_change_m_s", 3))
+
+
+def estimate_text(row: dict, key: str, digits: int) -> str:
+    """'mean [low, high]', or the mean alone without an interval, or '-'."""
+    mean, low, high = row[key], row[f"{key}_low"], row[f"{key}_high"]
+    if mean is None or math.isnan(mean):
+        return "-"
+    return f"{mean:.{digits}f}" + ("" if math.isnan(low) else f" [{low:.{digits}f}, {high:.{digits}f}]")
+
+
 def markdown_table(rows: list[dict]) -> str:
-    lines = ["| profile | robots | runs | travel distance (m) | time to goal (s) | success rate | collisions |",
-             "|---|---|---|---|---|---|---|"]
-
-    def cell(row, key, digits):
-        mean, half = row[key], row[f"{key}_ci95"]
-        if mean is None or math.isnan(mean):
-            return "-"
-        return f"{mean:.{digits}f}" + ("" if math.isnan(half) else f" +/- {half:.{digits}f}")
-
+    swept = any(row["parameter_value"] is not None for row in rows)
+    head = ["profile", *(["value"] if swept else []), "certificate", "robots", "runs", *(c[0] for c in MARKDOWN_COLUMNS)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
-        lines.append(f"| {row['profile']} | {row['robots']} | {row['runs']} | {cell(row, 'travel_distance_mean_m', 2)} | "
-                     f"{cell(row, 'time_to_goal_mean_s', 1)} | {cell(row, 'success_rate', 2)} | {cell(row, 'collisions', 0)} |")
+        value = [] if not swept else ["-" if row["parameter_value"] is None else f"{row['parameter_value']:g}"]
+        cells = [row["profile"], *value, "on" if row.get("barrier_certificate", True) else "off", str(row["robots"]),
+                 str(row["runs"]), *(estimate_text(row, key, digits) for _, key, digits in MARKDOWN_COLUMNS)]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def plot_vs_team_size(rows: list[dict], path: Path, title: str) -> None:
+PLOT_PANELS = (("success_rate", "success rate"), ("collisions", "too-close pair-ticks per run"),
+               ("min_separation_m", "min separation (m)"), ("time_to_goal_mean_s", "time to goal (s)"),
+               ("travel_distance_mean_m", "travel distance (m)"), ("barrier_interventions", "certificate interventions"))
+
+
+def _series_label(row: dict, several_checkpoints: bool, with_robots: bool = False) -> str:
+    label = row["profile"] + ("" if row.get("barrier_certificate", True) else ", no certificate")
+    if with_robots:
+        label = f"{row['robots']} robots, " + label
+    return f"{label} ({Path(row['checkpoint']).name})" if several_checkpoints else label
+
+
+def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: Path, title: str) -> None:
+    """One panel per PLOT_PANELS metric, one line per series, asymmetric 95% error bars."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import pyplot
 
-    figure, axes = pyplot.subplots(1, 3, figsize=(13, 3.6))
-    panels = (("travel_distance_mean_m", "travel distance (m)"), ("time_to_goal_mean_s", "travel time to goal (s)"),
-              ("success_rate", "success rate"))
-    profiles = sorted({(r["checkpoint"], r["profile"]) for r in rows if r["parameter_value"] is None})
-    for axis, (key, label) in zip(axes, panels):
-        for checkpoint, profile in profiles:
-            series = sorted((r for r in rows if (r["checkpoint"], r["profile"]) == (checkpoint, profile)
-                             and r["parameter_value"] is None), key=lambda r: r["robots"])
-            axis.errorbar([r["robots"] for r in series], [r[key] for r in series],
-                          yerr=[0 if math.isnan(r[f"{key}_ci95"]) else r[f"{key}_ci95"] for r in series],
-                          marker="o", capsize=3, label=profile if len({c for c, _ in profiles}) == 1 else f"{profile} ({Path(checkpoint).name})")
-        axis.set_xlabel("robots")
+    figure, axes = pyplot.subplots(2, 3, figsize=(14, 7))
+    for axis, (key, label) in zip(axes.ravel(), PLOT_PANELS):
+        for name, rows in series.items():
+            rows = [r for r in rows if r[key] is not None and not math.isnan(r[key])]
+            if not rows:
+                continue
+            means = [r[key] for r in rows]
+            errors = [[0 if math.isnan(r[f"{key}_low"]) else max(0.0, r[key] - r[f"{key}_low"]) for r in rows],
+                      [0 if math.isnan(r[f"{key}_high"]) else max(0.0, r[f"{key}_high"] - r[key]) for r in rows]]
+            axis.errorbar([r[x_key] for r in rows], means, yerr=errors, marker="o", capsize=3, label=name)
+        axis.set_xlabel(x_label)
         axis.set_ylabel(label)
-        axis.set_xticks(sorted({r["robots"] for r in rows}))
-    axes[2].set_ylim(-0.02, 1.02)
-    axes[0].legend()
-    figure.suptitle(f"{title}: mean and 95% interval over seeds")
+    axes[0, 0].set_ylim(-0.02, 1.02)
+    axes[0, 0].legend(fontsize=8)
+    figure.suptitle(f"{title}: mean and 95% interval over seeds (success: Wilson; others: t)")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     pyplot.close(figure)
+
+
+def plot_vs_team_size(rows: list[dict], path: Path, title: str) -> None:
+    plain = [r for r in rows if r["parameter_value"] is None]
+    several = len({r["checkpoint"] for r in plain}) > 1
+    series: dict[str, list[dict]] = {}
+    for row in sorted(plain, key=lambda r: r["robots"]):
+        series.setdefault(_series_label(row, several), []).append(row)
+    _plot_panels(series, "robots", "robots", path, title)
 
 
 def plot_vs_parameter(rows: list[dict], path: Path, sweep: ParameterSweep) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib import pyplot
-
-    figure, axes = pyplot.subplots(1, 2, figsize=(9, 3.6))
     swept = [r for r in rows if r["parameter_value"] is not None]
-    for axis, (key, label) in zip(axes, (("success_rate", "success rate"), ("final_distance_mean_m", "final distance (m)"))):
-        for robots in sorted({r["robots"] for r in swept}):
-            series = sorted((r for r in swept if r["robots"] == robots), key=lambda r: r["parameter_value"])
-            axis.errorbar([r["parameter_value"] for r in series], [r[key] for r in series],
-                          yerr=[0 if math.isnan(r[f"{key}_ci95"]) else r[f"{key}_ci95"] for r in series],
-                          marker="o", capsize=3, label=f"{robots} robots")
-        axis.set_xlabel(f"{sweep.model}.{sweep.name} ({sweep.profile})")
-        axis.set_ylabel(label)
-    axes[0].set_ylim(-0.02, 1.02)
-    axes[0].legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    pyplot.close(figure)
+    several = len({r["checkpoint"] for r in swept}) > 1
+    series: dict[str, list[dict]] = {}
+    for row in sorted(swept, key=lambda r: r["parameter_value"]):
+        series.setdefault(_series_label(row, several, with_robots=True), []).append(row)
+    _plot_panels(series, "parameter_value", f"{sweep.model}.{sweep.name} ({sweep.profile})", path,
+                 f"{sweep.profile} with {sweep.model}.{sweep.name} swept")

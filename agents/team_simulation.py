@@ -16,11 +16,11 @@ import numpy as np
 import torch
 
 from agents.fast_run import team_links
+from bus.impairment.receiver import LinkReceiver
 from controllers.actor import SquashedGaussianActor
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.robot_runtime import CONTROL_PERIOD_S, TeamRuntime
 from controllers.rollout import adjacency_within
-from bus.impairment.receiver import LinkReceiver
 from world.kinematic import KinematicWorld
 
 

@@ -86,7 +86,8 @@ def _box_rows(points: np.ndarray, settings: BarrierSettings) -> tuple[np.ndarray
     return np.vstack([wall_rows, wall_rows]), np.concatenate([wall_bounds, speed_bounds])
 
 
-def _to_points(poses: np.ndarray, commands: np.ndarray, d: float) -> np.ndarray:
+def point_velocities(poses: np.ndarray, commands: np.ndarray, d: float) -> np.ndarray:
+    """(n, 3) poses and (n, 2) unicycle commands -> (n, 2) velocities (m/s) of the points ``d`` ahead (the QP's variables)."""
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     return np.column_stack([c * commands[:, 0] - d * s * commands[:, 1], s * commands[:, 0] + d * c * commands[:, 1]])
 
@@ -143,7 +144,7 @@ def filter_commands(poses: np.ndarray, commands: np.ndarray, settings: BarrierSe
     """The safe unicycle commands closest to ``commands`` (n, 2) for robots at ``poses`` (n, 3)."""
     poses, commands = np.asarray(poses, float), np.asarray(commands, float)
     A, b, _ = constraints(poses, settings)
-    desired = _to_points(poses, commands, settings.projection_m).ravel()
+    desired = point_velocities(poses, commands, settings.projection_m).ravel()
     velocities, status = SOLVERS[solver](desired, A, b)
     if velocities is None:
         return FilterResult(np.zeros_like(commands), ok=False, status=status)
@@ -208,7 +209,7 @@ def filter_robot_command(poses: np.ndarray, robot: int, command: np.ndarray,
     poses = np.asarray(poses, float)
     own = poses[robot:robot + 1]
     A, b = robot_constraints(poses, robot, settings)
-    desired = _to_points(own, np.asarray(command, float).reshape(1, 2), settings.projection_m)[0]
+    desired = point_velocities(own, np.asarray(command, float).reshape(1, 2), settings.projection_m)[0]
     velocity = project_onto_polygon(desired, A, b)
     if velocity is None:
         return FilterResult(np.zeros((1, 2)), ok=False, status="infeasible: no safe velocity")

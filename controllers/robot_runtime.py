@@ -40,12 +40,13 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
-from controllers.barrier_certificates import filter_robot_command
+from controllers.barrier_certificates import BarrierSettings, filter_robot_command, point_velocities
 from controllers.numpy_runtime import PHYSICAL_DIM, PolicyRuntime, Round2Message
 from controllers.three_rounds import RobotRounds
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
@@ -53,7 +54,7 @@ from world.gternal import (ARENA_HALF_EXTENT_M, AXLE_LENGTH_M, CONTROL_PERIOD_S,
                            MAX_ROBOTS, MAX_WHEEL_RAD_S, ROBOT_RADIUS_M, WHEEL_RADIUS_M)
 
 __all__ = ["ARENA_HALF_EXTENT_M", "AXLE_LENGTH_M", "BROADCAST", "CONTROL_PERIOD_S", "DEFAULT_R_COMM_M", "Delivery",
-           "GOAL_REACHED_M", "MAX_LINEAR_SPEED_M_S", "MAX_ROBOTS", "MAX_WHEEL_RAD_S", "PlanarModel", "ROBOT_RADIUS_M",
+           "GOAL_REACHED_M", "BarrierRecord", "MAX_LINEAR_SPEED_M_S", "MAX_ROBOTS", "MAX_WHEEL_RAD_S", "PlanarModel", "ROBOT_RADIUS_M",
            "RobotRuntime", "TeamRuntime", "WHEEL_RADIUS_M", "deployment_r_comm_m", "pack_round2", "policy_period_ticks",
            "unpack_round2"]
 
@@ -104,6 +105,37 @@ def unpack_round2(payload: Payload) -> Round2Message | None:
                          z_j=payload[2 * PHYSICAL_DIM:].reshape(PHYSICAL_DIM, PHYSICAL_DIM))
 
 
+BARRIER_TOLERANCE_M_S = 1e-6
+"""A tick on which the certificate moved the command's point velocity by more than this is an intervention."""
+
+
+@dataclass
+class BarrierRecord:
+    """What a robot's share of the barrier certificate did over a run."""
+
+    interventions: int = 0
+    """Ticks on which it changed the command (its point 0.03 m ahead moved > BARRIER_TOLERANCE_M_S differently)."""
+    change_sum_m_s: float = 0.0
+    """Sum over those ticks of the change of that point's velocity."""
+    stops: int = 0
+    """Ticks on which no safe command existed and the robot was stopped."""
+
+    def add(self, other: "BarrierRecord") -> "BarrierRecord":
+        return BarrierRecord(self.interventions + other.interventions, self.change_sum_m_s + other.change_sum_m_s,
+                             self.stops + other.stops)
+
+    def as_metrics(self) -> dict:
+        mean = self.change_sum_m_s / self.interventions if self.interventions else None
+        return {"barrier_interventions": self.interventions, "barrier_mean_change_m_s": mean, "barrier_stops": self.stops}
+
+    @classmethod
+    def total(cls, records: Sequence["BarrierRecord"]) -> "BarrierRecord":
+        total = cls()
+        for record in records:
+            total = total.add(record)
+        return total
+
+
 Exchange = Callable[[int, Outgoing], Mapping[int, Payload]]
 """exchange(round, this robot's messages) -> what it uses of its neighbours' (sender -> payload)."""
 
@@ -122,8 +154,7 @@ class RobotRuntime:
         """The unicycle command [v (m/s), w (rad/s)] of the last policy step, before the certificate."""
         self.rejected = 0
         """Received messages dropped as malformed (controllers/three_rounds.RobotRounds)."""
-        self.barrier_stops = 0
-        """Ticks on which no safe command existed and the robot was stopped."""
+        self.barrier = BarrierRecord()
         self._rounds: RobotRounds | None = None
         self._pose: np.ndarray | None = None
 
@@ -177,7 +208,13 @@ class RobotRuntime:
         if not self.barrier_certificate:
             return self.command
         safe = filter_robot_command(poses, self.robot, self.command)
-        self.barrier_stops += not safe.ok
+        own = poses[self.robot:self.robot + 1]
+        wanted, sent = (point_velocities(own, c[None], BarrierSettings.projection_m)[0] for c in (self.command, safe.commands[0]))
+        change = float(np.hypot(*(sent - wanted)))
+        if change > BARRIER_TOLERANCE_M_S:
+            self.barrier.interventions += 1
+            self.barrier.change_sum_m_s += change
+        self.barrier.stops += not safe.ok
         return safe.commands[0]
 
 

@@ -24,7 +24,7 @@ from bus.impairment import ImpairmentLayer  # noqa: E402
 from bus.impairment.profile import profile_from_mapping  # noqa: E402
 from bus.impairment.receiver import LinkReceiver, total_fates  # noqa: E402
 from controllers.numpy_runtime import PolicyRuntime  # noqa: E402
-from controllers.robot_runtime import CONTROL_PERIOD_S, GOAL_REACHED_M, TeamRuntime  # noqa: E402
+from controllers.robot_runtime import CONTROL_PERIOD_S, GOAL_REACHED_M, BarrierRecord, TeamRuntime  # noqa: E402
 
 with open(os.path.join(HERE, "policy_config.json")) as handle:
     CONFIG = json.load(handle)
@@ -38,7 +38,7 @@ layer = ImpairmentLayer(profile_from_mapping(CONFIG["profile"], "profile"), int(
 links = [LinkReceiver(layer, i, keep_decisions=bool(CONFIG.get("log_links"))) for i in range(N)]
 team = TeamRuntime(PolicyRuntime.load(os.path.join(HERE, "weights.npz")), links, control_period_s=CONTROL_PERIOD_S,
                    barrier_certificate=True)
-travelled, settled_at = np.zeros(N), np.full(N, -1)
+travelled, settled_at, min_separation = np.zeros(N), np.full(N, -1), np.inf
 decisions = []
 previous = None
 for k in range(ITERATIONS):
@@ -46,6 +46,9 @@ for k in range(ITERATIONS):
     if previous is not None:
         travelled += np.linalg.norm(poses[:, :2] - previous[:, :2], axis=1)
     previous = poses.copy()
+    if N > 1:
+        gaps = np.linalg.norm(poses[:, None, :2] - poses[None, :, :2], axis=-1) + np.diag(np.full(N, np.inf))
+        min_separation = min(min_separation, gaps.min())
     within = np.linalg.norm(poses[:, :2] - goals, axis=1) < GOAL_REACHED_M
     settled_at = np.where(within, np.where(settled_at < 0, k, settled_at), -1)
     commands = team.tick(k, poses, goals)
@@ -58,7 +61,8 @@ final = np.linalg.norm(previous[:, :2] - goals, axis=1)
 metrics = {"robots": N, "iterations": ITERATIONS, "success_rate": float((final < GOAL_REACHED_M).mean()),
            "final_distance_m": final.tolist(), "travel_distance_m": travelled.tolist(),
            "time_to_goal_s": [None if s < 0 else float(s * CONTROL_PERIOD_S) for s in settled_at],
-           "barrier_failures": sum(robot.barrier_stops for robot in team.robots), "link_fates": total_fates(links)}
+           "min_separation_m": float(min_separation) if N > 1 else None, "link_fates": total_fates(links),
+           **BarrierRecord.total([robot.barrier for robot in team.robots]).as_metrics()}
 if CONFIG.get("log_links"):
     metrics["link_decisions"] = decisions
 with open("metrics.json", "w") as handle:

@@ -208,4 +208,7 @@ def test_agents_behind_their_barrier_certificate_never_come_too_close(tmp_path):
     assert results["false"]["collisions"] > 0, "unfiltered, the crossing must bring robots too close"
     filtered = results["true"]
     assert filtered["collisions"] == 0 and filtered["boundary_errors"] == 0
-    assert all(agent["barrier_stops"] == 0 for agent in filtered["agents"])
+    assert all(agent["barrier"]["stops"] == 0 for agent in filtered["agents"])
+    assert filtered["barrier_interventions"] > 0 and filtered["barrier_mean_change_m_s"] > 0
+    assert filtered["min_separation_m"] > results["false"]["min_separation_m"]
+    assert results["false"]["barrier_interventions"] is None  # no certificate ran

@@ -6,7 +6,8 @@ import sys
 import pytest
 
 
-@pytest.mark.parametrize("module", ["controllers.numpy_runtime", "controllers.three_rounds"])
+@pytest.mark.parametrize("module", ["controllers.numpy_runtime", "controllers.three_rounds", "controllers.robot_runtime",
+                                    "bus.impairment.receiver", "agents.agent"])
 def test_importing_the_robot_side_does_not_import_torch(module):
     code = f"import sys, {module}; heavy = [m for m in ('torch', 'vmas') if m in sys.modules]; print(heavy); sys.exit(bool(heavy))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

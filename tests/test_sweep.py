@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -120,3 +121,28 @@ def test_shipped_studies_are_valid():
     for path in sorted((root / "experiments").glob("*study*.toml")):
         study, _ = load_study(path)
         assert study.seeds >= 1, path
+
+
+def test_the_certificate_is_a_study_dimension(tmp_path, checkpoint):
+    study, text = load_study(write_study(tmp_path, checkpoint, "barrier_certificates = [true, false]\n"))
+    result = run_study(study, text, tmp_path / "out", out=open(os.devnull, "w"))
+    assert result["cells"] == 2 * 2 * 2 * 2
+    rows = {(r["profile"], r["robots"], r["barrier_certificate"]): r for r in result["summary"]}
+    assert len(rows) == 2 * 2 * 2
+    assert all(r["barrier_interventions"] is not None for k, r in rows.items() if k[2])
+    assert all(r["barrier_interventions"] is None or math.isnan(r["barrier_interventions"])
+               for k, r in rows.items() if not k[2])
+    assert "| off |" in (tmp_path / "out" / "summary.md").read_text()
+
+
+def test_success_intervals_are_wilson_intervals_inside_zero_and_one():
+    from agents.sweep import t_interval, wilson_interval
+
+    p, low, high = wilson_interval(10, 10)
+    assert p == 1.0 and high == pytest.approx(1.0) and low == pytest.approx(0.7225, abs=1e-4)  # 10 / 10: [0.72, 1]
+    p, low, high = wilson_interval(1, 8)
+    assert 0.0 <= low < p < high <= 1.0 and low == pytest.approx(0.0224, abs=1e-4)
+    mean, low, high = t_interval([0.0, 1.0])  # two seeds: t(0.975, 1) = 12.706
+    assert mean == 0.5 and high - mean == pytest.approx(12.706 * math.sqrt(0.5) / math.sqrt(2), abs=1e-3)
+    mean, low, high = t_interval([2.0, 4.0, 6.0, 8.0] * 12)  # 47 degrees of freedom, a quantile no table held
+    assert mean == 5.0 and high - mean == pytest.approx(2.0117 * math.sqrt(240 / 47) / math.sqrt(48), rel=1e-4)
