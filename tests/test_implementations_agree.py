@@ -119,14 +119,15 @@ def test_a_malformed_message_is_dropped_and_recorded_like_a_lost_one(runtime, ro
     assert set(corrupted.rejected) == {0} and not lost.rejected
 
 
+@pytest.mark.parametrize("variant", [{"length_scale": 1.364}, {"potential": "goal_gated"}], ids=["length_scaled", "goal_gated"])
 @pytest.mark.parametrize("n_robots,isolated,seed", CASES[::3])
-def test_a_length_scaled_policy_agrees_across_implementations(tmp_path, n_robots, isolated, seed):
-    scaled = random_actor(length_scale=1.364, seed=seed)
-    save_checkpoint(tmp_path / "scaled", scaled)
-    runtime = PolicyRuntime.load(tmp_path / "scaled" / "weights.npz")
+def test_an_architecture_variant_agrees_across_implementations(tmp_path, variant, n_robots, isolated, seed):
+    actor = random_actor(seed=seed, **variant)
+    save_checkpoint(tmp_path / "variant", actor)
+    runtime = PolicyRuntime.load(tmp_path / "variant" / "weights.npz")
     states = random_states(n_robots, seed=10 * n_robots + seed + 300, n_extra=0)
     adjacency = random_graph(n_robots, seed=10 * n_robots + seed + 300, isolated=isolated)
-    batched = scaled(states, adjacency, deterministic=True)
+    batched = actor(states, adjacency, deterministic=True)
     rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
     np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
     np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
@@ -140,19 +141,6 @@ def test_a_length_scaled_policy_is_the_unscaled_one_on_magnified_states():
     expected = unscaled(magnified, adjacency, deterministic=True).policy.mean
     assert torch.allclose(scaled(states, adjacency, deterministic=True).policy.mean, expected, atol=1e-12)
     assert not torch.allclose(unscaled(states, adjacency, deterministic=True).policy.mean, expected, atol=1e-3)
-
-
-@pytest.mark.parametrize("n_robots,isolated,seed", CASES[::3])
-def test_a_goal_gated_policy_agrees_across_implementations(tmp_path, n_robots, isolated, seed):
-    gated = random_actor(potential="goal_gated", seed=seed)
-    save_checkpoint(tmp_path / "gated", gated)
-    runtime = PolicyRuntime.load(tmp_path / "gated" / "weights.npz")
-    states = random_states(n_robots, seed=10 * n_robots + seed + 400)
-    adjacency = random_graph(n_robots, seed=10 * n_robots + seed + 400, isolated=isolated)
-    batched = gated(states, adjacency, deterministic=True)
-    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]))
-    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
-    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
 
 
 def test_a_goal_gated_team_at_rest_on_its_goals_is_an_equilibrium_and_a_plain_one_is_not():
