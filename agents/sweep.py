@@ -322,10 +322,10 @@ PLOT_PANELS = (("success_rate", "success rate"), ("collisions", "too-close pair-
                ("travel_distance_mean_m", "travel distance (m)"), ("barrier_interventions", "certificate interventions"))
 
 
-def _series_label(row: dict, several_checkpoints: bool, with_robots: bool = False) -> str:
-    label = row["profile"] + ("" if row.get("barrier_certificate", True) else ", no certificate")
-    if with_robots:
-        label = f"{row['robots']} robots, " + label
+def _series_label(row: dict, several_checkpoints: bool, swept: bool = False) -> str:
+    """A line's name: the profile (or, along a swept parameter, the team size) and the certificate."""
+    label = f"{row['robots']} robots" if swept else row["profile"]
+    label += "" if row.get("barrier_certificate", True) else ", no certificate"
     return f"{label} ({Path(row['checkpoint']).name})" if several_checkpoints else label
 
 
@@ -370,6 +370,6 @@ def plot_vs_parameter(rows: list[dict], path: Path, sweep: ParameterSweep) -> No
     several = len({r["checkpoint"] for r in swept}) > 1
     series: dict[str, list[dict]] = {}
     for row in sorted(swept, key=lambda r: r["parameter_value"]):
-        series.setdefault(_series_label(row, several, with_robots=True), []).append(row)
+        series.setdefault(_series_label(row, several, swept=True), []).append(row)
     _plot_panels(series, "parameter_value", f"{sweep.model}.{sweep.name} ({sweep.profile})", path,
                  f"{sweep.profile} with {sweep.model}.{sweep.name} swept")
