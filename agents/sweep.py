@@ -337,6 +337,7 @@ def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: 
     from matplotlib import pyplot
 
     figure, axes = pyplot.subplots(2, 3, figsize=(14, 7))
+    colours = {name: f"C{i % 10}" for i, name in enumerate(series)}  # one colour per line in every panel
     for axis, (key, label) in zip(axes.ravel(), PLOT_PANELS):
         for name, rows in series.items():
             rows = [r for r in rows if r[key] is not None and not math.isnan(r[key])]
@@ -345,7 +346,8 @@ def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: 
             means = [r[key] for r in rows]
             errors = [[0 if math.isnan(r[f"{key}_low"]) else max(0.0, r[key] - r[f"{key}_low"]) for r in rows],
                       [0 if math.isnan(r[f"{key}_high"]) else max(0.0, r[f"{key}_high"] - r[key]) for r in rows]]
-            axis.errorbar([r[x_key] for r in rows], means, yerr=errors, marker="o", capsize=3, label=name)
+            axis.errorbar([r[x_key] for r in rows], means, yerr=errors, marker="o", capsize=3, label=name,
+                          color=colours[name])
         axis.set_xlabel(x_label)
         axis.set_ylabel(label)
     axes[0, 0].set_ylim(-0.02, 1.02)

@@ -120,20 +120,15 @@ class BarrierRecord:
     stops: int = 0
     """Ticks on which no safe command existed and the robot was stopped."""
 
-    def add(self, other: "BarrierRecord") -> "BarrierRecord":
-        return BarrierRecord(self.interventions + other.interventions, self.change_sum_m_s + other.change_sum_m_s,
-                             self.stops + other.stops)
-
     def as_metrics(self) -> dict:
         mean = self.change_sum_m_s / self.interventions if self.interventions else None
         return {"barrier_interventions": self.interventions, "barrier_mean_change_m_s": mean, "barrier_stops": self.stops}
 
     @classmethod
     def total(cls, records: Sequence["BarrierRecord"]) -> "BarrierRecord":
-        total = cls()
-        for record in records:
-            total = total.add(record)
-        return total
+        """The records of a team, summed."""
+        return cls(sum(r.interventions for r in records), sum(r.change_sum_m_s for r in records),
+                   sum(r.stops for r in records))
 
 
 Exchange = Callable[[int, Outgoing], Mapping[int, Payload]]
