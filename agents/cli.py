@@ -130,7 +130,7 @@ def _export(args: argparse.Namespace) -> int:
     from robotarium_bridge.export import export_package
 
     archive = export_package(args.checkpoint, args.robots, args.out, profile=args.impairment, seed=args.seed,
-                             r_comm_m=args.r_comm)
+                             r_comm_m=args.r_comm, certificate=args.certificate)
     print(json.dumps({"package": str(args.out), "zip": str(archive)}) if args.json else f"wrote {args.out} and {archive}")
     return 0
 
@@ -228,6 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--impairment", default="perfect", help="impairment profile each robot's view goes through")
     export.add_argument("--seed", type=int, default=0, help="initial conditions, goals and impairment decisions")
     export.add_argument("--r-comm", type=_positive_float, default=None, help="default: the checkpoint's deployment radius")
+    export.add_argument("--certificate", choices=("joint", "shares"), default="joint",
+                        help="one barrier-certificate QP for the team (cvxopt), or each robot's share (default: %(default)s)")
     export.add_argument("--out", type=Path, required=True)
     export.add_argument("--json", action="store_true")
     export.set_defaults(handler=_export)

@@ -46,7 +46,7 @@ from typing import Protocol
 
 import numpy as np
 
-from controllers.barrier_certificates import BarrierSettings, filter_robot_command, point_velocities
+from controllers.barrier_certificates import BarrierSettings, filter_commands, filter_robot_command, point_velocities
 from controllers.numpy_runtime import PHYSICAL_DIM, PolicyRuntime, Round2Message
 from controllers.three_rounds import RobotRounds
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
@@ -203,21 +203,37 @@ class RobotRuntime:
         if not self.barrier_certificate:
             return self.command
         safe = filter_robot_command(poses, self.robot, self.command)
+        self.record_certificate(poses, safe.commands[0], safe.ok)
+        return safe.commands[0]
+
+    def record_certificate(self, poses: np.ndarray, sent: np.ndarray, ok: bool) -> None:
+        """Count what a certificate (this robot's share, or a team's joint one) made of this tick's command."""
         own = poses[self.robot:self.robot + 1]
-        wanted, sent = (point_velocities(own, c[None], BarrierSettings.projection_m)[0] for c in (self.command, safe.commands[0]))
-        change = float(np.hypot(*(sent - wanted)))
+        wanted, safe = (point_velocities(own, c[None], BarrierSettings.projection_m)[0] for c in (self.command, sent))
+        change = float(np.hypot(*(safe - wanted)))
         if change > BARRIER_TOLERANCE_M_S:
             self.barrier.interventions += 1
             self.barrier.change_sum_m_s += change
-        self.barrier.stops += not safe.ok
-        return safe.commands[0]
+        self.barrier.stops += not ok
+
+
+CERTIFICATES = ("shares", "joint")
 
 
 class TeamRuntime:
-    """Every robot of a team in one process (fast mode, packages, the reference team), each through its own delivery."""
+    """Every robot of a team in one process (fast mode, packages, the reference team), each through its own delivery.
 
-    def __init__(self, policy: PolicyRuntime, deliveries: Sequence[Delivery], **robot_options):
-        self.robots = [RobotRuntime(policy, i, **robot_options) for i in range(len(deliveries))]
+    ``certificate``: None, "shares" (every robot filters its own command, as the agents do) or "joint" (one QP
+    for the whole team, controllers/barrier_certificates.filter_commands with ``solver``: what a Robotarium
+    package, which drives every robot from one script, can afford)."""
+
+    def __init__(self, policy: PolicyRuntime, deliveries: Sequence[Delivery], certificate: str | None = None,
+                 solver: str = "cvxopt", **robot_options):
+        if certificate not in (None, *CERTIFICATES):
+            raise ValueError(f"certificate: {certificate!r} is not None or one of {', '.join(CERTIFICATES)}")
+        self.certificate, self.solver = certificate, solver
+        self.robots = [RobotRuntime(policy, i, barrier_certificate=certificate == "shares", **robot_options)
+                       for i in range(len(deliveries))]
         self.deliveries = list(deliveries)
         self.period_ticks = self.robots[0].period_ticks
 
@@ -241,7 +257,13 @@ class TeamRuntime:
                 received = self._exchange(tick, 3, [r.round3(got) for r, got in zip(self.robots, received)], poses)
                 for robot, got in zip(self.robots, received):
                     robot.finish(got)
-        return np.array([robot.tick_command(poses) for robot in self.robots])
+        commands = np.array([robot.tick_command(poses) for robot in self.robots])
+        if self.certificate != "joint":
+            return commands
+        safe = filter_commands(poses, commands, solver=self.solver)
+        for robot, sent in zip(self.robots, safe.commands):
+            robot.record_certificate(poses, sent, safe.ok)
+        return safe.commands
 
     def _exchange(self, tick: int, round_index: int, outgoing: list[Outgoing], poses: np.ndarray) -> list[dict]:
         positions = poses[:, :2]

@@ -21,7 +21,8 @@ import numpy as np
 
 from bus.impairment.profile import load_profile
 from controllers.checkpoint import load_checkpoint
-from controllers.robot_runtime import CONTROL_PERIOD_S, GOAL_REACHED_M, deployment_r_comm_m, policy_period_ticks
+from controllers.robot_runtime import (CERTIFICATES, CONTROL_PERIOD_S, GOAL_REACHED_M, deployment_r_comm_m,
+                                      policy_period_ticks)
 from configuration import ConfigError
 from world.contract import separated_points
 
@@ -84,10 +85,14 @@ def shipped_modules(entry: Path = MAIN_TEMPLATE) -> list[Path]:
 
 
 def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "perfect", seed: int = 0,
-                   r_comm_m: float | None = None, iterations: int = ITERATIONS, log_links: bool = False) -> Path:
+                   r_comm_m: float | None = None, iterations: int = ITERATIONS, log_links: bool = False,
+                   certificate: str = "joint") -> Path:
     """Write the package folder ``out`` and ``out.zip``; returns the zip's path.
 
-    ``log_links``: the package also writes every link decision into its metrics.json (tests compare them)."""
+    ``log_links``: the package also writes every link decision into its metrics.json (tests compare them);
+    ``certificate``: "joint" (one QP for the team, cvxopt) or "shares" (each robot's own, as the agents)."""
+    if certificate not in CERTIFICATES:
+        raise ValueError(f"--certificate: {certificate!r} is not one of {', '.join(CERTIFICATES)}")
     loaded = load_checkpoint(checkpoint)
     if loaded.architecture.kind != "phmarl":
         raise ValueError(f"--checkpoint: the package runs the numpy runtime of pH-MARL, not {loaded.architecture.kind!r}")
@@ -110,7 +115,7 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     config = {"robots": robots, "iterations": iterations,
               "period_iterations": policy_period_ticks(loaded.architecture.dt_s * loaded.architecture.time_scale,
                                                        CONTROL_PERIOD_S),
-              "log_links": log_links,
+              "log_links": log_links, "certificate": certificate,
               "goal_reached_m": GOAL_REACHED_M, "goals": goals.tolist(),
               "initial_conditions": np.vstack([starts.T, headings]).tolist(), "profile": load_profile(profile).as_dict(),
               "seed": seed, "r_comm_m": r_comm_m, "checkpoint": str(checkpoint)}

@@ -66,3 +66,21 @@ def test_round2_goes_only_to_the_neighbours_a_robot_heard(tmp_path):
     state = robot.round1(poses, np.zeros(2))[BROADCAST]
     heard = {2: state + 0.1}
     assert set(robot.round2(heard)) == {2}
+
+
+@pytest.mark.parametrize("certificate", ["joint", "shares"])
+def test_a_team_behind_a_certificate_sends_filtered_commands_and_counts_its_interventions(tmp_path, certificate):
+    from controllers.barrier_certificates import filter_commands, filter_each_robot
+
+    runtime = runtime_of(tmp_path, dt_s=0.099, drag_per_step=0.2475, max_speed_m_s=0.15)
+    poses = np.array([[-0.09, 0.0, 0.0], [0.09, 0.0, np.pi]])  # nose to nose
+    goals = np.array([[1.0, 0.0], [-1.0, 0.0]])  # through each other
+    team = TeamRuntime(runtime, [Perfect(), Perfect()], certificate=certificate)
+    plain = TeamRuntime(runtime, [Perfect(), Perfect()])
+    for _ in range(4):  # let the policy pick up speed
+        commands, nominal = team.tick(0, poses, goals), plain.tick(0, poses, goals)
+    expected = (filter_commands(poses, nominal, solver="cvxopt").commands if certificate == "joint"
+                else np.concatenate([r.commands for r in filter_each_robot(poses, nominal)]))
+    np.testing.assert_allclose(commands, expected, atol=1e-6)
+    assert all(robot.barrier.interventions > 0 for robot in team.robots)
+    assert all(robot.barrier.interventions == 0 for robot in plain.robots)
