@@ -8,10 +8,10 @@ fast mode, Robotarium packages and the reference team run too. What is the agent
 
 1. each round it publishes the runtime's messages, then waits until every live peer (the tick's alive
    flags, less peers whose liveliness token vanishes meanwhile) has published that round or
-   ``round_deadline_s`` passes (bus/inbox.Inbox.collect_round);
-2. it hands what came to its bus/impairment/receiver.LinkReceiver (r_comm on the tick's poses, the
-   profile's loss, delay on the world's clock, disturbance; counted by fate), and the runtime uses
-   what that returns; messages that do not decode are counted and dropped by the inbox.
+   ``round_deadline_s`` passes, and hands what came to the link decisions (r_comm on the tick's poses,
+   the profile's loss, delay on the world's clock, disturbance; counted by fate): both are its
+   bus/inbox.BusLinkReceiver, a LinkReceiver as in fast mode and packages;
+2. the runtime uses what that returns; messages that do not decode are counted and dropped by the inbox.
 
 It publishes a command on every tick (the world's lockstep waits for it), a link report of its
 decisions, and holds a liveliness token. It ends on the world's final report.
@@ -30,8 +30,7 @@ import numpy as np
 
 from bus import codec
 from bus.impairment import ImpairmentLayer, link_report, load_profile
-from bus.impairment.receiver import LinkReceiver
-from bus.inbox import Inbox, Slot
+from bus.inbox import BusLinkReceiver, Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import client_config, declare_publisher, open_session
@@ -63,8 +62,6 @@ class Agent:
         self.robot = RobotRuntime(PolicyRuntime.load(Path(config.checkpoint) / "weights.npz"), config.robot,
                                   control_period_s=config.control_period_s, projection_m=config.projection_m,
                                   barrier_certificate=config.barrier_certificate)
-        layer = ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m)
-        self.links = LinkReceiver(layer, config.robot, deadline_ms=1000 * config.round_deadline_s)
         self.final_tick: int | None = None
         """The world's last tick, from its final report (which may overtake that tick's message)."""
         self.inbox = Inbox(session, [self.keys.world_tick, self.keys.world_report,
@@ -74,6 +71,8 @@ class Agent:
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
         self.links_publisher = declare_publisher(session, self.keys.links)
         self.liveness = LivenessWatch(session, self.keys, codec.MAX_ROBOTS)
+        self.links = BusLinkReceiver(ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m),
+                                     config.robot, self.inbox, self.liveness.failed_now, config.round_deadline_s)
 
     def _on_message(self, message: codec.Message) -> None:
         if isinstance(message, codec.Report) and message.content.get("final"):
@@ -87,9 +86,7 @@ class Agent:
         def exchange(round_index: int, outgoing: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
             entries = {(codec.EVERYONE if j == BROADCAST else j): payload for j, payload in outgoing.items()}
             self.publishers[round_index].put(codec.encode(codec.RoundMessage(self.rid, tick, round_index, me, entries)))
-            offered = self.inbox.collect_round(tick, round_index, peers, self.liveness.failed_now,
-                                               self.config.round_deadline_s)
-            return self.links.receive(tick, round_index, offered, world.poses[:, :2])
+            return self.links.receive_round(tick, round_index, peers, world.poses[:, :2])
 
         return exchange
 

@@ -6,8 +6,9 @@ reason, never raised. Valid messages are kept by their :class:`Slot` (kind, tick
 until taken, and ``wait_for`` blocks until a condition on them holds or a deadline passes.
 
 ``collect_round`` is an agent's side of a round: it waits until every live peer has published the
-round (or the deadline passes) and hands what came, peer by peer, to the robot's
-bus/impairment/receiver.LinkReceiver, the one receive path of agents and fast mode.
+round (or the deadline passes) and takes what came, peer by peer. :class:`BusLinkReceiver` is an
+agent's whole receive path in one object: that collection, then the decisions, the arrival buffer and
+the fate counts of bus/impairment/receiver.LinkReceiver, which fast mode and packages use alone.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import numpy as np
 import zenoh
 
 from bus import codec
+from bus.impairment.layer import ImpairmentLayer
+from bus.impairment.receiver import LinkReceiver
 
 LIVENESS_POLL_S = 0.05
 """How often a round's wait looks again at which peers are alive."""
@@ -173,3 +176,17 @@ class Inbox:
         for subscriber in self._subscribers:
             subscriber.undeclare()
         self._subscribers = []
+
+
+class BusLinkReceiver(LinkReceiver):
+    """A robot's receiving end of its links over the bus: wait for the live peers, then decide, keep and count."""
+
+    def __init__(self, layer: ImpairmentLayer, receiver: int, inbox: Inbox, failed_now: Callable[[], np.ndarray],
+                 round_deadline_s: float):
+        super().__init__(layer, receiver, deadline_ms=1000 * round_deadline_s)
+        self.inbox, self.failed_now, self.round_deadline_s = inbox, failed_now, round_deadline_s
+
+    def receive_round(self, tick: int, round_index: int, peers: Iterable[int], positions_m: np.ndarray) -> dict[int, np.ndarray]:
+        """What the robot uses of its peers' messages of a round (``LinkReceiver.receive`` of what came)."""
+        offered = self.inbox.collect_round(tick, round_index, peers, self.failed_now, self.round_deadline_s)
+        return self.receive(tick, round_index, offered, positions_m)

@@ -1,9 +1,10 @@
 """The per-robot three-round computation of paper Sec. IV-B: messages in, messages and action out.
 
-:class:`RobotRounds` is what one agent process runs each tick, round by round, with whatever the bus
-delivered; :func:`team_rounds` wires a whole team in one process (tests, fast sweeps), with an
-optional ``deliver`` hook that sees every directed message and may drop or replace it (the
-impairment layer plugs in there). Both use :mod:`controllers.numpy_runtime` and never import torch.
+:class:`RobotRounds` is one robot's side, round by round, with whatever reached it; the robot runtime
+(controllers/robot_runtime.py) drives it in agents, fast mode and packages. :func:`team_rounds` wires
+a whole team's rounds in one process, for the policy alone (the open-loop rollout, the equivalence
+tests and benchmarks), with an optional ``deliver`` hook that sees every directed message and may
+drop or replace it. Both use :mod:`controllers.numpy_runtime` and never import torch.
 
 Round 1: i sends x^i; receives x^j from N^i.
 Round 2: i sends {dH^i/dx^j, Z^R_ij, Z^J_ij} to each j; receives {dH^j/dx^i, Z^R_ji, Z^J_ji}.
