@@ -21,6 +21,7 @@ from typing import Any
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
+from controllers.robot_runtime import policy_period_ticks
 from world.scenarios import SCENARIOS
 
 ROBOT_MODEL_FIELDS = ("mass_kg", "drag_per_step", "dt_s", "max_speed_m_s", "action_scale")
@@ -67,5 +68,9 @@ def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_
     """``phmarl transfer``: ``source`` checkpoint -> a checkpoint for ``scenario`` in ``out``."""
     checkpoint = load_checkpoint(source)
     actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale)
+    try:
+        policy_period_ticks(actor.architecture.dt_s * time_scale)
+    except ValueError as error:
+        raise ValueError(f"--time-scale: {time_scale} x dt {actor.architecture.dt_s} s: {error}") from None
     origin = {"checkpoint": str(source), "config": checkpoint.config}
     return save_checkpoint(out, actor, config=transfer_record(scenario, length_scale, r_comm_m, origin, time_scale))

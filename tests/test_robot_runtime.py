@@ -84,3 +84,15 @@ def test_a_team_behind_a_certificate_sends_filtered_commands_and_counts_its_inte
     np.testing.assert_allclose(commands, expected, atol=1e-6)
     assert all(robot.barrier.interventions > 0 for robot in team.robots)
     assert all(robot.barrier.interventions == 0 for robot in plain.robots)
+
+
+def test_transfer_refuses_a_time_scale_that_is_not_a_whole_number_of_ticks(tmp_path):
+    from controllers.transfer import write_transferred_checkpoint
+
+    save_checkpoint(tmp_path / "source", random_actor(seed=1))
+    with pytest.raises(ValueError, match="--time-scale"):
+        write_transferred_checkpoint(tmp_path / "source", tmp_path / "bad", "robotarium_navigation_native", 1.0,
+                                     time_scale=2.5)
+    folder = write_transferred_checkpoint(tmp_path / "source", tmp_path / "good", "robotarium_navigation_native", 1.0,
+                                          r_comm_m=0.75, time_scale=2.64)
+    assert RobotRuntime(PolicyRuntime.load(folder / "weights.npz"), 0).period_ticks == 8
