@@ -266,8 +266,11 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
         groups.setdefault((cell["checkpoint"], cell["profile_label"], cell.get("barrier_certificate", True),
                            cell["parameter_value"], cell["robots"]), []).append(entry["metrics"])
     rows = []
-    for (checkpoint, profile, certified, value, robots), runs in sorted(
-            groups.items(), key=lambda kv: (kv[0][0], kv[0][1], not kv[0][2], -1 if kv[0][3] is None else kv[0][3], kv[0][4])):
+    def order(key: tuple) -> tuple:  # swept values in numeric order, then the study's own profiles
+        checkpoint, profile, certified, value, robots = key
+        return checkpoint, value is None, 0.0 if value is None else value, profile, not certified, robots
+
+    for (checkpoint, profile, certified, value, robots), runs in sorted(groups.items(), key=lambda kv: order(kv[0])):
         row = {"checkpoint": checkpoint, "profile": profile, "barrier_certificate": certified, "parameter_value": value,
                "robots": robots, "runs": len(runs)}
         for column in TEAM_COLUMNS:
