@@ -18,6 +18,7 @@ import numpy as np
 from bus import codec
 from bus.recording import Recording
 from controllers.robot_runtime import GOAL_REACHED_M
+from world.accounting import min_separation_m
 
 
 def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float) -> list[dict]:
@@ -35,15 +36,6 @@ def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float)
                      "time_to_goal_s": None if settled is None else settled * control_period_s,
                      "final_distance_m": float(distance[-1, i]), "success": bool(within[-1, i])})
     return rows
-
-
-def min_separation_m(poses: np.ndarray) -> float | None:
-    """The smallest distance between two robots' centres over (T + 1, n, 3) poses; None for one robot."""
-    n = poses.shape[1]
-    if n < 2:
-        return None
-    first, second = np.triu_indices(n, k=1)
-    return float(np.linalg.norm(poses[:, first, :2] - poses[:, second, :2], axis=-1).min())
 
 
 def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, accounting: dict,

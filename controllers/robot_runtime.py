@@ -111,7 +111,7 @@ BARRIER_TOLERANCE_M_S = 1e-6
 
 @dataclass
 class BarrierRecord:
-    """What a robot's share of the barrier certificate did over a run."""
+    """What a barrier certificate (the robot's share, or its team's joint QP) did to a robot's commands over a run."""
 
     interventions: int = 0
     """Ticks on which it changed the command (its point 0.03 m ahead moved > BARRIER_TOLERANCE_M_S differently)."""

@@ -25,6 +25,7 @@ from bus.impairment.profile import profile_from_mapping  # noqa: E402
 from bus.impairment.receiver import LinkReceiver, total_fates  # noqa: E402
 from controllers.numpy_runtime import PolicyRuntime  # noqa: E402
 from controllers.robot_runtime import CONTROL_PERIOD_S, GOAL_REACHED_M, BarrierRecord, TeamRuntime  # noqa: E402
+from world.accounting import min_separation_m  # noqa: E402
 
 with open(os.path.join(HERE, "policy_config.json")) as handle:
     CONFIG = json.load(handle)
@@ -47,8 +48,7 @@ for k in range(ITERATIONS):
         travelled += np.linalg.norm(poses[:, :2] - previous[:, :2], axis=1)
     previous = poses.copy()
     if N > 1:
-        gaps = np.linalg.norm(poses[:, None, :2] - poses[None, :, :2], axis=-1) + np.diag(np.full(N, np.inf))
-        min_separation = min(min_separation, gaps.min())
+        min_separation = min(min_separation, min_separation_m(poses[None]))
     within = np.linalg.norm(poses[:, :2] - goals, axis=1) < GOAL_REACHED_M
     settled_at = np.where(within, np.where(settled_at < 0, k, settled_at), -1)
     commands = team.tick(k, poses, goals)

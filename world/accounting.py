@@ -37,6 +37,15 @@ def too_close_pairs(poses: np.ndarray, alive: np.ndarray | None = None) -> list[
     return [tuple(map(int, pair)) for pair in np.argwhere(close)]
 
 
+def min_separation_m(poses: np.ndarray) -> float | None:
+    """The smallest distance between two robots' centres over (T, n, 3) poses; None for one robot."""
+    n = poses.shape[1]
+    if n < 2:
+        return None
+    first, second = np.triu_indices(n, k=1)
+    return float(np.linalg.norm(poses[:, first, :2] - poses[:, second, :2], axis=-1).min())
+
+
 def actuator_overruns(commands: np.ndarray) -> np.ndarray:
     """(n, 2) commands -> (n,) bool: a wheel asked for more than MAX_WHEEL_RAD_S."""
     return (np.abs(wheel_speeds(commands)) > MAX_WHEEL_RAD_S + 1e-9).any(axis=-1)
