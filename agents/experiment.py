@@ -21,6 +21,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bus.impairment.profile import load_profile
 from bus.keys import check_run_name
 from configuration import ConfigError, bounds, project_path
 from controllers.robot_runtime import deployment_r_comm_m
@@ -51,6 +52,7 @@ class ExperimentConfig:
             check_run_name(self.run)
         except ValueError as error:
             raise ConfigError(str(error)) from None
+        load_profile(self.profile)  # a malformed or missing profile is an error here, not in every agent
         if not (project_path(self.checkpoint) / "weights.npz").is_file():
             raise ConfigError(f"checkpoint: {self.checkpoint!r} is not a checkpoint folder (no weights.npz)")
         defaults = WorldConfig()

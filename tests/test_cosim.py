@@ -212,3 +212,12 @@ def test_agents_behind_their_barrier_certificate_never_come_too_close(tmp_path):
     assert filtered["barrier_interventions"] > 0 and filtered["barrier_mean_change_m_s"] > 0
     assert filtered["min_separation_m"] > results["false"]["min_separation_m"]
     assert results["false"]["barrier_interventions"] is None  # no certificate ran
+
+
+def test_a_malformed_profile_stops_the_run_before_any_process_starts(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("max_age_ticks = -3\n")
+    completed = subprocess.run([sys.executable, "-m", "agents.cli", "cosim", "--profile", str(bad), "--ticks", "10",
+                                "--backend", "kinematic"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 2 and "max_age_ticks" in completed.stderr
+    assert not (tmp_path / "runs").exists()
