@@ -21,7 +21,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bus.impairment.profile import load_profile
+from bus.impairment.profile_files import load_profile
 from bus.keys import check_run_name
 from configuration import ConfigError, bounds, project_path
 from controllers.robot_runtime import deployment_r_comm_m

@@ -18,7 +18,6 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -35,6 +34,7 @@ from bus.keys import RunKeys
 from bus.recording import read_recording
 from bus.session import free_tcp_endpoint, open_session, router_config
 from configuration import ConfigError, from_mapping, project_path, to_mapping
+from configuration.toml_files import parse_toml
 
 STOP_GRACE_S = 3.0
 
@@ -43,10 +43,7 @@ def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfi
     data, text = {}, None
     if path is not None:
         text = project_path(path).read_text()
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as error:
-            raise ConfigError(f"{path}: not valid TOML: {error}") from error
+        data = parse_toml(text, path)
     world = dict(data.get("world", {}))
     for key in ("backend", "mode", "ticks"):
         if overrides.get(key) is not None:

@@ -36,15 +36,15 @@ import math
 import os
 import sys
 import time
-import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 from typing import TextIO
 
-from bus.impairment.profile import load_profile
+from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
+from configuration.toml_files import parse_toml
 from world.contract import WorldConfig
 
 ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance_m", "success", "boundary_errors",
@@ -112,10 +112,7 @@ class Cell:
 
 def load_study(path: Path) -> tuple[StudyConfig, str]:
     text = project_path(path).read_text()
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{path}: not valid TOML: {error}") from error
+    data = parse_toml(text, path)
     return from_mapping(StudyConfig, data), text
 
 

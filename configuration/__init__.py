@@ -1,4 +1,5 @@
-"""Validated configuration: TOML tables into frozen dataclasses, with errors that name the key.
+"""Validated configuration: plain tables (read from TOML by :mod:`configuration.toml_files`) into frozen
+dataclasses, with errors that name the key.
 
 A config class is a frozen dataclass whose fields carry their constraints in ``field(metadata=...)``:
 ``bounds(lo, hi)`` for numbers (inclusive; ``None`` for open), ``choices(...)`` for strings. Nested
@@ -9,7 +10,6 @@ values raise :class:`ConfigError` with the dotted key, the value and what is all
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 import types
 import typing
 from collections.abc import Mapping
@@ -126,13 +126,3 @@ def to_mapping(instance: Any) -> dict[str, Any]:
         return value
 
     return plain(instance)
-
-
-def load_toml(cls: type[T], path: str | Path) -> T:
-    """Read a TOML file into ``cls``; a syntax error names the file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{path}: not valid TOML: {error}") from error
-    return from_mapping(cls, data)

@@ -15,14 +15,16 @@ the Robotarium's own check (centres shifted 0.025 m forward closer than 0.135 m)
 infeasible or fails is not silent: every robot is commanded to stop and ``FilterResult.ok`` is False
 with the solver's status. One robot works too (walls and speed only).
 
-Two solvers: casadi's ``conic`` interface (DAQP) in the testbed, and cvxopt, which the Robotarium's
-servers offer, inside packages; they agree to solver tolerance (tests).
+The QP solver is a parameter, ``solve(desired, A, b) -> (u or None, status)``: cvxopt (``solve_cvxopt``,
+the default), which the Robotarium's servers offer, inside packages; casadi's DAQP
+(controllers/barrier_casadi.py) in the testbed. They agree to solver tolerance (tests). This module
+imports nothing a Robotarium server lacks: packages ship it.
 """
 
 from __future__ import annotations
 
-import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,13 +99,21 @@ def _to_unicycle(poses: np.ndarray, velocities: np.ndarray, d: float) -> np.ndar
     return np.column_stack([c * velocities[:, 0] + s * velocities[:, 1], (-s * velocities[:, 0] + c * velocities[:, 1]) / d])
 
 
+QpSolver = Callable[[np.ndarray, np.ndarray, np.ndarray], "tuple[np.ndarray | None, str]"]
+
+CVXOPT_OPTIONS = {"show_progress": False, "abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9, "maxiters": 100}
+"""Passed with every call, never set globally: the Robotarium's ``rps`` sets cvxopt's global options on import
+(reltol and feastol 1e-2, maxiters 50), and a package must neither inherit nor change them."""
+
+
 def solve_cvxopt(desired: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray | None, str]:
+    """min ||u - desired||^2 s.t. A u <= b with cvxopt's interior-point QP, at CVXOPT_OPTIONS."""
     from cvxopt import matrix, solvers
 
-    solvers.options.update({"show_progress": False, "abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9})
     size = len(desired)
     try:
-        result = solvers.qp(matrix(2.0 * np.eye(size)), matrix(-2.0 * desired), matrix(A), matrix(b))
+        result = solvers.qp(matrix(2.0 * np.eye(size)), matrix(-2.0 * desired), matrix(A), matrix(b),
+                            options=dict(CVXOPT_OPTIONS))
     except (ValueError, ArithmeticError) as error:
         return None, f"cvxopt: {error}"
     if result["status"] != "optimal":
@@ -111,41 +121,15 @@ def solve_cvxopt(desired: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[np.
     return np.array(result["x"]).ravel(), "optimal"
 
 
-@functools.lru_cache(maxsize=32)
-def _casadi_solver(variables: int, rows: int):
-    """A DAQP conic solver for dense problems of this size (building one costs more than a solve)."""
-    import casadi
-
-    problem = {"h": casadi.Sparsity.dense(variables, variables), "a": casadi.Sparsity.dense(rows, variables)}
-    return casadi.conic("barrier", "daqp", problem, {"error_on_fail": False})
-
-
-def solve_casadi(desired: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray | None, str]:
-    import casadi
-
-    size = len(desired)
-    solver = _casadi_solver(size, len(A))
-    solution = solver(h=casadi.DM(2.0 * np.eye(size)), g=casadi.DM(-2.0 * desired), a=casadi.DM(A),
-                      lba=-casadi.inf, uba=casadi.DM(b))
-    status = solver.stats().get("return_status", "")
-    if not solver.stats().get("success", False):
-        return None, f"casadi/daqp: {status or 'failed'}"
-    x = np.array(solution["x"]).ravel()
-    if not np.isfinite(x).all() or (A @ x - b).max() > 1e-5:
-        return None, "casadi/daqp: infeasible"
-    return x, "optimal"
-
-
-SOLVERS = {"cvxopt": solve_cvxopt, "casadi": solve_casadi}
 
 
 def filter_commands(poses: np.ndarray, commands: np.ndarray, settings: BarrierSettings = BarrierSettings(),
-                    solver: str = "casadi") -> FilterResult:
+                    solve: QpSolver = solve_cvxopt) -> FilterResult:
     """The safe unicycle commands closest to ``commands`` (n, 2) for robots at ``poses`` (n, 3)."""
     poses, commands = np.asarray(poses, float), np.asarray(commands, float)
     A, b, _ = constraints(poses, settings)
     desired = point_velocities(poses, commands, settings.projection_m).ravel()
-    velocities, status = SOLVERS[solver](desired, A, b)
+    velocities, status = solve(desired, A, b)
     if velocities is None:
         return FilterResult(np.zeros_like(commands), ok=False, status=status)
     safe = _to_unicycle(poses, velocities.reshape(-1, 2), settings.projection_m)

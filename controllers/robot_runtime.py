@@ -46,7 +46,8 @@ from typing import Protocol
 
 import numpy as np
 
-from controllers.barrier_certificates import BarrierSettings, filter_commands, filter_robot_command, point_velocities
+from controllers.barrier_certificates import (BarrierSettings, QpSolver, filter_commands, filter_robot_command, point_velocities,
+                                             solve_cvxopt)
 from controllers.numpy_runtime import PHYSICAL_DIM, PolicyRuntime, Round2Message
 from controllers.three_rounds import RobotRounds
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
@@ -224,14 +225,14 @@ class TeamRuntime:
     """Every robot of a team in one process (fast mode, packages, the reference team), each through its own delivery.
 
     ``certificate``: None, "shares" (every robot filters its own command, as the agents do) or "joint" (one QP
-    for the whole team, controllers/barrier_certificates.filter_commands with ``solver``: what a Robotarium
+    for the whole team, controllers/barrier_certificates.filter_commands with ``solve``: what a Robotarium
     package, which drives every robot from one script, can afford)."""
 
     def __init__(self, policy: PolicyRuntime, deliveries: Sequence[Delivery], certificate: str | None = None,
-                 solver: str = "cvxopt", **robot_options):
+                 solve: QpSolver = solve_cvxopt, **robot_options):
         if certificate not in (None, *CERTIFICATES):
             raise ValueError(f"certificate: {certificate!r} is not None or one of {', '.join(CERTIFICATES)}")
-        self.certificate, self.solver = certificate, solver
+        self.certificate, self.solve = certificate, solve
         self.robots = [RobotRuntime(policy, i, barrier_certificate=certificate == "shares", **robot_options)
                        for i in range(len(deliveries))]
         self.deliveries = list(deliveries)
@@ -260,7 +261,7 @@ class TeamRuntime:
         commands = np.array([robot.tick_command(poses) for robot in self.robots])
         if self.certificate != "joint":
             return commands
-        safe = filter_commands(poses, commands, solver=self.solver)
+        safe = filter_commands(poses, commands, solve=self.solve)
         for robot, sent in zip(self.robots, safe.commands):
             robot.record_certificate(poses, sent, safe.ok)
         return safe.commands

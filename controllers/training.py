@@ -375,13 +375,9 @@ def plot_training_curve(rows: list[dict], path: Path, scenario: str, transfer_ro
 
 
 def train_from_file(config_path: Path, run_dir: Path | None = None, out: TextIO = sys.stderr) -> TrainingResult:
-    import tomllib
+    from configuration.toml_files import parse_toml
 
     text = Path(config_path).read_text()
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{config_path}: not valid TOML: {error}") from error
-    config = from_mapping(TrainConfig, data)
+    config = from_mapping(TrainConfig, parse_toml(text, config_path))
     run_dir = run_dir or Path("runs") / "train" / Path(config_path).stem
     return Trainer(config, run_dir, config_text=text, out=out).run()

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bus.impairment.profile import load_profile
+from bus.impairment.profile_files import load_profile
 from controllers.checkpoint import load_checkpoint
 from controllers.robot_runtime import (CERTIFICATES, CONTROL_PERIOD_S, GOAL_REACHED_M, deployment_r_comm_m,
                                       policy_period_ticks)

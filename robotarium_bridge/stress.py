@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers.barrier_casadi import SOLVERS
 from controllers.barrier_certificates import filter_commands, filter_each_robot
 from robotarium_bridge.standin.rps.robotarium import Robotarium
 from world.contract import separated_points
@@ -98,7 +99,7 @@ def hostile_run(seed: int, n_robots: int, ticks: int, solver: str = "cvxopt", fi
             infeasible += sum(not result.ok for result in results)
             commands = np.concatenate([result.commands for result in results])
         elif filtered:
-            result = filter_commands(poses, commands, solver=solver)
+            result = filter_commands(poses, commands, solve=SOLVERS[solver])
             seconds.append(time.perf_counter() - started)
             infeasible += not result.ok
             commands = result.commands

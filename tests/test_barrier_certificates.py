@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.barrier_certificates import BarrierSettings, filter_commands
+from controllers.barrier_casadi import solve_casadi
+from controllers.barrier_certificates import BarrierSettings, filter_commands, solve_cvxopt
 from world.accounting import outside_arena, too_close_pairs
 from world.gternal import wheel_speeds
 from world.kinematic import unicycle_arc
@@ -21,7 +22,7 @@ def random_team(seed: int, n: int = 8):
 @pytest.mark.parametrize("seed", range(5))
 def test_the_testbed_and_the_package_solvers_agree(seed):
     poses, commands = random_team(seed)
-    casadi, cvxopt = filter_commands(poses, commands, solver="casadi"), filter_commands(poses, commands, solver="cvxopt")
+    casadi, cvxopt = filter_commands(poses, commands, solve=solve_casadi), filter_commands(poses, commands, solve=solve_cvxopt)
     assert casadi.ok and cvxopt.ok
     np.testing.assert_allclose(casadi.commands, cvxopt.commands, atol=1e-5)
 
@@ -58,14 +59,14 @@ def test_a_robot_driven_at_a_wall_stays_in_the_arena():
 
 def test_an_infeasible_problem_stops_everyone_and_says_so():
     poses = np.array([[1.7, 0.0, 0.0], [0.0, 0.0, 0.0]])  # outside the wall, with almost no speed allowed
-    result = filter_commands(poses, np.array([[0.1, 0.0], [0.1, 0.0]]), BarrierSettings(max_speed_m_s=1e-4))
+    result = filter_commands(poses, np.array([[0.1, 0.0], [0.1, 0.0]]), BarrierSettings(max_speed_m_s=1e-4), solve=solve_casadi)
     assert not result.ok and result.status.startswith("casadi")
     assert np.abs(result.commands).max() == 0.0
 
 
 def test_the_package_solver_reports_infeasibility_too():
     poses = np.array([[1.7, 0.0, 0.0]])
-    result = filter_commands(poses, np.array([[0.1, 0.0]]), BarrierSettings(max_speed_m_s=1e-4), solver="cvxopt")
+    result = filter_commands(poses, np.array([[0.1, 0.0]]), BarrierSettings(max_speed_m_s=1e-4), solve=solve_cvxopt)
     assert not result.ok and result.status.startswith("cvxopt")
 
 

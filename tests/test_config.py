@@ -3,7 +3,8 @@
 import pytest
 
 from controllers.architecture import PolicyArchitecture
-from configuration import ConfigError, from_mapping, load_toml, to_mapping
+from configuration import ConfigError, from_mapping, to_mapping
+from configuration.toml_files import load_toml
 
 
 def test_defaults_follow_appendix_a():

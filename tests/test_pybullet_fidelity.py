@@ -44,8 +44,28 @@ def test_turning_at_1_rad_s_for_one_second_turns_1_rad(one_robot):
 def test_over_limit_command_is_scaled_keeping_the_arc():
     command = np.array([[0.3, 3.0]])
     scaled = scale_to_wheel_limit(command)
-    assert np.abs(wheel_speeds(scaled)).max() == pytest.approx(MAX_WHEEL_RAD_S)
+    assert MAX_WHEEL_RAD_S * (1 - 1e-5) <= np.abs(wheel_speeds(scaled)).max() <= MAX_WHEEL_RAD_S
     assert scaled[0, 1] / scaled[0, 0] == pytest.approx(10.0)
+
+
+def robotarium_wheel_speeds(dxu: np.ndarray) -> np.ndarray:
+    """The real V2 simulator's check, as its source writes it (REFERENCE.md 4b): 2 x N [v; w] -> 2 x N wheels."""
+    r, l = 0.016, 0.11
+    return np.vstack([(1 / (2 * r)) * (2 * dxu[0, :] - l * dxu[1, :]), (1 / (2 * r)) * (2 * dxu[0, :] + l * dxu[1, :])])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_saturated_commands_never_exceed_the_wheel_limit_in_the_robotariums_arithmetic(seed):
+    rng = np.random.default_rng(seed)
+    wanted = np.column_stack([rng.uniform(-2.0, 2.0, 20000), rng.uniform(-40.0, 40.0, 20000)])
+    wanted[:1000, 1] = 0.0  # straight: both wheels saturate at once
+    wanted[1000:2000, 0] = 0.0  # turning on the spot
+    scaled = scale_to_wheel_limit(wanted)
+    wheels = np.abs(robotarium_wheel_speeds(scaled.T))
+    assert (wheels > 12.5).sum() == 0  # strictly over, no tolerance: what it counts
+    saturated = np.abs(robotarium_wheel_speeds(wanted.T)).max(axis=0) > 12.5
+    assert saturated.sum() > 15000
+    assert wheels.max(axis=0)[saturated].min() > 12.5 * (1 - 1e-5)  # and every saturated command still uses the limit
 
 
 def test_scaled_over_limit_command_drives_the_same_arc_as_the_kinematic_robot(one_robot):

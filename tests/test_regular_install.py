@@ -40,7 +40,7 @@ def installed(tmp_path_factory) -> Path:
 def test_the_wheel_holds_every_module_and_data_file_a_run_needs(installed):
     python = installed / "bin" / "python"
     probe = ("import bus.impairment.receiver, world.scenarios, robotarium_bridge.standin.rps.robotarium as r, "
-             "controllers.robot_runtime as c, json; from bus.impairment.profile import builtin_profiles; "
+             "controllers.robot_runtime as c, json; from bus.impairment.profile_files import builtin_profiles; "
              "from configuration import project_path; "
              "print(json.dumps({'runtime': c.__file__, 'standin': r.__file__, 'profiles': builtin_profiles(), "
              "'checkpoint': str(project_path('checkpoints/robotarium_navigation'))}))")

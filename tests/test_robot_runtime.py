@@ -79,7 +79,7 @@ def test_a_team_behind_a_certificate_sends_filtered_commands_and_counts_its_inte
     plain = TeamRuntime(runtime, [Perfect(), Perfect()])
     for _ in range(4):  # let the policy pick up speed
         commands, nominal = team.tick(0, poses, goals), plain.tick(0, poses, goals)
-    expected = (filter_commands(poses, nominal, solver="cvxopt").commands if certificate == "joint"
+    expected = (filter_commands(poses, nominal).commands if certificate == "joint"
                 else np.concatenate([r.commands for r in filter_each_robot(poses, nominal)]))
     np.testing.assert_allclose(commands, expected, atol=1e-6)
     assert all(robot.barrier.interventions > 0 for robot in team.robots)

@@ -39,5 +39,5 @@ def test_turn_rate_is_capped():
 def test_commands_respect_the_wheel_limit_keeping_the_arc():
     velocity = np.array([[0.15, 0.1]])
     commands = planar_to_unicycle(velocity, np.array([[0.0, 0.0, 0.0]]))
-    assert np.abs(wheel_speeds(commands)).max() == pytest.approx(12.5)
+    assert 12.5 * (1 - 1e-5) <= np.abs(wheel_speeds(commands)).max() <= 12.5
     assert commands[0, 1] / commands[0, 0] == pytest.approx((0.1 / 0.05) / 0.15)

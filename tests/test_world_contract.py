@@ -119,7 +119,7 @@ def test_over_limit_commands_are_scaled_and_counted(router, backend):
     assert result.accounting["actuator_overruns"] == 10
     v, w = result.commands[-1, 0]
     assert w / v == pytest.approx(2.0 / 0.4)  # the arc is kept
-    assert max(abs(v - w * 0.055), abs(v + w * 0.055)) / 0.016 == pytest.approx(12.5)
+    assert 12.5 * (1 - 1e-5) <= max(abs(v - w * 0.055), abs(v + w * 0.055)) / 0.016 <= 12.5  # just under the limit
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -6,11 +6,11 @@ import argparse
 import json
 import signal
 import sys
-import tomllib
 from pathlib import Path
 
 from bus.session import client_config, open_session
 from configuration import ConfigError, from_mapping, to_mapping
+from configuration.toml_files import read_toml
 from world.contract import WorldConfig
 from world.server import WorldServer
 
@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gui", action="store_true")
     parser.add_argument("--result", type=Path, default=None, help="write the run's poses and report here (.npz)")
     args = parser.parse_args(argv)
-    data = tomllib.loads(args.config.read_text()) if args.config else {}
+    data = read_toml(args.config) if args.config else {}
     if args.config_json:
         data.update(json.loads(args.config_json))
     overrides = {"run": args.run, "n_robots": args.robots, "backend": args.backend, "mode": args.mode,

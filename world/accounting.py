@@ -47,8 +47,9 @@ def min_separation_m(poses: np.ndarray) -> float | None:
 
 
 def actuator_overruns(commands: np.ndarray) -> np.ndarray:
-    """(n, 2) commands -> (n,) bool: a wheel asked for more than MAX_WHEEL_RAD_S."""
-    return (np.abs(wheel_speeds(commands)) > MAX_WHEEL_RAD_S + 1e-9).any(axis=-1)
+    """(n, 2) commands -> (n,) bool: a wheel asked for more than MAX_WHEEL_RAD_S, strictly and with no tolerance,
+    as the Robotarium counts."""
+    return (np.abs(wheel_speeds(commands)) > MAX_WHEEL_RAD_S).any(axis=-1)
 
 
 @dataclass

@@ -26,11 +26,14 @@ GOAL_REACHED_M = 0.075
 
 
 def wheel_speeds(commands: np.ndarray) -> np.ndarray:
-    """(n, 2) unicycle commands [v (m/s), w (rad/s)] -> (n, 2) wheel speeds [left, right] (rad/s)."""
+    """(n, 2) unicycle commands [v (m/s), w (rad/s)] -> (n, 2) wheel speeds [left, right] (rad/s).
+
+    In the Robotarium's own arithmetic, (1 / (2 r)) (2 v -/+ l w), so that a limit checked here is the limit it
+    checks, to the last bit."""
     commands = np.asarray(commands, dtype=float)
     v, w = commands[..., 0], commands[..., 1]
-    half_axle = AXLE_LENGTH_M / 2
-    return np.stack([(v - w * half_axle) / WHEEL_RADIUS_M, (v + w * half_axle) / WHEEL_RADIUS_M], axis=-1)
+    r, l = WHEEL_RADIUS_M, AXLE_LENGTH_M
+    return np.stack([(1 / (2 * r)) * (2 * v - l * w), (1 / (2 * r)) * (2 * v + l * w)], axis=-1)
 
 
 def unicycle_from_wheels(wheels: np.ndarray) -> np.ndarray:
@@ -40,11 +43,18 @@ def unicycle_from_wheels(wheels: np.ndarray) -> np.ndarray:
     return np.stack([WHEEL_RADIUS_M * (left + right) / 2, WHEEL_RADIUS_M * (right - left) / AXLE_LENGTH_M], axis=-1)
 
 
+WHEEL_LIMIT_MARGIN = 1e-6
+"""Scaled commands aim this fraction below MAX_WHEEL_RAD_S: scaled to exactly 12.5 rad/s, a wheel can come out
+of the Robotarium's arithmetic at 12.500000000000002 and count as an actuator overrun (REFERENCE.md 4b)."""
+
+
 def scale_to_wheel_limit(commands: np.ndarray) -> np.ndarray:
-    """Scale each (v, w) as a whole so that no wheel exceeds MAX_WHEEL_RAD_S (the arc is kept)."""
+    """Scale each (v, w) as a whole so that no wheel exceeds MAX_WHEEL_RAD_S (the arc is kept), with a margin of
+    WHEEL_LIMIT_MARGIN."""
     commands = np.asarray(commands, dtype=float)
     peak = np.abs(wheel_speeds(commands)).max(axis=-1, keepdims=True)
-    return commands * np.minimum(1.0, MAX_WHEEL_RAD_S / np.maximum(peak, 1e-12))
+    limit = MAX_WHEEL_RAD_S * (1 - WHEEL_LIMIT_MARGIN)
+    return commands * np.where(peak > limit, limit / np.maximum(peak, 1e-12), 1.0)
 
 
 def clip_wheels(commands: np.ndarray) -> np.ndarray:

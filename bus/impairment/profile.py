@@ -1,4 +1,5 @@
-"""Impairment profiles: TOML files naming models and their parameters, applied in file order.
+"""Impairment profiles: models and their parameters, applied in order (read from TOML files by
+:mod:`bus.impairment.profile_files`; a Robotarium package carries its profile as JSON).
 
     name = "paper"
     description = "..."
@@ -7,13 +8,11 @@
     kind = "bernoulli_loss"      # a key of MODELS
     probability = 0.1
 
-Built-in profiles are ``bus/profiles/<name>.toml`` (perfect, paper, heavy, bursty, ...); anything
-else is read as a path. A malformed profile raises ConfigError naming the file and the key.
+A malformed profile raises ConfigError naming the source and the key.
 """
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +33,6 @@ MODELS: dict[str, type] = {
     "gaussian_disturbance": GaussianDisturbance,
     "latency": Latency,
 }
-PROFILE_DIR = Path(__file__).resolve().parents[1] / "profiles"
 MAX_AGE_LIMIT_TICKS = 10_000
 
 
@@ -61,10 +59,6 @@ class ImpairmentProfile:
                 "model": [{"kind": kind, **to_mapping(model)} for kind, model in self.models]}
 
 
-def builtin_profiles() -> list[str]:
-    return sorted(p.stem for p in PROFILE_DIR.glob("*.toml"))
-
-
 def profile_from_mapping(data: dict, source: str) -> ImpairmentProfile:
     unknown = sorted(set(data) - {"name", "description", "max_age_ticks", "model"})
     if unknown:
@@ -88,18 +82,3 @@ def profile_from_mapping(data: dict, source: str) -> ImpairmentProfile:
         raise ConfigError(f"{source}: name: expected a string, got {name!r}")
     return ImpairmentProfile(name=name, description=str(data.get("description", "")), models=tuple(models),
                              max_age_ticks=max_age)
-
-
-def load_profile(name_or_path: str | Path) -> ImpairmentProfile:
-    """A built-in profile by name, or a TOML file by path."""
-    path = PROFILE_DIR / f"{name_or_path}.toml"
-    if not path.is_file():
-        path = Path(name_or_path)
-    if not path.is_file():
-        raise ConfigError(f"profile: {name_or_path!r} is neither a built-in profile ({', '.join(builtin_profiles())}) "
-                          f"nor a file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{path}: not valid TOML: {error}") from error
-    return profile_from_mapping(data, str(path))
