@@ -138,7 +138,7 @@ def _export(args: argparse.Namespace) -> int:
 def _rehearse(args: argparse.Namespace) -> int:
     from robotarium_bridge.rehearse import rehearse_package
 
-    report = rehearse_package(args.package, backend=args.backend)
+    report = rehearse_package(args.package, backend=args.backend, environment=args.environment, seed=args.seed)
     if args.json:
         print(json.dumps({k: v for k, v in report.items() if k != "log"}))
     elif "error" in report:
@@ -147,7 +147,11 @@ def _rehearse(args: argparse.Namespace) -> int:
         print(report["log"])
         print(f"accepted: {report['accepted']}; too close {report['robots_too_close']}, outside boundaries "
               f"{report['robots_outside_boundaries']}, actuator limits {report['exceeded_actuator_limits']}; success rate "
-              f"{report['success_rate']:.2f}; {report['duration_s']:.0f} s")
+              f"{report['success_rate']:.2f}; {report['duration_s']:.0f} s of Robotarium time, "
+              f"{report['initialization_iterations']} iterations of them initializing; Python {report['python']} "
+              f"({report['environment']})")
+        for warning in report["warnings"]:
+            print(f"warning: {warning}")
     return 0 if report.get("accepted") else 1
 
 
@@ -236,7 +240,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     rehearse = commands.add_parser("rehearse", help="run a package headless against the local Robotarium stand-in")
     rehearse.add_argument("package", type=Path)
-    rehearse.add_argument("--backend", choices=("standin", "pybullet"), default="standin")
+    rehearse.add_argument("--backend", choices=("standin", "pybullet"), default="standin",
+                          help="standin: exact unicycle kinematics; pybullet: the PyBullet world (in the project's Python)")
+    rehearse.add_argument("--environment", choices=("server", "project"), default="server",
+                          help="server: Python 3.10 with the servers' libraries (built once, cached); project: this Python")
+    rehearse.add_argument("--seed", type=int, default=0, help="the stand-in's charger slots and waypoints")
     rehearse.add_argument("--json", action="store_true")
     rehearse.set_defaults(handler=_rehearse)
     return parser

@@ -1,13 +1,15 @@
-"""``phmarl export``: a policy checkpoint as a Robotarium submission (a folder and a zip of it).
+"""``phmarl export``: a policy checkpoint as a Robotarium submission, a flat folder of files and a zip of it.
 
-The package: ``main.py`` (written from robotarium_bridge/main_template.py against the current API:
-keyword-only constructor with a plain int, ``show_figure=True``, explicit initial conditions 0.45 m
-apart and 0.2 m inside the walls, a fixed number of iterations, ``get_poses()`` once per ``step()``,
-``debug()`` with the older ``call_at_scripts_end()`` as fallback), ``policy_config.json`` (team size,
-goals, initial conditions, impairment profile, seed), ``weights.npz``, the testbed's modules the
-script needs (``shipped_modules``: what main.py imports of the project, and what those import, read
-from the sources: the robot runtime controllers/robot_runtime.py and the receiving end of the
-impairment layer) and a README. It never ships ``rps``.
+The Robotarium's upload form takes files, not folders, and its servers run Python 3.10 with numpy,
+scipy, cvxopt and matplotlib (REFERENCE.md 4b). The package: ``main.py`` (written from
+robotarium_bridge/main_template.py against the current API: keyword-only constructor with a plain
+int, ``show_figure=True``, explicit initial conditions 0.45 m apart and 0.2 m inside the walls, a
+fixed number of iterations, ``get_poses()`` once per ``step()``, ``debug()`` with the older
+``call_at_scripts_end()`` as fallback), ``policy_config.json`` (team size, goals, initial conditions,
+impairment profile, seed), ``weights.npz``, the testbed's modules the script needs (``package_sources``:
+what main.py imports of the project and what those import, read from the sources, each module a file
+``package_module.py`` with its imports rewritten: the robot runtime controllers/robot_runtime.py and
+the receiving end of the impairment layer) and a README. It never ships ``rps``.
 """
 
 from __future__ import annotations
@@ -57,31 +59,83 @@ def _module_file(module: str) -> Path | None:
     if module.split(".")[0] not in PROJECT_PACKAGES:
         return None
     path = ROOT.joinpath(*module.split("."))
-    return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+    source = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+    return source if source.is_file() else None
 
 
-def shipped_modules(entry: Path = MAIN_TEMPLATE) -> list[Path]:
-    """Every project source file ``entry`` imports, directly or through another (with the ``__init__.py`` of each
-    package on the way), relative to the project root, sorted."""
-    found: set[Path] = set()
-    pending = [Path(entry)]
+def flat_module_name(module: str) -> str:
+    """The module's name in a flat package: ``controllers.robot_runtime`` -> ``controllers_robot_runtime``."""
+    return module.replace(".", "_")
+
+
+def _flat_import(node: ast.Import | ast.ImportFrom, where: str) -> tuple[str, list[str]] | None:
+    """The statement that imports the same names from the flat modules, and those modules; None when ``node``
+    imports nothing of the project."""
+    if isinstance(node, ast.Import):
+        project = [alias for alias in node.names if _module_file(alias.name)]
+        if not project:
+            return None
+        if len(project) != len(node.names) or any("." in a.name and a.asname is None for a in project):
+            raise ValueError(f"{where}: write project imports as `from package.module import name` or "
+                             f"`import package.module as name`, one statement of project modules only")
+        modules = [alias.name for alias in project]
+        return "; ".join(f"import {flat_module_name(a.name)} as {a.asname or a.name}" for a in project), modules
+    if node.level:
+        raise ValueError(f"{where}: relative imports cannot be flattened; import from the project's packages")
+    if not node.module or _module_file(node.module) is None:
+        return None
+    statements, names, modules = [], [], []
+    for alias in node.names:
+        submodule = f"{node.module}.{alias.name}"
+        if _module_file(submodule):
+            statements.append(f"import {flat_module_name(submodule)} as {alias.asname or alias.name}")
+            modules.append(submodule)
+        else:
+            names.append(alias.name if alias.asname is None else f"{alias.name} as {alias.asname}")
+    if names:
+        statements.insert(0, f"from {flat_module_name(node.module)} import {', '.join(names)}")
+        modules.append(node.module)
+    return "; ".join(statements), modules
+
+
+def flattened_source(source: str, where: str) -> tuple[str, list[str]]:
+    """``source`` with every import of a project module rewritten to its flat module (``flat_module_name``),
+    and the project modules it imports. Imports inside functions and ``try`` blocks are rewritten too."""
+    tree = ast.parse(source)
+    lines = source.splitlines(keepends=True)
+    offsets = [0]
+    for line in lines:
+        offsets.append(offsets[-1] + len(line))
+    edits, modules = [], []
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            flat = _flat_import(node, f"{where}:{node.lineno}")
+            if flat is not None:
+                start = offsets[node.lineno - 1] + node.col_offset
+                end = offsets[node.end_lineno - 1] + node.end_col_offset
+                edits.append((start, end, flat[0]))
+                modules += flat[1]
+    for start, end, text in sorted(edits, reverse=True):
+        source = source[:start] + text + source[end:]
+    return source, modules
+
+
+def package_sources(entry: Path = MAIN_TEMPLATE) -> dict[str, str]:
+    """The flat package's Python files: ``main.py`` (``entry``) and every project module it imports, directly or
+    through another, each as ``<flat_module_name>.py`` with its imports rewritten. No folders, no ``__init__.py``
+    of a package whose module nothing names."""
+    main, pending = flattened_source(Path(entry).read_text(), "main.py")
+    files = {"main.py": main}
     while pending:
-        tree = ast.parse(pending.pop().read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                names = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:  # the module, or a submodule
-                names = [node.module, *(f"{node.module}.{alias.name}" for alias in node.names)]
-            else:
-                continue
-            for module in names:
-                parts = module.split(".")
-                for depth in range(1, len(parts) + 1):
-                    source = _module_file(".".join(parts[:depth]))
-                    if source is not None and source.is_file() and source not in found:
-                        found.add(source)
-                        pending.append(source)
-    return sorted(path.relative_to(ROOT) for path in found)
+        module = pending.pop()
+        name = f"{flat_module_name(module)}.py"
+        if name in files:
+            continue
+        source = _module_file(module)
+        text, imported = flattened_source(source.read_text(), str(source.relative_to(ROOT)))
+        files[name] = text
+        pending += imported
+    return dict(sorted(files.items()))
 
 
 def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "perfect", seed: int = 0,
@@ -107,10 +161,8 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
-    for relative in shipped_modules():
-        (out / relative).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / relative, out / relative)
-    shutil.copy2(MAIN_TEMPLATE, out / "main.py")
+    for name, text in package_sources().items():
+        (out / name).write_text(text)
     shutil.copy2(loaded.weights_path, out / "weights.npz")
     config = {"robots": robots, "iterations": iterations,
               "period_iterations": policy_period_ticks(loaded.architecture.dt_s * loaded.architecture.time_scale,

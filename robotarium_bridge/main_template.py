@@ -20,7 +20,7 @@ sys.path.insert(0, HERE)
 
 import rps.robotarium as robotarium  # noqa: E402
 
-from bus.impairment import ImpairmentLayer  # noqa: E402
+from bus.impairment.layer import ImpairmentLayer  # noqa: E402
 from bus.impairment.profile import profile_from_mapping  # noqa: E402
 from bus.impairment.receiver import LinkReceiver, total_fates  # noqa: E402
 from controllers.numpy_runtime import PolicyRuntime  # noqa: E402

@@ -83,7 +83,8 @@ def hostile_run(seed: int, n_robots: int, ticks: int, solver: str = "cvxopt", fi
     positions = separated_points(rng, n_robots, PLACEMENT_HALF_EXTENT_M, START_SEPARATION_M)
     start = np.column_stack([positions, rng.uniform(-np.pi, np.pi, n_robots)])
     targets = hostile_targets(rng, n_robots)
-    robotarium = Robotarium(number_of_robots=n_robots, show_figure=False, initial_conditions=start.T)
+    robotarium = Robotarium(number_of_robots=n_robots, show_figure=False, initial_conditions=start.T, sim_in_real_time=False,
+                            skip_initialization=True)  # the filter under test, not the drive onto the testbed
     infeasible, min_gap, seconds = 0, np.inf, []
     for _ in range(ticks):
         poses = robotarium.get_poses().T

@@ -27,6 +27,18 @@ def test_the_testbed_and_the_package_solvers_agree(seed):
     np.testing.assert_allclose(casadi.commands, cvxopt.commands, atol=1e-5)
 
 
+def test_the_package_solver_is_unaffected_by_the_global_cvxopt_options_the_robotarium_sets(monkeypatch):
+    from cvxopt import solvers
+
+    for key, value in {"reltol": 1e-2, "feastol": 1e-2, "maxiters": 50, "abstol": 1e-2}.items():
+        monkeypatch.setitem(solvers.options, key, value)
+    for seed in range(5):
+        poses, commands = random_team(seed)
+        np.testing.assert_allclose(filter_commands(poses, commands).commands,
+                                   filter_commands(poses, commands, solve=solve_casadi).commands, atol=1e-5)
+    assert solvers.options["maxiters"] == 50  # and leaves them as it found them
+
+
 def test_commands_that_are_already_safe_pass_unchanged():
     poses = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, np.pi]])
     commands = np.array([[0.05, 0.1], [0.05, -0.1]])

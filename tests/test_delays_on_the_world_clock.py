@@ -131,7 +131,7 @@ def cosim_decisions(tmp_path: Path, checkpoint: Path, profile: Path) -> tuple[li
 def package_decisions(tmp_path: Path, checkpoint: Path, profile: Path) -> list[tuple]:
     export_package(checkpoint, ROBOTS, tmp_path / "package", profile=str(profile), seed=4, r_comm_m=ALL_IN_RANGE_M,
                    iterations=TICKS, log_links=True)
-    report = rehearse_package(tmp_path / "package", drive_to_start=False)
+    report = rehearse_package(tmp_path / "package")
     assert "metrics" in report, report
     return sorted(tuple(row) for row in report["metrics"]["link_decisions"])
 

@@ -1,0 +1,125 @@
+"""A Python like the Robotarium servers': 3.10 with their numpy, scipy, cvxopt and matplotlib, and nothing else.
+
+The venv is built once per interpreter and library list, in the cache folder
+(``$PHMARL_CACHE_DIR``, else ``$XDG_CACHE_HOME/phmarl-testbed``, else ``~/.cache/phmarl-testbed``), and
+reused. The interpreter: ``$PHMARL_ROBOTARIUM_PYTHON`` when set, else pyenv's 3.10 (``pyenv prefix 3.10``),
+else ``python3.10`` on the PATH. Without any, the venv is built from the current Python with the same
+libraries, and says so: a rehearsal there cannot catch syntax or standard library the servers lack.
+
+    python -m robotarium_bridge.server_env     # build it now (make setup does), print what it holds
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+SERVER_PYTHON = "3.10"
+SERVER_LIBRARIES = {"numpy": "2.2.6", "scipy": "1.15.3", "cvxopt": "1.3.2", "matplotlib": "3.10.8"}
+"""REFERENCE.md 4b: the versions on the Robotarium's servers (each the last release for Python 3.10)."""
+READY = "phmarl-server-env.json"
+
+
+@dataclass(frozen=True)
+class ServerEnvironment:
+    python: Path
+    """The venv's interpreter."""
+    python_version: str
+    server_like: bool
+    """True when the interpreter is the servers' Python version."""
+    note: str
+    """One line for the user: what this environment is, and what it cannot catch."""
+
+
+def cache_root() -> Path:
+    if os.environ.get("PHMARL_CACHE_DIR"):
+        return Path(os.environ["PHMARL_CACHE_DIR"])
+    base = Path(os.environ["XDG_CACHE_HOME"]) if os.environ.get("XDG_CACHE_HOME") else Path.home() / ".cache"
+    return base / "phmarl-testbed"
+
+
+def find_server_python() -> Path | None:
+    """An interpreter of the servers' Python version, or None (see the module docstring for where it looks)."""
+    candidates = []
+    if os.environ.get("PHMARL_ROBOTARIUM_PYTHON"):
+        candidates.append(Path(os.environ["PHMARL_ROBOTARIUM_PYTHON"]))
+    pyenv = shutil.which("pyenv")
+    if pyenv:
+        found = subprocess.run([pyenv, "prefix", SERVER_PYTHON], capture_output=True, text=True, timeout=30)
+        if found.returncode == 0 and found.stdout.strip():
+            candidates.append(Path(found.stdout.strip().splitlines()[0]) / "bin" / f"python{SERVER_PYTHON}")
+    on_path = shutil.which(f"python{SERVER_PYTHON}")
+    if on_path:
+        candidates.append(Path(on_path))
+    for candidate in candidates:
+        if candidate.is_file() and _version(candidate).startswith(f"{SERVER_PYTHON}."):
+            return candidate
+    return None
+
+
+def _version(python: Path) -> str:
+    try:
+        done = subprocess.run([str(python), "-c", "import platform; print(platform.python_version())"],
+                              capture_output=True, text=True, timeout=60)
+    except OSError:
+        return ""
+    return done.stdout.strip() if done.returncode == 0 else ""
+
+
+def server_environment(log=sys.stderr) -> ServerEnvironment:
+    """The cached server-like venv, built first when missing (about 20 s from the registries)."""
+    base = find_server_python()
+    server_like = base is not None
+    if base is None:
+        base = Path(sys.executable)
+    version = _version(base)
+    pins = [f"{name}=={release}" for name, release in SERVER_LIBRARIES.items()]
+    digest = hashlib.sha256(json.dumps([version, pins]).encode()).hexdigest()[:12]
+    folder = cache_root() / f"robotarium-server-py{version}-{digest}"
+    python = folder / "bin" / "python"
+    if server_like:
+        note = f"server-like venv: Python {version} with {', '.join(pins)} ({folder})"
+    else:
+        note = (f"no Python {SERVER_PYTHON} found (PHMARL_ROBOTARIUM_PYTHON, pyenv prefix {SERVER_PYTHON}, "
+                f"python{SERVER_PYTHON}): rehearsing with Python {version} and the servers' libraries; syntax or "
+                f"standard library newer than {SERVER_PYTHON} goes unnoticed")
+    if not (folder / READY).is_file():
+        print(f"building the Robotarium server environment ({note})", file=log, flush=True)
+        building = folder.with_name(f"{folder.name}.building-{os.getpid()}")
+        shutil.rmtree(building, ignore_errors=True)
+        building.parent.mkdir(parents=True, exist_ok=True)
+        steps = [[str(base), "-m", "venv", str(building)],
+                 [str(building / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
+                  *pins]]
+        for command in steps:
+            done = subprocess.run(command, capture_output=True, text=True)
+            if done.returncode != 0:
+                shutil.rmtree(building, ignore_errors=True)
+                raise RuntimeError(f"could not build the Robotarium server environment: {' '.join(command)}: "
+                                   f"{done.stderr.strip().splitlines()[-1] if done.stderr.strip() else done.returncode}")
+        (building / READY).write_text(json.dumps({"python": version, "libraries": SERVER_LIBRARIES}) + "\n")
+        try:
+            building.rename(folder)
+        except OSError:  # built meanwhile by another process: use that one
+            shutil.rmtree(building, ignore_errors=True)
+    return ServerEnvironment(python=python, python_version=version, server_like=server_like, note=note)
+
+
+def main() -> int:
+    try:
+        environment = server_environment()
+    except RuntimeError as error:
+        print(f"phmarl: {error}", file=sys.stderr)
+        return 1
+    print(environment.note)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
