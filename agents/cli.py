@@ -12,6 +12,7 @@ import os
 import sys
 from pathlib import Path
 
+from configuration.progress import configure_logging
 from configuration import project_path
 
 
@@ -138,7 +139,8 @@ def _export(args: argparse.Namespace) -> int:
 def _rehearse(args: argparse.Namespace) -> int:
     from robotarium_bridge.rehearse import rehearse_package
 
-    report = rehearse_package(args.package, backend=args.backend, environment=args.environment, seed=args.seed)
+    report = rehearse_package(args.package, backend=args.backend, environment=args.environment, seed=args.seed,
+                              show_progress=not args.json)
     if args.json:
         print(json.dumps({k: v for k, v in report.items() if k != "log"}))
     elif "error" in report:
@@ -155,107 +157,150 @@ def _rehearse(args: argparse.Namespace) -> int:
     return 0 if report.get("accepted") else 1
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Every option with its default; examples (the epilog) kept as written."""
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("phmarl-testbed")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed: pip install -e .)"
+
+
+def _command(commands, name: str, help_text: str, examples: list[str]) -> argparse.ArgumentParser:
+    epilog = "examples:\n" + "\n".join(f"  {line}" for line in examples)
+    return commands.add_parser(name, help=help_text, description=help_text, epilog=epilog, formatter_class=_HelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed")
-    commands = parser.add_subparsers(dest="command", required=True)
-    rollout = commands.add_parser("rollout", help="roll a team out in-process with the robots' three-round numpy runtime")
-    rollout.add_argument("--checkpoint", type=project_path, default=None, help="checkpoint folder (default: random weights)")
-    rollout.add_argument("--robots", type=_positive_int, default=4)
+    parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed", formatter_class=_HelpFormatter,
+                                     epilog="examples:\n  phmarl cosim\n  phmarl sweep experiments/paper_comm_study.toml\n"
+                                            "  phmarl <command> --help")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more diagnostics (-vv: debug)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only, no progress")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="command")
+    rollout = _command(commands, "rollout", "roll a team out in-process with the robots' three-round numpy runtime",
+                       ["phmarl rollout --checkpoint checkpoints/navigation --robots 4 --steps 100"])
+    rollout.add_argument("--checkpoint", type=project_path, default=None, help="checkpoint folder (None: random weights)")
+    rollout.add_argument("--robots", type=_positive_int, default=4, help="team size")
     rollout.add_argument("--steps", type=_positive_int, default=100, help="steps of the policy's dt (0.1 s for VMAS)")
     rollout.add_argument("--seed", type=int, default=0, help="seeds the team layout and, without a checkpoint, the weights")
     rollout.add_argument("--r-comm", type=_positive_float, default=0.45, help="communication radius in m (paper: 0.45)")
     rollout.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     rollout.set_defaults(handler=_rollout)
 
-    train = commands.add_parser("train", help="train a policy with SAC from a TOML config (resumes an interrupted run)")
-    train.add_argument("config", type=Path, help="training config, e.g. experiments/train/robotarium_navigation.toml")
-    train.add_argument("--run-dir", type=Path, default=None, help="run folder (default runs/train/<config name>)")
+    train = _command(commands, "train", "train a policy with SAC from a TOML config (resumes an interrupted run)",
+                     ["phmarl train experiments/train/navigation.toml              # VMAS navigation, minutes",
+                      "phmarl train experiments/train/navigation_for_robotarium.toml  # the shipped policy's recipe",
+                      "tensorboard --logdir runs/train                               # its curves"])
+    train.add_argument("config", type=Path, help="training config (experiments/train/*.toml)")
+    train.add_argument("--run-dir", type=Path, default=None, help="run folder (None: runs/train/<config name>)")
     train.set_defaults(handler=_train)
 
-    evaluation = commands.add_parser("eval", help="evaluate a checkpoint at several team sizes")
-    evaluation.add_argument("checkpoint", type=project_path)
+    evaluation = _command(commands, "eval", "evaluate a checkpoint at several team sizes",
+                          ["phmarl eval checkpoints/robotarium_navigation --robots 4,8,12,16"])
+    evaluation.add_argument("checkpoint", type=project_path, help="checkpoint folder")
     evaluation.add_argument("--robots", type=_robot_list, default=[4, 8, 12, 16], help="team sizes, e.g. 4,8,12,16")
-    evaluation.add_argument("--episodes", type=_positive_int, default=10)
+    evaluation.add_argument("--episodes", type=_positive_int, default=10, help="episodes per team size")
     evaluation.add_argument("--seed", type=int, default=20_251_212, help="seeds the episodes' starts and goals")
-    evaluation.add_argument("--scenario", default=None, help="default: the checkpoint's training scenario")
+    evaluation.add_argument("--scenario", default=None, help="scenario (None: the checkpoint's training scenario)")
     evaluation.add_argument("--out", type=Path, default=None, help="folder for eval.json and eval.png")
     evaluation.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     evaluation.set_defaults(handler=_eval)
 
-    transfer = commands.add_parser("transfer", help="write a checkpoint of a policy deployed on another scenario "
-                                                    "(its robot model, a length scale, a radius)")
-    transfer.add_argument("checkpoint", type=project_path)
+    transfer = _command(commands, "transfer", "write a checkpoint of a policy deployed on another scenario "
+                                              "(its robot model, a length scale, a radius)",
+                        ["phmarl transfer checkpoints/navigation --scenario robotarium_navigation --length-scale 1.6 "
+                         "--r-comm 0.28125 --out runs/transferred"])
+    transfer.add_argument("checkpoint", type=project_path, help="checkpoint folder of the trained policy")
     transfer.add_argument("--scenario", required=True, help="the deployment scenario, e.g. robotarium_navigation")
     transfer.add_argument("--length-scale", type=_positive_float, default=1.0,
                           help="lengths the policy sees are multiplied by this (training robot radius / deployed radius)")
     transfer.add_argument("--r-comm", type=_positive_float, default=None,
-                          help="deployment radius in metres (default: the scenario's)")
+                          help="deployment radius in metres (None: the scenario's)")
     transfer.add_argument("--time-scale", type=_positive_float, default=1.0,
-                          help="a policy step lasts this times dt deployed, and the velocity is sent divided by it "
-                               "(default: %(default)s)")
+                          help="a policy step lasts this times dt deployed, and the velocity is sent divided by it")
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
-    transfer.add_argument("--json", action="store_true")
+    transfer.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     transfer.set_defaults(handler=_transfer)
 
-    cosim = commands.add_parser("cosim", help="run world, agents and recorder as processes over Zenoh (the main job)")
+    cosim = _command(commands, "cosim", "run world, agents and recorder as processes over Zenoh (the main job)",
+                     ["phmarl cosim                                   # the shipped policy, 8 robots, paper profile",
+                      "phmarl cosim experiments/cosim_default.toml --robots 16 --profile silent --backend kinematic",
+                      "phmarl cosim --no-barrier-certificate --profile perfect"])
     cosim.add_argument("experiment", type=Path, nargs="?", default=None,
-                       help="experiment TOML (default: the shipped robotarium_navigation policy, 8 robots, paper profile)")
-    cosim.add_argument("--robots", type=_positive_int, default=None)
-    cosim.add_argument("--profile", default=None, help="impairment profile: perfect, paper, heavy or a TOML file")
-    cosim.add_argument("--backend", choices=("pybullet", "kinematic"), default=None)
-    cosim.add_argument("--mode", choices=("lockstep", "realtime"), default=None)
-    cosim.add_argument("--seed", type=int, default=None)
-    cosim.add_argument("--ticks", type=_positive_int, default=None)
-    cosim.add_argument("--checkpoint", default=None)
-    cosim.add_argument("--run", default=None, help="run name (the bus namespace)")
+                       help="experiment TOML (None: experiments/cosim_default.toml, the shipped robotarium_navigation "
+                            "policy, 8 robots, paper profile)")
+    cosim.add_argument("--robots", type=_positive_int, default=None, help="team size (None: the experiment's)")
+    cosim.add_argument("--profile", default=None,
+                       help="impairment profile: perfect, paper, heavy, silent, delay_only or a TOML file (None: the experiment's)")
+    cosim.add_argument("--backend", choices=("pybullet", "kinematic"), default=None, help="world physics (None: the experiment's)")
+    cosim.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
+                       help="lockstep: the world waits for every command; realtime: it does not (None: the experiment's)")
+    cosim.add_argument("--seed", type=int, default=None, help="starts, goals and impairment decisions (None: the experiment's)")
+    cosim.add_argument("--ticks", type=_positive_int, default=None, help="world ticks of 0.033 s (None: the experiment's)")
+    cosim.add_argument("--checkpoint", default=None, help="checkpoint folder (None: the experiment's)")
+    cosim.add_argument("--run", default=None, help="run name, the bus namespace (None: the experiment's)")
     cosim.add_argument("--no-barrier-certificate", action="store_true",
-                       help="send the policy's commands unfiltered (default: each agent runs its share of the certificate)")
+                       help="send the policy's commands unfiltered (else each agent runs its share of the certificate)")
     cosim.add_argument("--json", action="store_true", help="print the team metrics as one JSON object on stdout")
     cosim.set_defaults(handler=_cosim)
 
-    replay = commands.add_parser("replay", help="recompute a run's metrics and plot from its run.mcap alone")
-    replay.add_argument("recording", type=Path)
-    replay.add_argument("--run", default=None, help="run name (default: from experiment.json beside the recording)")
-    replay.add_argument("--json", action="store_true")
+    replay = _command(commands, "replay", "recompute a run's metrics and plot from its run.mcap alone",
+                      ["phmarl replay runs/cosim/<run>/run.mcap"])
+    replay.add_argument("recording", type=Path, help="the run's run.mcap")
+    replay.add_argument("--run", default=None, help="run name (None: from experiment.json beside the recording)")
+    replay.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")
     replay.set_defaults(handler=_replay)
 
-    sweep = commands.add_parser("sweep", help="run a study: team sizes x impairment profiles x seeds (x checkpoints)")
-    sweep.add_argument("study", type=Path, help="study TOML, e.g. experiments/paper_comm_study.toml")
-    sweep.add_argument("--out", type=Path, default=None, help="study folder (default runs/sweep/<name>); resumes there")
-    sweep.add_argument("--workers", type=_positive_int, default=None, help="cells at once in fast mode")
-    sweep.add_argument("--json", action="store_true")
+    sweep = _command(commands, "sweep", "run a study: team sizes x impairment profiles x seeds (x checkpoints)",
+                     ["phmarl sweep experiments/paper_comm_study.toml",
+                      "phmarl sweep experiments/loss_threshold_study.toml --workers 2"])
+    sweep.add_argument("study", type=Path, help="study TOML (experiments/*_study.toml)")
+    sweep.add_argument("--out", type=Path, default=None, help="study folder, resumed when it exists (None: runs/sweep/<name>)")
+    sweep.add_argument("--workers", type=_positive_int, default=None, help="cells at once in fast mode (None: the cores)")
+    sweep.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     sweep.set_defaults(handler=_sweep)
 
-    export = commands.add_parser("export", help="write a Robotarium submission package (folder and zip)")
-    export.add_argument("checkpoint", type=project_path)
-    export.add_argument("--robots", type=_positive_int, required=True)
+    export = _command(commands, "export", "write a Robotarium submission package (a flat folder of files, and a zip)",
+                      ["phmarl export checkpoints/robotarium_navigation --robots 8 --impairment paper --out runs/robotarium/pkg8"])
+    export.add_argument("checkpoint", type=project_path, help="checkpoint folder of a pH-MARL policy")
+    export.add_argument("--robots", type=_positive_int, required=True, help="team size, 1 to 20")
     export.add_argument("--impairment", default="perfect", help="impairment profile each robot's view goes through")
     export.add_argument("--seed", type=int, default=0, help="initial conditions, goals and impairment decisions")
-    export.add_argument("--r-comm", type=_positive_float, default=None, help="default: the checkpoint's deployment radius")
+    export.add_argument("--r-comm", type=_positive_float, default=None, help="radius in m (None: the checkpoint's deployment radius)")
     export.add_argument("--certificate", choices=("joint", "shares"), default="joint",
-                        help="one barrier-certificate QP for the team (cvxopt), or each robot's share (default: %(default)s)")
-    export.add_argument("--out", type=Path, required=True)
-    export.add_argument("--json", action="store_true")
+                        help="one barrier-certificate QP for the team (cvxopt), or each robot's share")
+    export.add_argument("--out", type=Path, required=True, help="the package folder (the zip goes beside it)")
+    export.add_argument("--json", action="store_true", help="print the paths as one JSON object on stdout")
     export.set_defaults(handler=_export)
 
-    rehearse = commands.add_parser("rehearse", help="run a package headless against the local Robotarium stand-in")
-    rehearse.add_argument("package", type=Path)
+    rehearse = _command(commands, "rehearse", "run a package as the Robotarium's servers would: Python 3.10, their "
+                                              "libraries, a stand-in of the real simulator",
+                        ["phmarl rehearse runs/robotarium/pkg8", "phmarl rehearse runs/robotarium/pkg8 --backend pybullet"])
+    rehearse.add_argument("package", type=Path, help="package folder written by phmarl export")
     rehearse.add_argument("--backend", choices=("standin", "pybullet"), default="standin",
                           help="standin: exact unicycle kinematics; pybullet: the PyBullet world (in the project's Python)")
     rehearse.add_argument("--environment", choices=("server", "project"), default="server",
                           help="server: Python 3.10 with the servers' libraries (built once, cached); project: this Python")
     rehearse.add_argument("--seed", type=int, default=0, help="the stand-in's charger slots and waypoints")
-    rehearse.add_argument("--json", action="store_true")
+    rehearse.add_argument("--json", action="store_true", help="print the verdict as one JSON object on stdout")
     rehearse.set_defaults(handler=_rehearse)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    configure_logging(args.verbose, args.quiet)
     try:
         return args.handler(args)
     except (ValueError, FileNotFoundError, RuntimeError) as error:
-        print(f"phmarl {args.command}: error: {error}", file=sys.stderr)
+        message = " ".join(str(error).split())  # one line
+        print(f"phmarl {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"phmarl {args.command}: interrupted", file=sys.stderr)

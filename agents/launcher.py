@@ -34,6 +34,7 @@ from bus.keys import RunKeys
 from bus.recording import read_recording
 from bus.session import free_tcp_endpoint, open_session, router_config
 from configuration import ConfigError, from_mapping, project_path, to_mapping
+from configuration.progress import Progress
 from configuration.toml_files import parse_toml
 
 STOP_GRACE_S = 3.0
@@ -110,7 +111,8 @@ class Launcher:
                 if config.record:
                     ready = self.run_dir / "logs" / "recorder.ready"
                     recorder = self._start("recorder", ["bus.recorder", "--run", config.run, "--connect", endpoint,
-                                                        "--out", str(mcap_path), "--ready-file", str(ready)])
+                                                        "--out", str(mcap_path), "--ready-file", str(ready),
+                                                        "--tick-s", repr(world_config.control_period_s)])
                     self._wait_for(lambda: ready.exists(), recorder, "the recorder")
                 agents = [self._start(f"agent_{i}", ["agents.agent", "--run", config.run, "--connect", endpoint,
                                                      "--robot", str(i), "--checkpoint", str(Path(config.checkpoint).resolve()),
@@ -145,19 +147,16 @@ class Launcher:
 
     def _supervise(self, world: Process, agents: list[Process], progress: dict, ticks: int) -> None:
         reported_dead: set[str] = set()
-        last_print = 0.0
-        while world.popen.poll() is None and not self.interrupted.is_set():
-            for agent in agents:
-                if agent.popen.poll() not in (None, 0) and agent.name not in reported_dead:  # 0: ended with the run
-                    reported_dead.add(agent.name)
-                    print(f"\n{agent.name} exited with code {agent.popen.returncode}; the world stops its robot, "
-                          f"the others go on (log: {agent.log})", file=self.out)
-            if time.monotonic() - last_print > 1.0:
-                tick = max(progress["tick"], 0)
-                end = "\r" if self.out.isatty() else "\n"
-                print(f"tick {tick}/{ticks} ({100 * tick / ticks:.0f}%)", end=end, file=self.out, flush=True)
-                last_print = time.monotonic()
-            time.sleep(0.05)
+        with Progress(ticks, f"cosim {self.config.run}", "tick", stream=self.out) as bar:
+            while world.popen.poll() is None and not self.interrupted.is_set():
+                for agent in agents:
+                    if agent.popen.poll() not in (None, 0) and agent.name not in reported_dead:  # 0: ended with the run
+                        reported_dead.add(agent.name)
+                        bar.write(f"{agent.name} exited with code {agent.popen.returncode}; the world stops its robot, "
+                                  f"the others go on (log: {agent.log})")
+                bar.update_to(min(max(progress["tick"], 0), ticks),
+                              f"{len(reported_dead)} robots failed" if reported_dead else "")
+                time.sleep(0.05)
         if self.interrupted.is_set():
             raise KeyboardInterrupt
         if world.popen.returncode != 0:

@@ -44,6 +44,7 @@ from typing import TextIO
 
 from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
+from configuration.progress import Progress
 from configuration.toml_files import parse_toml
 from world.contract import WorldConfig
 
@@ -189,30 +190,25 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
     todo = [c for c in cells if not (folder / "cells" / f"{c.key}.json").exists()]
     print(f"{study.name}: {len(cells)} cells, {len(cells) - len(todo)} already done, {len(todo)} to run "
           f"({study.mode} mode)", file=out, flush=True)
-    started = time.perf_counter()
     workers = 1 if study.mode == "full" else (workers or study.workers)
-    done = 0
+    bar = Progress(len(todo), study.name, "cell", stream=out)
 
     def record(cell: Cell, metrics: dict, seconds: float) -> None:
-        nonlocal done
-        done += 1
         payload = {"cell": cell.__dict__, "metrics": metrics, "seconds": seconds}
         partial = folder / "cells" / f"{cell.key}.json.partial"
         partial.write_text(json.dumps(payload) + "\n")
         partial.replace(folder / "cells" / f"{cell.key}.json")
-        elapsed = time.perf_counter() - started
-        eta = elapsed / done * (len(todo) - done)
-        print(f"[{done}/{len(todo)}] {cell.key}: success {metrics['success_rate']:.2f}, {seconds:.1f} s "
-              f"(elapsed {elapsed / 60:.1f} min, about {eta / 60:.1f} min left)", file=out, flush=True)
+        bar.update(1, f"{cell.key}: success {metrics['success_rate']:.2f}, {seconds:.1f} s")
 
     study_data = to_mapping(study)
-    if workers == 1:
-        for cell in todo:
-            record(*_cell_job(study_data, cell, str(folder)))
-    else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            for future in as_completed([pool.submit(_cell_job, study_data, cell, str(folder)) for cell in todo]):
-                record(*future.result())
+    with bar:
+        if workers == 1:
+            for cell in todo:
+                record(*_cell_job(study_data, cell, str(folder)))
+        else:
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                for future in as_completed([pool.submit(_cell_job, study_data, cell, str(folder)) for cell in todo]):
+                    record(*future.result())
     return summarise(study, folder)
 
 
@@ -350,9 +346,13 @@ def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: 
                           color=colours[name])
         axis.set_xlabel(x_label)
         axis.set_ylabel(label)
+        axis.set_title("bars: 95% Wilson interval (robots pooled)" if key == "success_rate" else "bars: 95% t interval over runs",
+                       fontsize=8)
     axes[0, 0].set_ylim(-0.02, 1.02)
     axes[0, 0].legend(fontsize=8)
-    figure.suptitle(f"{title}: mean and 95% interval over seeds (success: Wilson; others: t)")
+    runs = sorted({r["runs"] for rows in series.values() for r in rows})
+    n_text = f"n = {runs[0]} runs per point" if len(runs) == 1 else f"n = {runs[0]}..{runs[-1]} runs per point"
+    figure.suptitle(f"{title}: mean and 95% interval, {n_text}" if runs else title)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     pyplot.close(figure)

@@ -1,11 +1,15 @@
-"""Robotarium packages of the shipped policy, rehearsed (issue: the Robotarium bridge).
+"""Robotarium packages of the shipped policy, rehearsed as the servers would run them.
 
-Prints, with the machine it ran on, for n = 4, 8, 16, 20 robots with the `paper` impairment profile and
-10 random goal sets (seeds 0..9): how many packages the stand-in accepts, the total too-close pairs,
-boundary errors and actuator overruns, and the success rate (robots within 0.075 m of their goals at
-the end) as mean and range. Target: zero errors everywhere, success >= 0.95.
+Prints, with the machine and the Python it ran on, for n = 4, 8, 12, 16, 20 robots with the `paper`
+impairment profile and 10 random goal sets (seeds 0..9; the stand-in's charger slots and waypoints
+seeded alike): how many packages the stand-in accepts, the total too-close pairs, boundary errors and
+actuator overruns, the success rate (robots within 0.075 m of their goals at the end) as mean and
+range, and the initialization's iterations (the drive from the charger slots), mean and maximum.
+Every package runs in the server-like environment (robotarium_bridge/server_env.py: Python 3.10 with
+the servers' libraries) against the stand-in of the real V2 simulator. Target: every package
+accepted, zero errors everywhere, success >= 0.95 at every size.
 
-Usage: python benchmarks/robotarium_rehearsal.py [--seeds 10] [--robots 4 8 16 20] [--checkpoint DIR]
+Usage: python benchmarks/robotarium_rehearsal.py [--seeds 10] [--robots 4 8 12 16 20] [--checkpoint DIR] [--workers 2]
 """
 
 from __future__ import annotations
@@ -13,13 +17,17 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.progress import Progress  # noqa: E402
 from robotarium_bridge.export import export_package  # noqa: E402
 from robotarium_bridge.rehearse import rehearse_package  # noqa: E402
+from robotarium_bridge.server_env import server_environment  # noqa: E402
 
 
 def main() -> None:
@@ -27,22 +35,40 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_navigation"))
     parser.add_argument("--profile", default="paper")
-    parser.add_argument("--robots", type=int, nargs="*", default=[4, 8, 16, 20])
+    parser.add_argument("--robots", type=int, nargs="*", default=[4, 8, 12, 16, 20])
+    parser.add_argument("--workers", type=int, default=2, help="packages rehearsed at once (each its own process)")
     args = parser.parse_args()
     print(f"machine: {describe_machine()}")
+    print(f"environment: {server_environment().note}")
     print(f"{args.checkpoint}, profile {args.profile}, {args.seeds} goal sets per team size")
-    print(f"{'robots':>6} {'accepted':>9} {'too close':>10} {'outside':>8} {'actuator':>9} {'success mean':>13} {'min..max':>12}")
+    print(f"{'robots':>6} {'accepted':>9} {'too close':>10} {'outside':>8} {'actuator':>9} {'success mean':>13} "
+          f"{'min..max':>12} {'init mean':>10} {'init max':>9} {'python':>8}", flush=True)
+    started = time.monotonic()
+    bar = Progress(args.seeds * len(args.robots), "rehearsals", "package", interval_s=30.0)
+
+    def rehearse(job: tuple[int, Path]) -> dict:
+        report = rehearse_package(job[1], seed=job[0])
+        bar.update(1, f"{job[1].name}: {'accepted' if report.get('accepted') else 'REJECTED'}")
+        return report
+
     for n in args.robots:
-        reports = []
         with tempfile.TemporaryDirectory() as work:
-            for seed in range(args.seeds):
-                package = export_package(args.checkpoint, n, Path(work) / f"n{n}_s{seed}", profile=args.profile, seed=seed)
-                reports.append(rehearse_package(package.with_suffix("")))
+            packages = [export_package(args.checkpoint, n, Path(work) / f"n{n}_s{seed}", profile=args.profile,
+                                       seed=seed).with_suffix("") for seed in range(args.seeds)]
+            with ThreadPoolExecutor(args.workers) as pool:
+                reports = list(pool.map(rehearse, enumerate(packages)))
+        failed = [r["error"].strip().splitlines()[-1] for r in reports if "error" in r]
         success = [r.get("success_rate", 0.0) for r in reports]
+        initialization = [r.get("initialization_iterations", 0) for r in reports]
+        pythons = sorted({r.get("python", "?") for r in reports})
         print(f"{n:>6} {sum(bool(r.get('accepted')) for r in reports):>6}/{len(reports):<2} "
               f"{sum(r.get('robots_too_close', 0) for r in reports):>10} {sum(r.get('robots_outside_boundaries', 0) for r in reports):>8} "
               f"{sum(r.get('exceeded_actuator_limits', 0) for r in reports):>9} {sum(success) / len(success):>13.2f} "
-              f"{min(success):>5.2f}..{max(success):.2f}", flush=True)
+              f"{min(success):>5.2f}..{max(success):.2f} {sum(initialization) / len(initialization):>10.0f} "
+              f"{max(initialization):>9} {','.join(pythons):>8}   ({time.monotonic() - started:.0f} s)", flush=True)
+        for line in failed:
+            print(f"       failed: {line}", flush=True)
+    bar.close()
 
 
 if __name__ == "__main__":

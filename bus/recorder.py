@@ -3,12 +3,20 @@
     python -m bus.recorder --run RUN --connect tcp/127.0.0.1:7447 --out run.mcap [--seconds S]
 
 Channels: one per Zenoh key with the samples as they travelled (message encoding
-``phmarl-bus-v1``, the bytes of :mod:`bus.codec`), plus decoded channels Foxglove opens:
-``/scene/robots`` (robot poses and goals) and ``/scene/links`` (links coloured by their fate), both
-foxglove.SceneUpdate in JSON. Chunks are small (32 KiB) and the writer flushes at least once a
-second, so a recorder killed with SIGKILL leaves a file whose chunks up to the last second are
-readable (:func:`bus.recording.read_recording` recovers them). SIGINT/SIGTERM finish the file with
-its index. Undecodable samples are recorded raw and counted, never fatal.
+``phmarl-bus-v1``, the bytes of :mod:`bus.codec`: what ``phmarl replay`` reads back exactly); beside
+them every message decoded, as JSON with a JSON Schema (:mod:`bus.decoded`: ticks, per-robot poses,
+commands, the three rounds' messages, link decisions, reports), which any MCAP reader and Foxglove's
+Plot panel read; and the scene channels Foxglove's 3D panel opens, ``/scene/robots`` and
+``/scene/links``, ``foxglove.SceneUpdate`` in protobuf with Foxglove's own schema (:mod:`bus.foxglove`).
+
+Log times are simulated time: a message about tick k is logged at k x ``tick_s`` from the run's start,
+so Foxglove plays a run at its real speed; publish times are the wall clock at receipt. A sample that
+does not decode, or names a tick far from the newest one, is logged at the newest tick's time.
+
+Chunks are zstd-compressed and small (32 KiB), and the writer flushes at least once a second, so a
+recorder killed with SIGKILL leaves a file whose chunks up to the last second are readable
+(:func:`bus.recording.read_recording` recovers them). SIGINT/SIGTERM finish the file with its index.
+Undecodable samples are recorded raw and counted, never fatal.
 """
 
 from __future__ import annotations
@@ -24,50 +32,80 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 
 from bus import codec
-from bus.foxglove import SCENE_SCHEMA, SCENE_SCHEMA_NAME, links_scene, robots_scene
+from bus.decoded import SCHEMAS, decoded_messages
+from bus.foxglove import SCENE_ENCODING, SCENE_SCHEMA_NAME, file_descriptor_set, links_scene, robots_scene
 from bus.keys import RunKeys
 from bus.session import client_config, open_session
 
 RAW_ENCODING = "phmarl-bus-v1"
 CHUNK_BYTES = 32 * 1024
 FLUSH_EVERY_S = 1.0
+TICK_WINDOW = 10_000
+"""A message naming a tick further than this from the newest tick seen is logged at the newest tick's time."""
 
 
 class McapRecording:
     """Writes samples (key, bytes, receive time) into an MCAP file, with the decoded scene channels."""
 
-    def __init__(self, path: Path, run: str):
+    def __init__(self, path: Path, run: str, tick_s: float):
         self.file = open(path, "wb")
-        self.writer = Writer(self.file, chunk_size=CHUNK_BYTES, compression=CompressionType.NONE)
+        self.writer = Writer(self.file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
         self.writer.start(profile="", library="phmarl-testbed")
-        self.writer.add_metadata("run", {"run": run, "run_id": str(codec.run_id(run))})
-        self.expected_run = codec.run_id(run)
+        self.writer.add_metadata("run", {"run": run, "run_id": str(codec.run_id(run)), "tick_s": repr(tick_s)})
+        self.expected_run, self.tick_s = codec.run_id(run), tick_s
         self.channels: dict[str, int] = {}
-        schema = self.writer.register_schema(SCENE_SCHEMA_NAME, "jsonschema", json.dumps(SCENE_SCHEMA).encode())
-        self.robots_channel = self.writer.register_channel("/scene/robots", "json", schema)
-        self.links_channel = self.writer.register_channel("/scene/links", "json", schema)
+        scene = self.writer.register_schema(SCENE_SCHEMA_NAME, SCENE_ENCODING, file_descriptor_set())
+        self.robots_channel = self.writer.register_channel("/scene/robots", SCENE_ENCODING, scene)
+        self.links_channel = self.writer.register_channel("/scene/links", SCENE_ENCODING, scene)
+        self.schemas: dict[str, int] = {}
         self.last_positions = None
+        self.newest_tick = 0
         self.samples = self.undecodable = 0
         self.last_flush = time.monotonic()
 
-    def write(self, key: str, payload: bytes, time_ns: int) -> None:
-        channel = self.channels.get(key)
+    def _log_time_ns(self, tick: int | None) -> int:
+        """Simulated time of ``tick`` (None or far from the newest tick: the newest tick's)."""
+        if tick is not None and abs(tick - self.newest_tick) <= TICK_WINDOW:
+            self.newest_tick = max(self.newest_tick, tick)
+        else:
+            tick = self.newest_tick
+        return int(round(tick * self.tick_s * 1e9))
+
+    def _channel(self, topic: str, encoding: str, schema_name: str | None = None) -> int:
+        channel = self.channels.get(topic)
         if channel is None:
-            channel = self.channels[key] = self.writer.register_channel(key, RAW_ENCODING, 0)
-        self.writer.add_message(channel, log_time=time_ns, data=payload, publish_time=time_ns, sequence=self.samples)
-        self.samples += 1
+            schema = 0
+            if schema_name is not None:
+                if schema_name not in self.schemas:
+                    self.schemas[schema_name] = self.writer.register_schema(
+                        schema_name, "jsonschema", json.dumps(SCHEMAS[schema_name]).encode())
+                schema = self.schemas[schema_name]
+            channel = self.channels[topic] = self.writer.register_channel(topic, encoding, schema)
+        return channel
+
+    def write(self, key: str, payload: bytes, time_ns: int) -> None:
+        """One sample of ``key`` received at wall time ``time_ns``."""
         try:
             message = codec.decode(payload, expected_run=self.expected_run)
         except codec.CodecError:
             self.undecodable += 1
             message = None
+        log_time = self._log_time_ns(getattr(message, "tick", None))
+        self.writer.add_message(self._channel(key, RAW_ENCODING), log_time=log_time, data=payload, publish_time=time_ns,
+                                sequence=self.samples)
+        self.samples += 1
+        if message is None:
+            return
+        for topic, schema_name, content in decoded_messages(message, self.tick_s):
+            self.writer.add_message(self._channel(topic, "json", schema_name), log_time=log_time, publish_time=time_ns,
+                                    data=json.dumps(content).encode())
         if isinstance(message, codec.WorldTick):
             self.last_positions = message.poses[:, :2]
-            self.writer.add_message(self.robots_channel, log_time=time_ns, publish_time=time_ns,
-                                    data=robots_scene(time_ns, message.poses, message.goals, message.alive))
+            self.writer.add_message(self.robots_channel, log_time=log_time, publish_time=time_ns,
+                                    data=robots_scene(log_time, message.poses, message.goals, message.alive))
         elif isinstance(message, codec.LinkReport) and self.last_positions is not None:
-            self.writer.add_message(self.links_channel, log_time=time_ns, publish_time=time_ns,
-                                    data=links_scene(time_ns, self.last_positions, message.decisions, codec.FATES))
+            self.writer.add_message(self.links_channel, log_time=log_time, publish_time=time_ns,
+                                    data=links_scene(log_time, self.last_positions, message.decisions, codec.FATES))
         if time.monotonic() - self.last_flush >= FLUSH_EVERY_S:
             self.flush()
 
@@ -80,8 +118,9 @@ class McapRecording:
         self.file.close()
 
 
-def record(run: str, endpoint: str, out: Path, seconds: float | None = None, ready_file: Path | None = None) -> dict:
-    """Record until ``seconds`` pass or SIGINT/SIGTERM; returns counts."""
+def record(run: str, endpoint: str, out: Path, seconds: float | None = None, ready_file: Path | None = None,
+           tick_s: float = 0.033) -> dict:
+    """Record until ``seconds`` pass or SIGINT/SIGTERM; returns counts. ``tick_s``: the world's tick (s)."""
     keys = RunKeys(run)
     inbox: queue.Queue = queue.Queue()
     stop = {"now": False}
@@ -91,7 +130,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    recording = McapRecording(out, run)
+    recording = McapRecording(out, run, tick_s)
     started = time.monotonic()
     with open_session(client_config(endpoint)) as session:
         subscriber = session.declare_subscriber(
@@ -124,8 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--seconds", type=float, default=None)
     parser.add_argument("--ready-file", type=Path, default=None, help="written once the subscription is live")
+    parser.add_argument("--tick-s", type=float, default=0.033, help="the world's tick in s: log times are tick x this")
     args = parser.parse_args(argv)
-    counts = record(args.run, args.connect, args.out, args.seconds, args.ready_file)
+    counts = record(args.run, args.connect, args.out, args.seconds, args.ready_file, args.tick_s)
     print(json.dumps(counts))
     return 0
 

@@ -20,7 +20,8 @@ from bus.recorder import RAW_ENCODING
 class Recording:
     samples: list[tuple[int, str, bytes]] = field(default_factory=list)
     """(log time ns, key, bytes) of every recorded bus sample, in file order."""
-    scene_messages: int = 0
+    decoded_messages: int = 0
+    """Messages of the decoded and scene channels (everything not raw)."""
     truncated: bool = False
     """The file ended inside a record (its recorder was killed)."""
 
@@ -59,7 +60,7 @@ def read_recording(path: str | Path) -> Recording:
                 if channel.message_encoding == RAW_ENCODING:
                     recording.samples.append((message.log_time, channel.topic, message.data))
                 else:
-                    recording.scene_messages += 1
+                    recording.decoded_messages += 1
         except Exception:  # the mcap reader's own errors for a file cut inside a record  # noqa: BLE001
             recording.truncated = True
     return recording

@@ -10,7 +10,8 @@ where it stopped (``phmarl train`` on the same run folder).
 The run folder:
 
 - ``config.toml`` (the file given) and ``config.json`` (every value, defaults included);
-- ``train_log.csv`` (losses, alpha, entropy, steps/s, recent training R-bar) and ``eval_log.csv``;
+- ``train_log.csv`` (losses, alpha, entropy, steps/s, recent training R-bar) and ``eval_log.csv``, and
+  the same figures as TensorBoard event files in ``tensorboard/`` (``tensorboard --logdir runs/train``);
 - ``training_curve.png``: evaluation R-bar and success rate against steps and wall-clock minutes;
 - ``checkpoints/latest`` and ``checkpoints/best`` (policy checkpoints, best by success then R-bar);
 - with a ``[transfer]`` table: ``transfer_eval_log.csv`` and ``checkpoints/transfer_best``, the policy as
@@ -39,11 +40,14 @@ from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from configuration import ConfigError, from_mapping, to_mapping
+from configuration.progress import Progress, logger
 from controllers.evaluation import EvaluationResult, evaluate
 from controllers.replay_buffer import ReplayBuffer, Transitions
 from controllers.sac import SoftActorCritic, UpdateStats
 from controllers.training_config import TrainConfig
 from controllers.transfer import ROBOT_MODEL_FIELDS, scenario_dynamics, transfer_record, transferred_actor
+
+LOG = logger("train")
 
 TRAINING_STATE_FILE = "training_state.pt"
 EVAL_SEED_OFFSET = 1_000_003
@@ -96,6 +100,24 @@ class _CsvLog:
             return list(csv.DictReader(handle))
 
 
+class _TensorBoardLog:
+    """The CSV logs' figures as TensorBoard scalars (``train/<column>``, ``eval/<column>``, ``transfer/<column>``) by step."""
+
+    def __init__(self, folder: Path):
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(log_dir=str(folder))
+
+    def append(self, group: str, row: dict, step: int) -> None:
+        for key, value in row.items():
+            if key != "step" and isinstance(value, (int, float)) and not isinstance(value, bool):
+                self.writer.add_scalar(f"{group}/{key}", value, step)
+        self.writer.flush()
+
+    def close(self) -> None:
+        self.writer.close()
+
+
 def _learning_part(config: dict) -> dict:
     """What a resumed run must share with the saved one: everything but [run] (its seed excepted) and [transfer]."""
     return {**{k: v for k, v in config.items() if k not in ("run", "transfer")}, "seed": config.get("run", {}).get("seed")}
@@ -127,6 +149,7 @@ class Trainer:
         self.eval_log = _CsvLog(self.run_dir / "eval_log.csv", EVAL_LOG_COLUMNS)
         self.transfer_log = (_CsvLog(self.run_dir / "transfer_eval_log.csv", TRANSFER_EVAL_LOG_COLUMNS)
                              if config.transfer.scenario else None)
+        self.tensorboard = _TensorBoardLog(self.run_dir / "tensorboard")
         self.step, self.wall_s_before, self.best, self.transfer_best = 0, 0.0, None, None
         self.recent_rbar: deque[float] = deque(maxlen=100)
         self._resume()
@@ -181,8 +204,8 @@ class Trainer:
         self.transfer_best = state.get("transfer_best")
         self.recent_rbar.extend(state["recent_rbar"])
         torch.set_rng_state(state["rng"])
-        print(f"resuming {self.run_dir} at step {self.step} ({self.sac.updates} updates, "
-              f"{self.wall_s_before / 60:.1f} min so far)", file=self.out)
+        LOG.info("resuming %s at step %d (%d updates, %.1f min so far)", self.run_dir, self.step, self.sac.updates,
+                 self.wall_s_before / 60)
 
     def _save_state(self, wall_s: float) -> None:
         state = {"sac": self.sac.state_dict(), "buffer": self.buffer.state_dict(), "step": self.step, "wall_s": wall_s,
@@ -225,8 +248,8 @@ class Trainer:
             self._save_policy("transfer_best", evaluation, actor,
                               transfer_record(transfer.scenario, transfer.length_scale, transfer.r_comm_m, source))
         goal = "" if evaluation.success_rate is None else f", success {evaluation.success_rate:.3f}"
-        print(f"transfer eval on {transfer.scenario} (length scale {transfer.length_scale}): "
-              f"R-bar {evaluation.rbar_mean:.2f}{goal}, collisions {evaluation.collisions:.2f}", file=self.out)
+        self.bar.write(f"transfer eval on {transfer.scenario} (length scale {transfer.length_scale}): "
+                       f"R-bar {evaluation.rbar_mean:.2f}{goal}, collisions {evaluation.collisions:.2f}")
 
     def run(self) -> TrainingResult:
         started = time.perf_counter()
@@ -238,14 +261,17 @@ class Trainer:
             raise KeyboardInterrupt
 
         previous = signal.signal(signal.SIGTERM, stop_on_sigterm) if threading.current_thread() is threading.main_thread() else None
+        self.bar = Progress(self.config.sac.total_steps, f"train {self.config.scenario.name}", "step", stream=self.out,
+                            initial=self.step)
         try:
             return self._loop(started, wall_s)
         except KeyboardInterrupt:
             self._save_state(wall_s())
-            print(f"\ninterrupted at step {self.step}; the training state is saved: run the same command to resume",
-                  file=self.out)
+            self.bar.write(f"interrupted at step {self.step}; the training state is saved: run the same command to resume")
             raise
         finally:
+            self.bar.close()
+            self.tensorboard.close()
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
 
@@ -274,6 +300,7 @@ class Trainer:
             episode_return[ended] = 0.0
             batch = result.next_start
             self.step += 1
+            self.bar.update_to(self.step)
 
             if self.step > sac_config.random_steps and self.buffer.size >= sac_config.batch_size:
                 for _ in range(sac_config.updates_per_step):
@@ -291,6 +318,7 @@ class Trainer:
                     row.update(critic_loss=stats.critic_loss, actor_loss=stats.actor_loss, entropy=stats.entropy,
                                q_mean=stats.q_mean)
                 self.train_log.append(row)
+                self.tensorboard.append("train", row, self.step)
                 self._progress(row)
                 last_log, steps_at_log, updates_at_log = now, self.step, self.sac.updates
 
@@ -309,13 +337,14 @@ class Trainer:
                 self._save_state(wall_s())
                 stopped = f"max_minutes {run.max_minutes} reached"
                 break
-        print(f"\nstopped at step {self.step}: {stopped}", file=self.out)
+        self.bar.write(f"stopped at step {self.step}: {stopped}")
         return TrainingResult(run_dir=self.run_dir, steps=self.step, updates=self.sac.updates, wall_minutes=wall_s() / 60,
                               evaluations=evaluations, stopped_because=stopped)
 
     def _record_evaluation(self, evaluation: EvaluationResult, wall_s: float) -> dict:
         row = {"step": self.step, "updates": self.sac.updates, "wall_minutes": wall_s / 60, **evaluation.as_dict()}
         self.eval_log.append(row)
+        self.tensorboard.append("eval", row, self.step)
         self._save_policy("latest", evaluation)
         score = (evaluation.success_rate or 0.0, evaluation.rbar_mean)
         if self.best is None or score > tuple(self.best):
@@ -327,18 +356,14 @@ class Trainer:
                             self.transfer_log.rows() if self.transfer_log is not None else None)
         goal = ("" if evaluation.success_rate is None else f", success {evaluation.success_rate:.3f}, "
                 f"final distance {evaluation.final_distance_mean_m:.3f} m")
-        print(f"\neval at step {self.step} ({wall_s / 60:.1f} min): R-bar {evaluation.rbar_mean:.2f} +/- {evaluation.rbar_std:.2f}"
-              f"{goal}, collisions {evaluation.collisions:.2f}", file=self.out)
+        self.bar.write(f"eval at step {self.step} ({wall_s / 60:.1f} min): R-bar {evaluation.rbar_mean:.2f} +/- "
+                       f"{evaluation.rbar_std:.2f}{goal}, collisions {evaluation.collisions:.2f}")
         return row
 
     def _progress(self, row: dict) -> None:
-        total = self.config.sac.total_steps
         recent = row.get("train_rbar_recent")
-        line = (f"step {row['step']}/{total} ({100 * row['step'] / total:.1f}%) | {row['steps_per_s']:.1f} steps/s, "
-                f"{row['updates_per_s']:.1f} updates/s | R-bar (recent episodes) {'-' if recent is None else f'{recent:.2f}'} "
-                f"| alpha {row['alpha']:.3f} | {row['wall_minutes']:.1f} min")
-        end = "\r" if self.out.isatty() else "\n"
-        print(line, end=end, file=self.out, flush=True)
+        self.bar.update_to(self.step, f"{row['updates_per_s']:.1f} updates/s, R-bar (recent) "
+                                      f"{'-' if recent is None else f'{recent:.2f}'}, alpha {row['alpha']:.3f}")
 
 
 def plot_training_curve(rows: list[dict], path: Path, scenario: str, transfer_rows: list[dict] | None = None) -> None:

@@ -88,4 +88,4 @@ def test_recorder_stopped_with_sigterm_writes_an_indexed_file_with_every_sample(
     assert recording.ticks()["tick"].tolist() == [tick for tick, _ in sent]
     decisions = recording.link_decisions()
     assert len(decisions) == 2 * len(range(0, len(sent), 10))
-    assert recording.scene_messages >= len(sent)
+    assert recording.decoded_messages >= len(sent)

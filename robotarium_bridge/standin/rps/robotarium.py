@@ -30,7 +30,7 @@ global ``random`` and ``np.random`` it draws from, so that a rehearsal repeats. 
 off at the 900 s limit (the real one would go on for ever) and the package rejected. Sensors (encoders,
 IMU, distance) are not simulated; the figure is drawn headless every 30 steps. ``debug()`` also writes
 the verdict as JSON to ``$PHMARL_STANDIN_VERDICT`` when set, with the Python and library versions that
-ran it. ``PHMARL_STANDIN_BACKEND=pybullet`` moves the robots in the testbed's PyBullet world
+ran it; ``$PHMARL_STANDIN_PROGRESS`` gets the phase and its iterations as it goes. ``PHMARL_STANDIN_BACKEND=pybullet`` moves the robots in the testbed's PyBullet world
 (``$PHMARL_TESTBED_ROOT``) instead of by exact unicycle kinematics.
 """
 
@@ -57,6 +57,8 @@ DEADLOCK_STEPS = 150
 DEADLOCK_DISTANCE_M = 0.1
 WAYPOINT_REACH_M = 0.25
 LIBRARIES = ("numpy", "scipy", "cvxopt", "matplotlib")
+PROGRESS_EVERY = 50
+"""With ``PHMARL_STANDIN_PROGRESS`` set, every this many steps the phase and its iterations go to that file."""
 
 
 def _testbed_pybullet_world():
@@ -254,6 +256,11 @@ class Robotarium:
             self._poses[2] = np.arctan2(np.sin(heading), np.cos(heading))
         if self.show_figure and self._iteration % 30 == 0:
             self._draw()
+        if self._iteration % PROGRESS_EVERY == 0 and os.environ.get("PHMARL_STANDIN_PROGRESS"):
+            started = getattr(self, "initialization_iterations", None)
+            with open(os.environ["PHMARL_STANDIN_PROGRESS"], "w") as handle:
+                handle.write("initializing {}\n".format(self._iteration) if started is None else
+                             "experiment {}\n".format(self._iteration - started))
         if self._sim_in_real_time:
             time.sleep(max(0.0, self.TIME_STEP - (time.time() - self._previous_step_time)))
             self._previous_step_time = time.time()

@@ -1,0 +1,88 @@
+"""The stand-in against the real Robotarium V2 simulator, on the same packages (a check, by hand: never in CI).
+
+Needs the real simulator's ``rps`` folder, from its public repository
+(github.com/robotarium/robotarium_python_simulator, V2.0.0), given as ``--real-rps DIR`` (the folder that
+holds ``rps/``). Exports packages of the shipped policy (paper profile), runs each unmodified ``main.py``
+in the server-like venv once with the real ``rps`` (its figure off, its global random generators seeded)
+and once with the stand-in, and prints per package: initialization iterations, too-close pairs, boundary
+errors, actuator overruns and the success rate, for both.
+
+Usage: python benchmarks/standin_vs_real.py --real-rps DIR [--robots 4 8] [--seeds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.machine import describe_machine  # noqa: E402
+from robotarium_bridge.export import export_package  # noqa: E402
+from robotarium_bridge.rehearse import rehearse_package  # noqa: E402
+from robotarium_bridge.server_env import server_environment  # noqa: E402
+
+REAL_RUNNER = """
+import json, random, runpy, sys
+import numpy as np
+seed, out = int(sys.argv[1]), sys.argv[2]
+random.seed(seed); np.random.seed(seed)
+import rps.robotarium as real
+made = {}
+constructor, closing = real.Robotarium.__init__, real.Robotarium.debug
+def init(self, **keywords):
+    keywords["show_figure"] = False
+    constructor(self, **keywords)
+    made["initialization_iterations"] = self._iteration
+def debug(self):
+    made.update(errors=dict(self._errors), total_iterations=self._iteration)
+    closing(self)
+real.Robotarium.__init__, real.Robotarium.debug = init, debug
+runpy.run_path("main.py", run_name="__main__")
+json.dump(made, open(out, "w"))
+"""
+
+
+def run_real(package: Path, real_rps: Path, python: Path, seed: int) -> dict:
+    with tempfile.TemporaryDirectory() as work:
+        runner, out = Path(work) / "runner.py", Path(work) / "real.json"
+        runner.write_text(REAL_RUNNER)
+        subprocess.run([str(python), str(runner), str(seed), str(out)], cwd=package, check=True, capture_output=True,
+                       env={**os.environ, "PYTHONPATH": str(real_rps), "MPLBACKEND": "Agg"}, timeout=3600)
+        report = json.loads(out.read_text())
+    report["success_rate"] = json.loads((package / "metrics.json").read_text())["success_rate"]
+    return report
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--real-rps", type=Path, required=True, help="the folder holding the real simulator's rps/")
+    parser.add_argument("--robots", type=int, nargs="*", default=[4, 8])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_navigation"))
+    args = parser.parse_args()
+    environment = server_environment()
+    print(f"machine: {describe_machine()}\nenvironment: {environment.note}")
+    print(f"{'robots':>6} {'seed':>4} | {'init':>5} {'close':>5} {'out':>4} {'act':>4} {'success':>7} (real) | "
+          f"{'init':>5} {'close':>5} {'out':>4} {'act':>4} {'success':>7} (stand-in)")
+    for n in args.robots:
+        for seed in range(args.seeds):
+            with tempfile.TemporaryDirectory() as work:
+                package = export_package(args.checkpoint, n, Path(work) / "package", profile="paper", seed=seed).with_suffix("")
+                real = run_real(package, args.real_rps, environment.python, seed)
+                standin = rehearse_package(package, seed=seed)
+            errors = real["errors"]
+            print(f"{n:>6} {seed:>4} | {real['initialization_iterations']:>5} {errors.get('robots_too_close', 0):>5} "
+                  f"{errors.get('robots_outside_boundaries', 0):>4} {errors.get('exceeded_actuator_limits', 0):>4} "
+                  f"{real['success_rate']:>7.2f}        | {standin['initialization_iterations']:>5} "
+                  f"{standin['robots_too_close']:>5} {standin['robots_outside_boundaries']:>4} "
+                  f"{standin['exceeded_actuator_limits']:>4} {standin['success_rate']:>7.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
