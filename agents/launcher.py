@@ -147,7 +147,7 @@ class Launcher:
 
     def _supervise(self, world: Process, agents: list[Process], progress: dict, ticks: int) -> None:
         reported_dead: set[str] = set()
-        with Progress(ticks, f"cosim {self.config.run}", "tick", stream=self.out) as bar:
+        with Progress(ticks, "cosim", "tick", stream=self.out) as bar:
             while world.popen.poll() is None and not self.interrupted.is_set():
                 for agent in agents:
                     if agent.popen.poll() not in (None, 0) and agent.name not in reported_dead:  # 0: ended with the run

@@ -1,7 +1,7 @@
 """The trajectory plot of a co-simulation, in the style of the paper's Robotarium figures.
 
 Each robot has its colour, with its id written at its start: its path, its start (circle), its goal
-(cross) and its final heading (arrow). The links of the last reported tick are drawn coloured by fate.
+(cross) and its final heading (arrow). The links of the last reported tick are drawn dashed, coloured by fate.
 The legend, outside the arena on the right, explains the marks, names only the link fates drawn and,
 for up to 20 robots, the colour of each robot.
 """
@@ -38,7 +38,8 @@ def plot_trajectories(poses: np.ndarray, goals: np.ndarray, path: Path, title: s
         if fate not in LINK_COLOURS or max(sender, receiver) >= robots:
             continue
         a, b = poses[-1, sender, :2], poses[-1, receiver, :2]
-        axis.plot([a[0], b[0]], [a[1], b[1]], color=LINK_COLOURS[fate][:3], linewidth=0.8, alpha=0.7, zorder=1)
+        axis.plot([a[0], b[0]], [a[1], b[1]], color=LINK_COLOURS[fate][:3], linewidth=1.0, linestyle="--", alpha=0.8,
+                  zorder=1)
         if fate not in drawn_fates:
             drawn_fates.append(fate)
     for i in range(robots):
@@ -53,7 +54,7 @@ def plot_trajectories(poses: np.ndarray, goals: np.ndarray, path: Path, title: s
              Line2D([], [], marker="x", color=grey, markeredgewidth=2, linestyle="none", label="goal"),
              Line2D([], [], marker=">", color=grey, linestyle="none", label="final pose and heading"),
              Line2D([], [], color=grey, linewidth=1.4, label="path")]
-    marks += [Line2D([], [], color=LINK_COLOURS[fate][:3], linewidth=1.2, label=f"link, last tick: {fate}")
+    marks += [Line2D([], [], color=LINK_COLOURS[fate][:3], linewidth=1.2, linestyle="--", label=f"link, last tick: {fate}")
               for fate in drawn_fates]
     legend = axis.legend(handles=marks, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, title="marks",
                          title_fontsize=8, frameon=False)

@@ -47,9 +47,9 @@ TICK_WINDOW = 10_000
 class McapRecording:
     """Writes samples (key, bytes, receive time) into an MCAP file, with the decoded scene channels."""
 
-    def __init__(self, path: Path, run: str, tick_s: float):
+    def __init__(self, path: Path, run: str, tick_s: float, compression: CompressionType = CompressionType.ZSTD):
         self.file = open(path, "wb")
-        self.writer = Writer(self.file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
+        self.writer = Writer(self.file, chunk_size=CHUNK_BYTES, compression=compression)
         self.writer.start(profile="", library="phmarl-testbed")
         self.writer.add_metadata("run", {"run": run, "run_id": str(codec.run_id(run)), "tick_s": repr(tick_s)})
         self.expected_run, self.tick_s = codec.run_id(run), tick_s

@@ -49,6 +49,7 @@ class Progress:
                  initial: int = 0):
         self.total, self.description, self.unit, self.stream = total, description, unit, stream
         self.interval_s, self.n, self.note = interval_s, initial, ""
+        self.printed: tuple[int, str] | None = None
         self.started = self.last_line = time.monotonic()
         self.initial = initial
         self.silent = _quiet["on"]
@@ -78,7 +79,7 @@ class Progress:
         note = f" | {self.note}" if self.note else ""
         print(f"{self.description}: {self.n}/{self.total} {self.unit} ({100 * self.n / max(self.total, 1):.0f}%, "
               f"{rate:.1f} {self.unit}/s, {_clock(elapsed)} elapsed, {eta} left){note}", file=self.stream, flush=True)
-        self.last_line = time.monotonic()
+        self.last_line, self.printed = time.monotonic(), (self.n, self.note)
 
     def write(self, line: str) -> None:
         """A line of its own, above the bar (a result, a warning)."""
@@ -90,7 +91,7 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-        elif not self.silent:
+        elif not self.silent and self.printed != (self.n, self.note):
             self._line()
 
     def __enter__(self) -> Progress:

@@ -65,7 +65,7 @@ def test_progress_outside_a_terminal_writes_a_line_every_interval_with_rate_and_
         for i in range(1, 51):
             bar.update_to(i, "note")
     lines = stream.getvalue().splitlines()
-    assert len(lines) == 51 and lines[-1].startswith("work: 50/100 item (50%, ")
+    assert len(lines) == 50 and lines[-1].startswith("work: 50/100 item (50%, ")
     assert "item/s" in lines[-1] and "left" in lines[-1] and lines[-1].endswith("| note")
 
 

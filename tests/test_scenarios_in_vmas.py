@@ -32,3 +32,14 @@ def test_a_scenario_runs_behind_vmas_gym_wrapper(name):
     assert len(observations) == len(rewards) == 4 and isinstance(done, bool)
     assert all(np.isfinite(o).all() for o in observations)
     assert all(space.shape == o.shape for space, o in zip(env.observation_space, observations))
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_a_scenario_passes_torchrls_spec_check_where_torchrl_is_installed(name):
+    pytest.importorskip("torchrl", reason="torchrl is not a dependency; pip install torchrl to run this check")
+    from torchrl.envs.libs.vmas import VmasEnv
+    from torchrl.envs.utils import check_env_specs
+
+    env = VmasEnv(scenario=SCENARIOS[name](), num_envs=2, n_agents=4, continuous_actions=True, device="cpu", seed=0)
+    check_env_specs(env)
+    assert env.rollout(3).batch_size[0] == 2
