@@ -14,7 +14,14 @@ fast mode, Robotarium packages and the reference team run too. What is the agent
 2. the runtime uses what that returns; messages that do not decode are counted and dropped by the inbox.
 
 It publishes a command on every tick (the world's lockstep waits for it), a link report of its
-decisions, and holds a liveliness token. It ends on the world's final report.
+decisions, and holds a liveliness token. It ends on the world's final report, once no tick follows
+it within FINAL_GRACE_S (a forged final report is contradicted by the next tick, and counted).
+
+What it hears is admitted by bus/admission.py: from the keys of this run's ``robots`` robots, within
+a window of its current tick (world ticks up to TICKS_AHEAD ahead, round messages up to two policy
+steps ahead), bounded in size. A step it cannot compute (a CodecError or a numerical error on
+extreme inputs, a non-finite command) stops its robot for that tick and is counted by reason
+(``unsafe_steps`` in its summary); it never ends the process.
 """
 
 from __future__ import annotations
@@ -23,19 +30,20 @@ import argparse
 import dataclasses
 import json
 import sys
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from bus import codec
+from bus.admission import Admission
 from bus.impairment import ImpairmentLayer, link_report, load_profile
 from bus.inbox import BusLinkReceiver, Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import client_config, declare_publisher, open_session
-from controllers.numpy_runtime import PolicyRuntime
-from controllers.robot_runtime import BROADCAST, CONTROL_PERIOD_S, RobotRuntime
+from controllers.robot_runtime import BROADCAST, CONTROL_PERIOD_S, RobotRuntime, load_checkpoint_policy
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M
 
 
@@ -53,20 +61,35 @@ class AgentConfig:
     projection_m: float = DEFAULT_PROJECTION_M
     barrier_certificate: bool = False
     """Filter each tick's command through this robot's share of the barrier certificate (every pose is in the tick)."""
+    robots: int = 0
+    """The run's team size (0: take it from the first world tick)."""
+
+
+TICKS_AHEAD = 100
+"""World ticks up to this far ahead of the agent's own are kept (a lagging agent in realtime mode)."""
+FINAL_GRACE_S = 0.5
 
 
 class Agent:
     def __init__(self, config: AgentConfig, session):
         self.config, self.session = config, session
         self.keys, self.rid = RunKeys(config.run), codec.run_id(config.run)
-        self.robot = RobotRuntime(PolicyRuntime.load(Path(config.checkpoint) / "weights.npz"), config.robot,
+        self.robot = RobotRuntime(load_checkpoint_policy(config.checkpoint), config.robot,
                                   control_period_s=config.control_period_s, projection_m=config.projection_m,
                                   barrier_certificate=config.barrier_certificate)
         self.final_tick: int | None = None
         """The world's last tick, from its final report (which may overtake that tick's message)."""
+        self.tick = 0
+        self.unsafe_steps: Counter[str] = Counter()
+        self.contradicted_finals = 0
+        period = self.robot.period_ticks
+        self.admission = Admission(config.run, config.robots or codec.MAX_ROBOTS, tick_s=config.control_period_s,
+                                   windows={"tick": (0, TICKS_AHEAD), "report": (2, TICKS_AHEAD),
+                                            "round": (0, 2 * period + 1)})
         self.inbox = Inbox(session, [self.keys.world_tick, self.keys.world_report,
                                      *(self.keys.all_robots_round(r) for r in (1, 2, 3))], config.run,
-                           on_message=self._on_message, receiver=config.robot)
+                           on_message=self._on_message, receiver=config.robot, admission=self.admission,
+                           current_tick=lambda: self.tick)
         self.publishers = {r: declare_publisher(session, self.keys.robot_round(config.robot, r)) for r in (1, 2, 3)}
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
         self.links_publisher = declare_publisher(session, self.keys.links)
@@ -76,7 +99,9 @@ class Agent:
 
     def _on_message(self, message: codec.Message) -> None:
         if isinstance(message, codec.Report) and message.content.get("final"):
-            self.final_tick = int(message.content.get("ticks", 0))  # the inbox wakes its waiters after this callback
+            ticks = message.content.get("ticks")
+            if isinstance(ticks, int) and ticks == message.tick:  # a final report names its own tick
+                self.final_tick = ticks  # the inbox wakes its waiters after this callback
 
     def _exchange(self, tick: int, world: codec.WorldTick):
         """The runtime's ``exchange`` for the step at ``tick``: publish, collect from live peers, receive."""
@@ -90,6 +115,24 @@ class Agent:
 
         return exchange
 
+    def _step(self, tick: int, world: codec.WorldTick) -> np.ndarray:
+        """This tick's command; zero (the robot stops) when it cannot be computed, counted by reason."""
+        me = self.config.robot
+        try:
+            if self.robot.due(tick):
+                self.robot.policy_step(world.poses, world.goals[me], self._exchange(tick, world))
+                decisions = self.links.take_decisions()
+                if decisions:
+                    self.links_publisher.put(codec.encode(link_report(self.config.run, tick, decisions)))
+            command = np.asarray(self.robot.tick_command(world.poses), dtype=float)
+            if not np.isfinite(command).all():
+                raise FloatingPointError("non-finite command")
+            return command
+        except (codec.CodecError, FloatingPointError, ValueError, ArithmeticError, IndexError,
+                np.linalg.LinAlgError) as error:
+            self.unsafe_steps[type(error).__name__] += 1
+            return np.zeros(2)
+
     # ----- the loop -------------------------------------------------------------------------------
     def run(self) -> dict:
         me = self.config.robot
@@ -97,19 +140,21 @@ class Agent:
         tick, timeout = 0, self.config.start_timeout_s
         try:
             while True:
+                self.tick = tick
                 slot = Slot.world_tick(tick)
                 self.inbox.wait_for(lambda m: slot in m or (self.final_tick is not None and tick > self.final_tick),
                                     timeout_s=timeout)
                 world = self.inbox.take(slot)
+                if world is None and self.final_tick is not None and tick > self.final_tick:
+                    self.inbox.wait_for(lambda m: slot in m, timeout_s=FINAL_GRACE_S)  # a forged final report?
+                    world = self.inbox.take(slot)
+                    if world is not None:
+                        self.contradicted_finals += 1
+                        self.final_tick = None
                 if world is None:  # past the world's last tick, or the world is gone
                     break
                 timeout = max(10.0, 20 * self.config.round_deadline_s)
-                if self.robot.due(tick):
-                    self.robot.policy_step(world.poses, world.goals[me], self._exchange(tick, world))
-                    decisions = self.links.take_decisions()
-                    if decisions:
-                        self.links_publisher.put(codec.encode(link_report(self.config.run, tick, decisions)))
-                command = self.robot.tick_command(world.poses)
+                command = self._step(tick, world)
                 self.command_publisher.put(codec.encode(codec.Command(self.rid, tick, me, *map(float, command))))
                 self.inbox.forget_before(tick)
                 tick += 1
@@ -119,6 +164,7 @@ class Agent:
             self.liveness.close()
         return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.robot.rejected,
                 "barrier": dataclasses.asdict(self.robot.barrier), "inbox_drops": dict(self.inbox.drops),
+                "unsafe_steps": dict(self.unsafe_steps), "contradicted_final_reports": self.contradicted_finals,
                 "torch_loaded": "torch" in sys.modules, "max_rss_mb": peak_resident_mb()}
 
 
@@ -144,10 +190,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--barrier-certificate", action="store_true",
                         help="filter commands through this robot's share of the barrier certificate")
     parser.add_argument("--summary", type=Path, default=None, help="write the agent's summary JSON here at the end")
+    parser.add_argument("--robots", type=int, default=0, help="the run's team size (0: any up to the codec's limit)")
     args = parser.parse_args(argv)
     config = AgentConfig(run=args.run, robot=args.robot, checkpoint=args.checkpoint, r_comm_m=args.r_comm,
                          profile=args.profile, seed=args.seed, control_period_s=args.control_period,
-                         round_deadline_s=args.round_deadline, barrier_certificate=args.barrier_certificate)
+                         round_deadline_s=args.round_deadline, barrier_certificate=args.barrier_certificate,
+                         robots=args.robots)
     with open_session(client_config(args.connect)) as session:
         summary = Agent(config, session).run()
     text = json.dumps(summary)

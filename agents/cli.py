@@ -90,13 +90,17 @@ def _cosim(args: argparse.Namespace) -> int:
     metrics = run_cosim(args.experiment, overrides, out=sys.stderr)
     summary = {k: metrics[k] for k in ("run_dir", "robots", "ticks", "success_rate", "collisions", "boundary_errors",
                                        "deadline_misses", "failed_robots", "travel_distance_mean_m", "time_to_goal_mean_s",
-                                       "final_distance_mean_m", "link_fates")}
+                                       "final_distance_mean_m", "link_fates", "problems")}
     if args.json:
         print(json.dumps(summary))
     else:
+        failed = metrics["failed_robots"]
         print(f"\nrun folder {metrics['run_dir']}: success rate {metrics['success_rate']:.2f}, collisions "
               f"{metrics['collisions']}, boundary errors {metrics['boundary_errors']}, deadline misses "
-              f"{metrics['deadline_misses']}, failed robots {metrics['failed_robots']}")
+              f"{metrics['deadline_misses']}, " + (f"FAILED ROBOTS {failed}" if failed else "no failed robots"))
+    if metrics["problems"]:
+        print(f"phmarl cosim: error: {'; '.join(metrics['problems'])}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -27,8 +27,10 @@ import numpy as np
 from agents.experiment import ExperimentConfig
 from agents.metrics import metrics_from_recording, team_metrics
 from agents.trajectory_plot import plot_trajectories
-from controllers.robot_runtime import BarrierRecord
+from controllers.robot_runtime import BarrierRecord, load_checkpoint_policy
 from bus import codec
+from bus.admission import Admission
+from bus.impairment.profile_files import load_profile
 from bus.inbox import Inbox
 from bus.keys import RunKeys
 from bus.recording import read_recording
@@ -57,6 +59,26 @@ def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfi
     return from_mapping(ExperimentConfig, data).resolved(), text
 
 
+PR_SET_PDEATHSIG = 1
+
+
+def _terminate_with_parent() -> None:
+    """In a child, before exec: SIGTERM when the launcher dies, however it dies (Linux's parent-death signal),
+    so that no world, recorder or agent outlives it. The recorder finishes its file on SIGTERM."""
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def last_error_line(log: Path, lines: int = 3) -> str:
+    """The end of a process's log, shortened: its last ``lines`` non-empty lines, joined by ' | '."""
+    try:
+        tail = [line.strip() for line in log.read_text(errors="replace").splitlines() if line.strip()]
+    except OSError:
+        return "(no log)"
+    return " | ".join(tail[-lines:]) or "(empty log)"
+
+
 @dataclass
 class Process:
     name: str
@@ -75,12 +97,15 @@ class Launcher:
             (self.run_dir / "experiment.toml").write_text(experiment_text)
         self.processes: list[Process] = []
         self.interrupted = threading.Event()
+        self.problems: list[str] = []
+        """What went wrong, one line each: a process failed, the recorder died, the recording or the run is short."""
 
     def _start(self, name: str, arguments: list[str]) -> Process:
         log = self.run_dir / "logs" / f"{name}.log"
         handle = log.open("w")
         popen = subprocess.Popen([sys.executable, "-m", *arguments], stdout=handle, stderr=subprocess.STDOUT,
-                                 start_new_session=True)  # in the caller's folder: relative paths mean the same
+                                 start_new_session=True,  # in the caller's folder: relative paths mean the same
+                                 preexec_fn=_terminate_with_parent)
         process = Process(name, popen, log)
         self.processes.append(process)
         return process
@@ -106,7 +131,10 @@ class Launcher:
         progress = {"tick": -1}
         with open_session(router_config(endpoint)) as session:
             ticks_seen = Inbox(session, [keys.world_tick], config.run,
-                               on_message=lambda m: progress.__setitem__("tick", max(progress["tick"], m.tick)))
+                               on_message=lambda m: progress.__setitem__("tick", max(progress["tick"], m.tick)),
+                               admission=Admission(config.run, config.robots, tick_s=world_config.control_period_s,
+                                                   windows={"tick": (world_config.ticks, 2)}),
+                               current_tick=lambda: max(progress["tick"], 0), keep=False)
             try:
                 if config.record:
                     ready = self.run_dir / "logs" / "recorder.ready"
@@ -117,7 +145,7 @@ class Launcher:
                 agents = [self._start(f"agent_{i}", ["agents.agent", "--run", config.run, "--connect", endpoint,
                                                      "--robot", str(i), "--checkpoint", str(Path(config.checkpoint).resolve()),
                                                      "--r-comm", str(config.r_comm_m), "--profile", config.profile,
-                                                     "--seed", str(config.seed), "--control-period",
+                                                     "--seed", str(config.seed), "--robots", str(config.robots), "--control-period",
                                                      str(world_config.control_period_s), "--round-deadline",
                                                      str(config.round_deadline_s), "--summary",
                                                      str(self.run_dir / "logs" / f"agent_{i}.json"),
@@ -147,15 +175,24 @@ class Launcher:
 
     def _supervise(self, world: Process, agents: list[Process], progress: dict, ticks: int) -> None:
         reported_dead: set[str] = set()
+        recorder = next((p for p in self.processes if p.name == "recorder"), None)
         with Progress(ticks, "cosim", "tick", stream=self.out) as bar:
             while world.popen.poll() is None and not self.interrupted.is_set():
                 for agent in agents:
                     if agent.popen.poll() not in (None, 0) and agent.name not in reported_dead:  # 0: ended with the run
                         reported_dead.add(agent.name)
+                        self.problems.append(f"{agent.name} exited with code {agent.popen.returncode}: "
+                                             f"{last_error_line(agent.log)}")
                         bar.write(f"{agent.name} exited with code {agent.popen.returncode}; the world stops its robot, "
-                                  f"the others go on (log: {agent.log})")
+                                  f"the others go on. {last_error_line(agent.log)} (log: {agent.log})")
+                if recorder is not None and recorder.popen.poll() is not None and "recorder" not in reported_dead:
+                    reported_dead.add("recorder")
+                    self.problems.append(f"the recorder died (code {recorder.popen.returncode}): "
+                                         f"{last_error_line(recorder.log)}")
+                    bar.write(f"the recorder died (code {recorder.popen.returncode}); the run goes on unrecorded "
+                              f"(log: {recorder.log})")
                 bar.update_to(min(max(progress["tick"], 0), ticks),
-                              f"{len(reported_dead)} robots failed" if reported_dead else "")
+                              f"{len([d for d in reported_dead if d != 'recorder'])} robots failed" if reported_dead else "")
                 time.sleep(0.05)
         if self.interrupted.is_set():
             raise KeyboardInterrupt
@@ -179,17 +216,33 @@ class Launcher:
         metrics = team_metrics(world["poses"], world["goals"], control_period_s, report["accounting"],
                                report["failed_robots"], link_fates, barrier if config.barrier_certificate else None)
         metrics["run_dir"] = str(self.run_dir)
-        kept = ("robot", "ticks", "rejected", "barrier", "inbox_drops", "torch_loaded", "max_rss_mb")
+        kept = ("robot", "ticks", "rejected", "barrier", "inbox_drops", "unsafe_steps", "contradicted_final_reports",
+                "torch_loaded", "max_rss_mb")
         metrics["agents"] = [{k: s[k] for k in kept} for s in agent_summaries]
+        if report["ticks"] < config.world.ticks:
+            self.problems.append(f"the world ended early, at tick {report['ticks']} of {config.world.ticks}")
+        for process in self.processes:
+            if process.name.startswith("agent_") and process.popen.returncode not in (0, None) and not any(
+                    line.startswith(f"{process.name} ") for line in self.problems):
+                self.problems.append(f"{process.name} exited with code {process.popen.returncode}: "
+                                     f"{last_error_line(process.log)}")
         last_links = None
         if config.record and mcap_path.exists():
             recording = read_recording(mcap_path)
             decisions = recording.link_decisions(codec.run_id(config.run))
             if len(decisions):
                 last_links = decisions[decisions["tick"] == decisions["tick"].max()]
-            metrics["recording"] = {"samples": len(recording.samples), "truncated": recording.truncated}
+            recorded_ticks = len(set(recording.ticks(codec.run_id(config.run))["tick"].tolist()))
+            metrics["recording"] = {"samples": len(recording.samples), "truncated": recording.truncated,
+                                    "ticks": recorded_ticks}
+            if recording.truncated or recorded_ticks < report["ticks"] + 1:
+                self.problems.append(f"the recording is incomplete: {recorded_ticks} of {report['ticks'] + 1} ticks"
+                                     + (", its file cut short" if recording.truncated else ""))
+        elif config.record:
+            self.problems.append("the recording is missing: no run.mcap")
         plot_trajectories(world["poses"], world["goals"], self.run_dir / "trajectories.png",
                           f"{config.robots} robots, profile {config.profile}, {config.world.backend}", last_links)
+        metrics["problems"] = list(self.problems)
         (self.run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         return metrics
 
@@ -199,8 +252,17 @@ def runs_folder() -> Path:
     return Path(os.environ.get("PHMARL_RUNS", "runs")) / "cosim"
 
 
+def preflight(config: ExperimentConfig) -> None:
+    """Everything that can be checked before a process starts (each a one-line error): the checkpoint and its
+    SHA-256, the profile, the world's config."""
+    load_checkpoint_policy(project_path(config.checkpoint))
+    load_profile(config.profile)
+    config.world_config()
+
+
 def run_cosim(path: Path | None, overrides: dict, out: TextIO = sys.stderr, runs_root: Path | None = None) -> dict:
     config, text = load_experiment(path, overrides)
+    preflight(config)
     runs_root = runs_root or runs_folder()
     run_dir = runs_root / f"{config.run}-{time.strftime('%Y%m%d-%H%M%S')}"
     launcher = Launcher(config, run_dir, text, out=out)

@@ -1,6 +1,8 @@
 """Compact binary messages of the bus, with strict validation.
 
-Every message starts with a 24-byte little-endian header:
+Every message starts with a 24-byte little-endian header and ends with the CRC-32 (zlib's, u32) of
+everything before it, so that a corrupted or mutated sample is refused rather than read as another
+valid message (integrity against corruption, not authentication):
 
     magic "PHB" | version u8 | kind u8 | round u8 | sender u16 | run id u64 | tick u32 | count u16 | reserved u16
 
@@ -28,13 +30,15 @@ from __future__ import annotations
 import hashlib
 import json
 import struct
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
 
 MAGIC = b"PHB"
-VERSION = 2
+VERSION = 3
 HEADER = struct.Struct("<3sBBBHQIHH")
+CHECKSUM = struct.Struct("<I")
 _ENTRY_HEADER = struct.Struct("<HH")
 WORLD_SENDER = 0xFFFF
 EVERYONE = 0xFFFF
@@ -118,7 +122,21 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
 
 
 def encode(message: Message) -> bytes:
-    """Bytes of a message; refuses (CodecError) what ``decode`` would refuse."""
+    """Bytes of a message, checksum included; refuses (CodecError) what ``decode`` would refuse."""
+    return seal(_encode_unsealed(message))
+
+
+def seal(unsealed: bytes) -> bytes:
+    """``unsealed`` (a header and a body) with its checksum appended."""
+    return bytes(unsealed) + CHECKSUM.pack(zlib.crc32(unsealed))
+
+
+def unseal(data: bytes) -> bytes:
+    """A message's bytes without their checksum (to build malformed messages in tests, then ``seal`` them)."""
+    return bytes(data)[:-CHECKSUM.size]
+
+
+def _encode_unsealed(message: Message) -> bytes:
     if isinstance(message, WorldTick):
         n = len(message.alive)
         if not 0 <= n <= MAX_ROBOTS:
@@ -164,16 +182,19 @@ def decode(data: bytes, expected_run: int | None = None, receiver: int | None = 
     reads. An agent hearing 15 neighbours decodes a round-2 message in a fraction of the time.
     """
     data = bytes(data)
-    if len(data) < HEADER.size:
-        raise CodecError(f"{len(data)} bytes is shorter than the {HEADER.size}-byte header")
+    if len(data) < HEADER.size + CHECKSUM.size:
+        raise CodecError(f"{len(data)} bytes is shorter than the {HEADER.size}-byte header and the checksum")
     magic, version, kind, round_index, sender, run, tick, count, _ = HEADER.unpack_from(data)
     if magic != MAGIC:
         raise CodecError("not a phmarl bus message (magic)")
     if version != VERSION:
         raise CodecError(f"version {version}, this code reads {VERSION}")
+    (checksum,) = CHECKSUM.unpack_from(data, len(data) - CHECKSUM.size)
+    if zlib.crc32(memoryview(data)[:-CHECKSUM.size]) != checksum:
+        raise CodecError("checksum mismatch (corrupted)")
     if expected_run is not None and run != expected_run:
         raise CodecError("message of another run")
-    body = memoryview(data)[HEADER.size:]
+    body = memoryview(data)[HEADER.size:len(data) - CHECKSUM.size]
     if kind == KIND_TICK:
         expected = 8 + count * TICK_ROBOT.itemsize
         _length(body, expected, "tick")

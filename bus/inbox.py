@@ -1,9 +1,13 @@
 """The receiving end of the bus: decode every sample, keep what is valid, count what is dropped.
 
-An Inbox subscribes to key expressions of one run. Each sample is decoded with the run's id; a
-sample that does not decode (garbage, another run, another version) is dropped and counted by
-reason, never raised. Valid messages are kept by their :class:`Slot` (kind, tick, round, sender)
-until taken, and ``wait_for`` blocks until a condition on them holds or a deadline passes.
+An Inbox subscribes to key expressions of one run. With an :class:`~bus.admission.Admission` (what
+agents and the world use) every sample is judged by its key, its size, its decoding, its sender and
+its tick's window (bus/admission.py); without one it is only decoded with the run's id. A refused
+sample is dropped and counted by reason, never raised. Admitted messages are kept by their
+:class:`Slot` (kind, tick, round, sender) until taken, one per slot: a repeat is counted as
+``duplicate``, a different message for a filled or taken slot as ``conflicting``, and the first is
+kept. ``wait_for`` blocks until a condition on them holds or a deadline passes. ``keep=False``: only
+the callback sees the messages (a watcher that must not grow).
 
 ``collect_round`` is an agent's side of a round: it waits until every live peer has published the
 round (or the deadline passes) and takes what came, peer by peer. :class:`BusLinkReceiver` is an
@@ -23,6 +27,7 @@ import numpy as np
 import zenoh
 
 from bus import codec
+from bus.admission import Admission
 from bus.impairment.layer import ImpairmentLayer
 from bus.impairment.receiver import LinkReceiver
 
@@ -65,34 +70,60 @@ def slot_of(message: codec.Message) -> Slot:
 
 class Inbox:
     def __init__(self, session: zenoh.Session, key_expressions: Iterable[str], run: str,
-                 on_message: Callable[[codec.Message], None] | None = None, receiver: int | None = None):
+                 on_message: Callable[[codec.Message], None] | None = None, receiver: int | None = None,
+                 admission: Admission | None = None, current_tick: Callable[[], int] | None = None, keep: bool = True):
         """``receiver``: the robot this inbox belongs to; round messages then keep (and check the values of)
-        only the entries addressed to it or to everyone (``codec.decode``)."""
+        only the entries addressed to it or to everyone (``codec.decode``). ``current_tick()``: the tick the
+        owner is at, the centre of the admission's windows."""
         self.expected_run = codec.run_id(run)
         self.receiver = receiver
         self.on_message = on_message
+        self.admission, self.current_tick, self.keep = admission, current_tick, keep
         self.drops: Counter[str] = Counter()
         self.received = 0
         self._messages: dict[Slot, codec.Message] = {}
+        self._digests: dict[Slot, int] = {}
+        """The bytes' hash of every slot filled and not yet forgotten (taken ones too): repeats and conflicts."""
         self._changed = threading.Condition()
         self._condition_waiters = 0
         self._awaited: set[Slot] = set()
         """The slots a ``wait_for_all`` still waits for; it is woken only when the last one arrives."""
         self._subscribers = [session.declare_subscriber(key, self._on_sample) for key in key_expressions]
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
+    def _judge(self, key: str, payload: bytes) -> tuple[codec.Message | None, str | None]:
+        if self.admission is not None:
+            tick = self.current_tick() if self.current_tick is not None else None
+            return self.admission.judge(key, payload, tick, receiver=self.receiver)
         try:
-            message = codec.decode(sample.payload.to_bytes(), expected_run=self.expected_run, receiver=self.receiver)
+            return codec.decode(payload, expected_run=self.expected_run, receiver=self.receiver), None
         except codec.CodecError as error:
-            reason = "foreign_run" if "another run" in str(error) else "undecodable"
-            with self._changed:
-                self.drops[reason] += 1
-                if self._condition_waiters:
-                    self._changed.notify_all()
+            return None, "foreign_run" if "another run" in str(error) else "undecodable"
+
+    def _drop(self, reason: str) -> None:
+        with self._changed:
+            self.drops[reason] += 1
+            if self._condition_waiters:
+                self._changed.notify_all()
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        payload = sample.payload.to_bytes()
+        message, reason = self._judge(str(sample.key_expr), payload)
+        if reason is not None:
+            self._drop(reason)
             return
+        slot = slot_of(message)
+        digest = hash(payload)
+        with self._changed:
+            seen = self._digests.get(slot)
+            if seen is not None:
+                self.drops["duplicate" if seen == digest else "conflicting"] += 1
+                return
+            if self.keep:
+                self._digests[slot] = digest
         if self.on_message is not None:
             self.on_message(message)
-        slot = slot_of(message)
+        if not self.keep:
+            return
         with self._changed:
             self._messages[slot] = message
             self.received += 1
@@ -171,6 +202,14 @@ class Inbox:
         with self._changed:
             for slot in [s for s in self._messages if s[1] < tick]:
                 del self._messages[slot]
+            for slot in [s for s in self._digests if s[1] < tick]:
+                del self._digests[slot]
+
+    @property
+    def kept(self) -> int:
+        """How many slots the inbox holds (messages and the record of taken ones): bounded by the windows."""
+        with self._changed:
+            return len(self._messages) + len(self._digests)
 
     def close(self) -> None:
         for subscriber in self._subscribers:

@@ -38,7 +38,9 @@ world may not import controllers).
 
 from __future__ import annotations
 
+import hashlib
 import json
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -91,6 +93,29 @@ def deployment_r_comm_m(checkpoint: str | Path) -> float:
     """The communication radius a checkpoint was made to run with (checkpoint.json config.deployment.r_comm_m)."""
     record = json.loads((Path(checkpoint) / "checkpoint.json").read_text())
     return float(record.get("config", {}).get("deployment", {}).get("r_comm_m", DEFAULT_R_COMM_M))
+
+
+class CheckpointMismatch(ValueError):
+    """A checkpoint's weights.npz is not the one its checkpoint.json was written with."""
+
+
+def load_checkpoint_policy(checkpoint: str | Path) -> PolicyRuntime:
+    """The numpy policy of a checkpoint folder, after checking weights.npz against checkpoint.json's
+    ``weights_sha256`` (when the folder has one): a truncated, corrupted or swapped file is refused here."""
+    folder = Path(checkpoint)
+    weights, record = folder / "weights.npz", folder / "checkpoint.json"
+    if not weights.is_file():
+        raise FileNotFoundError(f"checkpoint: {folder} has no weights.npz")
+    if record.is_file():
+        expected = json.loads(record.read_text()).get("weights_sha256")
+        actual = hashlib.sha256(weights.read_bytes()).hexdigest()
+        if expected is not None and expected != actual:
+            raise CheckpointMismatch(f"checkpoint: {weights}'s SHA-256 differs from weights_sha256 in {record}: the files "
+                                     f"are not a pair (restore the checkpoint folder)")
+    try:
+        return PolicyRuntime.load(weights)
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as error:
+        raise CheckpointMismatch(f"checkpoint: {weights} is not a readable policy ({error})") from None
 
 
 def pack_round2(message: Round2Message) -> Payload:

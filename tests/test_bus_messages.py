@@ -111,11 +111,21 @@ def test_a_receiver_decodes_only_its_own_and_broadcast_entries():
 
 
 def test_a_receiver_still_refuses_a_malformed_message_and_its_own_non_finite_entry():
-    data = bytearray(round2_bytes({1: np.arange(3.0), 2: np.ones(2)}))
+    data = bytearray(codec.unseal(round2_bytes({1: np.arange(3.0), 2: np.ones(2)})))
     with pytest.raises(codec.CodecError, match="trailing"):
-        codec.decode(bytes(data) + b"\0", receiver=2)
+        codec.decode(codec.seal(bytes(data) + b"\0"), receiver=2)
     own_value_offset = codec.HEADER.size + 4 + 3 * 8 + 4  # past entry 1, past entry 2's header
     data[own_value_offset:own_value_offset + 8] = np.array([np.inf]).tobytes()
     with pytest.raises(codec.CodecError, match="non-finite"):
-        codec.decode(bytes(data), receiver=2)
-    assert set(codec.decode(bytes(data), receiver=1).entries) == {1}  # robot 1 does not read robot 2's values
+        codec.decode(codec.seal(data), receiver=2)
+    assert set(codec.decode(codec.seal(data), receiver=1).entries) == {1}  # robot 1 does not read robot 2's values
+
+
+def test_a_corrupted_byte_anywhere_is_refused_by_the_checksum():
+    data = round2_bytes({1: np.arange(3.0), 2: np.ones(2)})
+    for position in range(len(data)):
+        for bit in range(8):
+            corrupted = bytearray(data)
+            corrupted[position] ^= 1 << bit
+            with pytest.raises(codec.CodecError):
+                codec.decode(bytes(corrupted))

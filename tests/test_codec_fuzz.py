@@ -38,3 +38,13 @@ def test_mutated_messages_raise_only_codec_errors(message, flips, cut):
 @given(st.sampled_from(VALID))
 def test_valid_messages_decode_and_reencode_to_the_same_bytes(message):
     assert codec.encode(codec.decode(message)) == message
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.sampled_from(VALID), st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=8),
+       st.integers(0, 600))
+def test_mutated_messages_with_a_valid_checksum_raise_only_codec_errors(message, flips, cut):
+    data = bytearray(codec.unseal(message))  # past the checksum: the structure's own checks
+    for position, value in flips:
+        data[position % len(data)] = value
+    decodes_or_refuses(codec.seal(bytes(data[: max(0, len(data) - cut % (len(data) + 1))])))

@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         import numpy as np
 
         np.savez(args.result, poses=result.poses, goals=result.goals, alive=result.alive, commands=result.commands,
-                 report=json.dumps({"config": to_mapping(config), "accounting": result.accounting,
+                 report=json.dumps({"config": to_mapping(config), "ticks": result.ticks, "accounting": result.accounting,
                                     "failed_robots": result.failed_robots}))
     print(json.dumps({"ticks": result.ticks, "accounting": result.accounting, "failed_robots": result.failed_robots}))
     return 0

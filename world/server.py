@@ -15,6 +15,7 @@ import numpy as np
 import zenoh
 
 from bus import codec
+from bus.admission import Admission
 from bus.inbox import Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
@@ -77,7 +78,10 @@ class WorldServer:
         report_publisher = declare_publisher(self.session, self.keys.world_report)
         token = self.session.liveliness().declare_token(self.keys.liveliness("world"))
         liveness = LivenessWatch(self.session, self.keys, n)
-        inbox = Inbox(self.session, [self.keys.all_commands], config.run)
+        collecting = {"tick": 0}
+        admission = Admission(config.run, n, windows={"command": (0, 0)})  # commands for the tick being collected only
+        inbox = Inbox(self.session, [self.keys.all_commands], config.run, admission=admission,
+                      current_tick=lambda: collecting["tick"])
         accounting = Accounting(n)
         try:
             deadline = time.monotonic() + config.start_deadline_s
@@ -94,6 +98,7 @@ class WorldServer:
                     break
                 alive = liveness.alive()
                 alive_history.append(alive)
+                collecting["tick"] = tick
                 tick_publisher.put(self._tick_message(tick, step, goals, alive))
                 if config.mode == "lockstep":
                     inbox.wait_for(lambda m: all(Slot.command(tick, i) in m for i in np.flatnonzero(liveness.alive())),

@@ -1,0 +1,134 @@
+"""What a receiver admits from the bus: the key decides who sent a sample, the run decides how big it may be.
+
+Every sample of a run is judged before it is kept, in this order, and a refused one is counted under
+its reason (``Admission.judge``):
+
+1. ``unknown_key``: the key is none of the run's (bus/keys.py), or names a robot the run does not have.
+2. ``oversized``: more bytes than its kind can have in this run (``max_bytes``: a tick holds exactly
+   the run's robots, a command two floats, a round message one entry per robot and the broadcast, a
+   link report three rounds for every pair, a report at most REPORT_BYTES).
+3. ``undecodable`` / ``foreign_run``: not a well-formed message of this run (bus/codec.py, checksum
+   included).
+4. ``spoofed``: the message is not what its key carries: another kind, or a sender or round other than
+   the key's. A world tick or report comes only from the world's keys, a command only from its robot's
+   key, a round message only from its sender's key of that round.
+5. ``wrong_robot_count``: a tick that does not list exactly the run's robots; ``unknown_robot``: a link
+   decision naming a robot the run does not have.
+6. ``implausible``: a tick whose time is not its index times the tick (a bit-flipped index), or whose
+   poses, velocities or goals are beyond PLAUSIBLE_M of the arena.
+7. ``outside_window``: a tick index outside the receiver's window around its current tick (``windows``:
+   per kind, ticks behind and ahead), so that what is kept is bounded whatever arrives.
+
+Then the inbox keeps at most one message per slot: a repeat of the same bytes is a ``duplicate``, a
+different message for a slot already filled or taken is ``conflicting``; the first is kept.
+
+What this cannot do: a process on the run's router that publishes, on a robot's own key, a well-formed
+message for a slot before that robot does is taken for it. Telling them apart needs authenticated
+publishers (the bus's access control), not parsing.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from bus import codec
+from bus.keys import RunKeys
+
+REPORT_BYTES = 256 * 1024
+ROUND_FLOATS_PER_ENTRY = 512
+"""The largest payload one round entry may carry (the policy's layouts need far fewer)."""
+PLAUSIBLE_M = 1000.0
+OVERHEAD_BYTES = codec.HEADER.size + codec.CHECKSUM.size
+KINDS = ("tick", "report", "round", "command", "links")
+
+
+@dataclass(frozen=True)
+class KeyRole:
+    kind: str
+    sender: int
+    """A robot index, or codec.WORLD_SENDER; -1 for link reports (any robot's)."""
+    round: int = 0
+
+
+@dataclass
+class Admission:
+    run: str
+    robots: int
+    tick_s: float | None = None
+    """The world's tick (s): a tick's time must be its index times this. None: not checked."""
+    windows: dict[str, tuple[int, int]] = field(default_factory=dict)
+    """Per kind, (ticks behind, ticks ahead) of the current tick that are admitted; a kind not named: any tick."""
+
+    def __post_init__(self) -> None:
+        self.keys = RunKeys(self.run)
+        self.expected_run = codec.run_id(self.run)
+        self._robot_key = re.compile(rf"^{re.escape(self.keys.prefix)}/robot/(\d+)/(r[123]|cmd)$")
+        unknown = set(self.windows) - set(KINDS)
+        if unknown:
+            raise ValueError(f"windows: unknown kinds {sorted(unknown)} (kinds: {', '.join(KINDS)})")
+
+    def role(self, key: str) -> KeyRole | None:
+        """What a sample on ``key`` may be, from the key alone."""
+        if key == self.keys.world_tick:
+            return KeyRole("tick", codec.WORLD_SENDER)
+        if key == self.keys.world_report:
+            return KeyRole("report", codec.WORLD_SENDER)
+        if key == self.keys.links:
+            return KeyRole("links", -1)
+        match = self._robot_key.match(key)
+        if match is None or int(match.group(1)) >= self.robots:
+            return None
+        robot, what = int(match.group(1)), match.group(2)
+        return KeyRole("command", robot) if what == "cmd" else KeyRole("round", robot, int(what[1]))
+
+    def max_bytes(self, kind: str) -> int:
+        n = self.robots
+        body = {"tick": 8 + n * codec.TICK_ROBOT.itemsize, "command": 16,
+                "round": (n + 1) * (4 + 8 * ROUND_FLOATS_PER_ENTRY),
+                "links": 3 * n * n * codec.LINK_DECISION.itemsize, "report": REPORT_BYTES}[kind]
+        return OVERHEAD_BYTES + body
+
+    def judge(self, key: str, payload: bytes, current_tick: int | None = None,
+              receiver: int | None = None) -> tuple[codec.Message | None, str | None]:
+        """(the message, None) when admitted, else (None or the message, the reason it is refused)."""
+        role = self.role(key)
+        if role is None:
+            return None, "unknown_key"
+        if len(payload) > self.max_bytes(role.kind):
+            return None, "oversized"
+        try:
+            message = codec.decode(payload, expected_run=self.expected_run, receiver=receiver)
+        except codec.CodecError as error:
+            return None, "foreign_run" if "another run" in str(error) else "undecodable"
+        reason = self._mismatch(role, message)
+        if reason is None and current_tick is not None and role.kind in self.windows:
+            behind, ahead = self.windows[role.kind]
+            if not current_tick - behind <= message.tick <= current_tick + ahead:
+                reason = "outside_window"
+        return message, reason
+
+    def _mismatch(self, role: KeyRole, message: codec.Message) -> str | None:
+        expected = {"tick": codec.WorldTick, "report": codec.Report, "round": codec.RoundMessage,
+                    "command": codec.Command, "links": codec.LinkReport}[role.kind]
+        if not isinstance(message, expected):
+            return "spoofed"
+        if isinstance(message, codec.WorldTick):
+            if len(message.poses) != self.robots:
+                return "wrong_robot_count"
+            if self.tick_s is not None and abs(message.time_s - message.tick * self.tick_s) > 1e-6 * max(1.0, message.time_s):
+                return "implausible"
+            if max(abs(message.poses[:, :2]).max(initial=0), abs(message.goals).max(initial=0),
+                   abs(message.velocities).max(initial=0)) > PLAUSIBLE_M:
+                return "implausible"
+        elif isinstance(message, codec.Report):
+            return None if message.sender == role.sender else "spoofed"
+        elif isinstance(message, codec.RoundMessage):
+            if message.sender != role.sender or message.round != role.round:
+                return "spoofed"
+        elif isinstance(message, codec.Command):
+            return None if message.robot == role.sender else "spoofed"
+        elif isinstance(message, codec.LinkReport):
+            if len(message.decisions) and max(message.decisions["sender"].max(), message.decisions["receiver"].max()) >= self.robots:
+                return "unknown_robot"
+        return None
