@@ -29,6 +29,7 @@ from agents.metrics import metrics_from_recording, team_metrics
 from agents.trajectory_plot import plot_trajectories
 from controllers.robot_runtime import BarrierRecord, load_checkpoint_policy
 from bus import codec
+from bus.access import RunAccess
 from bus.admission import Admission
 from bus.impairment.profile_files import load_profile
 from bus.inbox import Inbox
@@ -100,10 +101,11 @@ class Launcher:
         self.problems: list[str] = []
         """What went wrong, one line each: a process failed, the recorder died, the recording or the run is short."""
 
-    def _start(self, name: str, arguments: list[str]) -> Process:
+    def _start(self, name: str, arguments: list[str], member: str) -> Process:
         log = self.run_dir / "logs" / f"{name}.log"
         handle = log.open("w")
         popen = subprocess.Popen([sys.executable, "-m", *arguments], stdout=handle, stderr=subprocess.STDOUT,
+                                 env={**os.environ, **self.access.environment(member)},
                                  start_new_session=True,  # in the caller's folder: relative paths mean the same
                                  preexec_fn=_terminate_with_parent)
         process = Process(name, popen, log)
@@ -129,7 +131,8 @@ class Launcher:
         mcap_path = self.run_dir / "run.mcap"
         world_result = self.run_dir / "world.npz"
         progress = {"tick": -1}
-        with open_session(router_config(endpoint)) as session:
+        self.access = RunAccess(config.run, config.robots)
+        with self.access, open_session(router_config(endpoint), self.access.router_settings()) as session:
             ticks_seen = Inbox(session, [keys.world_tick], config.run,
                                on_message=lambda m: progress.__setitem__("tick", max(progress["tick"], m.tick)),
                                admission=Admission(config.run, config.robots, tick_s=world_config.control_period_s,
@@ -140,7 +143,7 @@ class Launcher:
                     ready = self.run_dir / "logs" / "recorder.ready"
                     recorder = self._start("recorder", ["bus.recorder", "--run", config.run, "--connect", endpoint,
                                                         "--out", str(mcap_path), "--ready-file", str(ready),
-                                                        "--tick-s", repr(world_config.control_period_s)])
+                                                        "--tick-s", repr(world_config.control_period_s)], "recorder")
                     self._wait_for(lambda: ready.exists(), recorder, "the recorder")
                 agents = [self._start(f"agent_{i}", ["agents.agent", "--run", config.run, "--connect", endpoint,
                                                      "--robot", str(i), "--checkpoint", str(Path(config.checkpoint).resolve()),
@@ -149,10 +152,11 @@ class Launcher:
                                                      str(world_config.control_period_s), "--round-deadline",
                                                      str(config.round_deadline_s), "--summary",
                                                      str(self.run_dir / "logs" / f"agent_{i}.json"),
-                                                     *(["--barrier-certificate"] if config.barrier_certificate else [])])
+                                                     *(["--barrier-certificate"] if config.barrier_certificate else [])],
+                                      f"robot{i}")
                           for i in range(config.robots)]
                 world = self._start("world", ["world", "--connect", endpoint, "--config-json",
-                                              json.dumps(to_mapping(world_config)), "--result", str(world_result)])
+                                              json.dumps(to_mapping(world_config)), "--result", str(world_result)], "world")
                 self._supervise(world, agents, progress, world_config.ticks)
                 for agent in agents:  # agents end on the world's final report
                     try:

@@ -6,6 +6,10 @@ Several hosts: give explicit ``listen`` and ``connect`` endpoints (and run one p
 mode, the others in client mode connected to it). Runs are separated by their key namespace
 (:mod:`bus.keys`) and by the run id in every message (:mod:`bus.codec`).
 
+A run's router admits only the run's members (bus/access.py): a client session joins with the
+user and password of its member (``user``/``password``, by default from ``PHMARL_BUS_USER`` and
+``PHMARL_BUS_PASSWORD``, which the launcher gives each child).
+
 Publishers use congestion control BLOCK: DROP silently lost 3-22% of bursts on this machine
 (REFERENCE.md section 5), and losses must come from the impairment layer only.
 """
@@ -18,6 +22,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
+from bus.access import credentials_from_environment
 from configuration import ConfigError, choices
 
 
@@ -28,6 +33,9 @@ class BusConfig:
     """Endpoints to listen on; loopback by default. A client listens on nothing."""
     connect: tuple[str, ...] = ()
     multicast_scouting: bool = False
+    user: str = ""
+    password: str = ""
+    """A member's credentials for a router that authenticates (bus/access.py); empty: none."""
 
     def validate(self) -> None:
         for endpoint in (*self.listen, *self.connect):
@@ -44,27 +52,34 @@ def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
         return f"tcp/{host}:{probe.getsockname()[1]}"
 
 
-def zenoh_config(config: BusConfig) -> zenoh.Config:
+def zenoh_config(config: BusConfig, settings: dict[str, object] | None = None) -> zenoh.Config:
+    """``settings``: further Zenoh entries, path -> value (a router's authentication and access control)."""
     zconfig = zenoh.Config()
     zconfig.insert_json5("mode", json.dumps(config.mode))
     listen = [] if config.mode == "client" else list(config.listen)
     zconfig.insert_json5("listen/endpoints", json.dumps(listen))
     zconfig.insert_json5("connect/endpoints", json.dumps(list(config.connect)))
     zconfig.insert_json5("scouting/multicast/enabled", json.dumps(config.multicast_scouting))
+    if config.user:
+        zconfig.insert_json5("transport/auth/usrpwd", json.dumps({"user": config.user, "password": config.password}))
+    for path, value in (settings or {}).items():
+        zconfig.insert_json5(path, json.dumps(value))
     return zconfig
 
 
-def open_session(config: BusConfig = BusConfig()) -> zenoh.Session:
+def open_session(config: BusConfig = BusConfig(), settings: dict[str, object] | None = None) -> zenoh.Session:
     """An open Zenoh session; close it (``with open_session(...) as session:``)."""
-    return zenoh.open(zenoh_config(config))
+    return zenoh.open(zenoh_config(config, settings))
 
 
 def router_config(endpoint: str) -> BusConfig:
     return BusConfig(mode="router", listen=(endpoint,))
 
 
-def client_config(endpoint: str) -> BusConfig:
-    return BusConfig(mode="client", listen=(), connect=(endpoint,))
+def client_config(endpoint: str, credentials: tuple[str, str] | None = None) -> BusConfig:
+    """A client of ``endpoint``, joining with ``credentials`` (default: the member's from the environment)."""
+    user, password = credentials or credentials_from_environment() or ("", "")
+    return BusConfig(mode="client", listen=(), connect=(endpoint,), user=user, password=password)
 
 
 def declare_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:

@@ -25,6 +25,7 @@ from configuration import ConfigError
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
 from tests.conftest import random_actor
+from tests.intruder import Intruder
 from world.contract import initial_layout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -111,34 +112,25 @@ def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_pa
 
 
 def test_garbage_and_foreign_messages_on_the_run_keys_are_counted_and_survived(tmp_path, checkpoint):
-    stop, injecting = threading.Event(), threading.Event()
-
-    def inject():
-        endpoint = None
-        while endpoint is None and not stop.is_set():  # the run's router endpoint is on its agents' command lines
-            parts = subprocess.run(["pgrep", "-af", "agents.agent.*--run garbage"], capture_output=True, text=True).stdout.split()
-            endpoint = parts[parts.index("--connect") + 1] if "--connect" in parts else None
-            time.sleep(0.05)
+    def garbage(session, stop):  # robot 1's credentials: it may speak on its own keys only
         keys = RunKeys("garbage")
-        with open_session(client_config(endpoint)) as session:
-            publishers = [declare_publisher(session, keys.robot_round(1, r)) for r in (1, 2, 3)]
-            publishers += [declare_publisher(session, keys.command(0)), declare_publisher(session, keys.world_tick)]
-            foreign = codec.encode(codec.RoundMessage(codec.run_id("other"), 3, 1, 1, {codec.EVERYONE: np.zeros(6)}))
-            while not stop.is_set():
-                for publisher in publishers:
-                    publisher.put(b"\xff garbage")
-                    publisher.put(foreign)
-                injecting.set()
-                time.sleep(0.02)
+        publishers = [declare_publisher(session, keys.robot_round(1, r)) for r in (1, 2, 3)]
+        foreign = codec.encode(codec.RoundMessage(codec.run_id("other"), 3, 1, 1, {codec.EVERYONE: np.zeros(6)}))
+        sent = 0
+        while not stop.is_set():
+            for publisher in publishers:
+                publisher.put(b"\xff garbage")
+                publisher.put(foreign)
+                sent += 2
+            time.sleep(0.02)
+        return sent
 
-    injector = threading.Thread(target=inject, daemon=True)
-    injector.start()
-    metrics = cosim(tmp_path, checkpoint, ticks=600, run="garbage")
-    stop.set()
-    injector.join(5)
-    assert injecting.is_set(), "the injector never reached the run"
+    with Intruder("garbage", garbage) as intruder:
+        metrics = cosim(tmp_path, checkpoint, ticks=600, run="garbage")
+    assert intruder.error is None and intruder.started.is_set(), intruder.error
     assert metrics["failed_robots"] == [] and metrics["ticks"] == 600
-    drops = [sum(agent["inbox_drops"].values()) for agent in metrics["agents"]]
+    drops = [agent["inbox_drops"].get("undecodable", 0) + agent["inbox_drops"].get("foreign_run", 0)
+             for agent in metrics["agents"] if agent["robot"] != 1]
     assert all(d > 0 for d in drops), drops
 
 
