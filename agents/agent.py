@@ -83,7 +83,7 @@ class Agent:
         self.unsafe_steps: Counter[str] = Counter()
         self.contradicted_finals = 0
         period = self.robot.period_ticks
-        self.admission = Admission(config.run, config.robots or codec.MAX_ROBOTS, tick_s=config.control_period_s,
+        self.admission = Admission(config.run, config.robots or None, tick_s=config.control_period_s,
                                    windows={"tick": (0, TICKS_AHEAD), "report": (2, TICKS_AHEAD),
                                             "round": (0, 2 * period + 1)})
         self.inbox = Inbox(session, [self.keys.world_tick, self.keys.world_report,

@@ -108,13 +108,18 @@ def _replay(args: argparse.Namespace) -> int:
     from agents.launcher import replay
 
     metrics = replay(args.recording, run=args.run)
+    if metrics["incomplete"]:
+        expected = metrics["expected_ticks"]
+        print(f"phmarl replay: warning: the recording is incomplete: it holds {metrics['recorded_ticks']} ticks"
+              + (f" of {expected}" if expected is not None else "") + "; the figures below cover only those",
+              file=sys.stderr)
     if args.json:
         print(json.dumps(metrics))
     else:
         print(f"{args.recording}: {metrics['robots']} robots, {metrics['ticks']} ticks, success rate "
               f"{metrics['success_rate']:.2f}, collisions {metrics['collisions']}, boundary errors "
               f"{metrics['boundary_errors']}; plot {metrics['plot']}")
-    return 0
+    return 1 if metrics["incomplete"] else 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -135,7 +140,7 @@ def _export(args: argparse.Namespace) -> int:
     from robotarium_bridge.export import export_package
 
     archive = export_package(args.checkpoint, args.robots, args.out, profile=args.impairment, seed=args.seed,
-                             r_comm_m=args.r_comm, certificate=args.certificate)
+                             r_comm_m=args.r_comm, certificate=args.certificate, force=args.force)
     print(json.dumps({"package": str(args.out), "zip": str(archive)}) if args.json else f"wrote {args.out} and {archive}")
     return 0
 
@@ -279,7 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--r-comm", type=_positive_float, default=None, help="radius in m (None: the checkpoint's deployment radius)")
     export.add_argument("--certificate", choices=("joint", "shares"), default="joint",
                         help="one barrier-certificate QP for the team (cvxopt), or each robot's share")
-    export.add_argument("--out", type=Path, required=True, help="the package folder (the zip goes beside it)")
+    export.add_argument("--out", type=Path, required=True, help="the package folder (the zip goes beside it); empty or new")
+    export.add_argument("--force", action="store_true",
+                        help="replace a previous package in --out (its own files only; nothing else there is touched)")
     export.add_argument("--json", action="store_true", help="print the paths as one JSON object on stdout")
     export.set_defaults(handler=_export)
 

@@ -71,6 +71,14 @@ def _terminate_with_parent() -> None:
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
+def recorder_counts(log: Path) -> dict:
+    """The recorder's closing counts (the JSON of its last line), {} when it did not finish."""
+    try:
+        return json.loads(log.read_text().strip().splitlines()[-1])
+    except (OSError, IndexError, ValueError):
+        return {}
+
+
 def last_error_line(log: Path, lines: int = 3) -> str:
     """The end of a process's log, shortened: its last ``lines`` non-empty lines, joined by ' | '."""
     try:
@@ -143,7 +151,8 @@ class Launcher:
                     ready = self.run_dir / "logs" / "recorder.ready"
                     recorder = self._start("recorder", ["bus.recorder", "--run", config.run, "--connect", endpoint,
                                                         "--out", str(mcap_path), "--ready-file", str(ready),
-                                                        "--tick-s", repr(world_config.control_period_s)], "recorder")
+                                                        "--tick-s", repr(world_config.control_period_s),
+                                                        "--robots", str(config.robots)], "recorder")
                     self._wait_for(lambda: ready.exists(), recorder, "the recorder")
                 agents = [self._start(f"agent_{i}", ["agents.agent", "--run", config.run, "--connect", endpoint,
                                                      "--robot", str(i), "--checkpoint", str(Path(config.checkpoint).resolve()),
@@ -223,6 +232,7 @@ class Launcher:
         kept = ("robot", "ticks", "rejected", "barrier", "inbox_drops", "unsafe_steps", "contradicted_final_reports",
                 "torch_loaded", "max_rss_mb")
         metrics["agents"] = [{k: s[k] for k in kept} for s in agent_summaries]
+        metrics["world_inbox_drops"] = report.get("inbox_drops", {})
         if report["ticks"] < config.world.ticks:
             self.problems.append(f"the world ended early, at tick {report['ticks']} of {config.world.ticks}")
         for process in self.processes:
@@ -238,7 +248,10 @@ class Launcher:
                 last_links = decisions[decisions["tick"] == decisions["tick"].max()]
             recorded_ticks = len(set(recording.ticks(codec.run_id(config.run))["tick"].tolist()))
             metrics["recording"] = {"samples": len(recording.samples), "truncated": recording.truncated,
-                                    "ticks": recorded_ticks}
+                                    "ticks": recorded_ticks, "recorder": recorder_counts(self.run_dir / "logs" / "recorder.log")}
+            if metrics["recording"]["recorder"].get("overflow"):
+                self.problems.append(f"the recorder could not keep up: {metrics['recording']['recorder']['overflow']} "
+                                     f"samples dropped")
             if recording.truncated or recorded_ticks < report["ticks"] + 1:
                 self.problems.append(f"the recording is incomplete: {recorded_ticks} of {report['ticks'] + 1} ticks"
                                      + (", its file cut short" if recording.truncated else ""))
@@ -285,8 +298,17 @@ def replay(mcap_path: Path, run: str | None = None, control_period_s: float = 0.
         run = json.loads(experiment.read_text())["run"] if experiment.is_file() else None
     if run is None:
         raise ValueError("--run: the recording's run name is needed (no experiment.json beside it)")
-    metrics = metrics_from_recording(recording, run, control_period_s)
     ticks = recording.ticks(codec.run_id(run))
+    if len(ticks["tick"]) == 0:
+        raise ValueError(f"{mcap_path}: no tick of run {run!r} in it (another run's recording, or an empty one)")
+    metrics = metrics_from_recording(recording, run, control_period_s)
+    experiment = Path(mcap_path).with_name("experiment.json")
+    expected = None
+    if experiment.is_file():
+        expected = json.loads(experiment.read_text()).get("world", {}).get("ticks")
+    held = len(ticks["tick"])
+    metrics["recorded_ticks"], metrics["expected_ticks"] = held, None if expected is None else expected + 1
+    metrics["incomplete"] = bool(recording.truncated or (expected is not None and held < expected + 1))
     decisions = recording.link_decisions(codec.run_id(run))
     last = decisions[decisions["tick"] == decisions["tick"].max()] if len(decisions) else None
     plot_path = Path(mcap_path).with_name("replay_trajectories.png")

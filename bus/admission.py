@@ -54,7 +54,8 @@ class KeyRole:
 @dataclass
 class Admission:
     run: str
-    robots: int
+    robots: int | None
+    """The run's team size; None: any up to codec.MAX_ROBOTS, and a tick's robot count is not checked."""
     tick_s: float | None = None
     """The world's tick (s): a tick's time must be its index times this. None: not checked."""
     windows: dict[str, tuple[int, int]] = field(default_factory=dict)
@@ -77,13 +78,17 @@ class Admission:
         if key == self.keys.links:
             return KeyRole("links", -1)
         match = self._robot_key.match(key)
-        if match is None or int(match.group(1)) >= self.robots:
+        if match is None or int(match.group(1)) >= self._bound:
             return None
         robot, what = int(match.group(1)), match.group(2)
         return KeyRole("command", robot) if what == "cmd" else KeyRole("round", robot, int(what[1]))
 
+    @property
+    def _bound(self) -> int:
+        return codec.MAX_ROBOTS if self.robots is None else self.robots
+
     def max_bytes(self, kind: str) -> int:
-        n = self.robots
+        n = self._bound
         body = {"tick": 8 + n * codec.TICK_ROBOT.itemsize, "command": 16,
                 "round": (n + 1) * (4 + 8 * ROUND_FLOATS_PER_ENTRY),
                 "links": 3 * n * n * codec.LINK_DECISION.itemsize, "report": REPORT_BYTES}[kind]
@@ -114,7 +119,7 @@ class Admission:
         if not isinstance(message, expected):
             return "spoofed"
         if isinstance(message, codec.WorldTick):
-            if len(message.poses) != self.robots:
+            if self.robots is not None and len(message.poses) != self.robots:
                 return "wrong_robot_count"
             if self.tick_s is not None and abs(message.time_s - message.tick * self.tick_s) > 1e-6 * max(1.0, message.time_s):
                 return "implausible"
@@ -129,6 +134,6 @@ class Admission:
         elif isinstance(message, codec.Command):
             return None if message.robot == role.sender else "spoofed"
         elif isinstance(message, codec.LinkReport):
-            if len(message.decisions) and max(message.decisions["sender"].max(), message.decisions["receiver"].max()) >= self.robots:
+            if len(message.decisions) and max(message.decisions["sender"].max(), message.decisions["receiver"].max()) >= self._bound:
                 return "unknown_robot"
         return None

@@ -16,7 +16,10 @@ does not decode, or names a tick far from the newest one, is logged at the newes
 Chunks are zstd-compressed and small (32 KiB), and the writer flushes at least once a second, so a
 recorder killed with SIGKILL leaves a file whose chunks up to the last second are readable
 (:func:`bus.recording.read_recording` recovers them). SIGINT/SIGTERM finish the file with its index.
-Undecodable samples are recorded raw and counted, never fatal.
+Every sample is recorded raw; only what bus/admission.py admits is decoded (an oversized, spoofed or
+malformed sample is counted in ``not_decoded`` by reason, never fatal). At most QUEUE_SAMPLES wait
+to be written; a flood beyond is dropped and counted (``overflow``). The counts are the recorder's
+last line of output (the launcher reads them from its log).
 """
 
 from __future__ import annotations
@@ -27,11 +30,13 @@ import queue
 import signal
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
 from bus import codec
+from bus.admission import Admission
 from bus.decoded import SCHEMAS, decoded_messages
 from bus.foxglove import SCENE_ENCODING, SCENE_SCHEMA_NAME, file_descriptor_set, links_scene, robots_scene
 from bus.keys import RunKeys
@@ -47,7 +52,8 @@ TICK_WINDOW = 10_000
 class McapRecording:
     """Writes samples (key, bytes, receive time) into an MCAP file, with the decoded scene channels."""
 
-    def __init__(self, path: Path, run: str, tick_s: float, compression: CompressionType = CompressionType.ZSTD):
+    def __init__(self, path: Path, run: str, tick_s: float, compression: CompressionType = CompressionType.ZSTD,
+                 robots: int | None = None):
         self.file = open(path, "wb")
         self.writer = Writer(self.file, chunk_size=CHUNK_BYTES, compression=compression)
         self.writer.start(profile="", library="phmarl-testbed")
@@ -61,6 +67,9 @@ class McapRecording:
         self.last_positions = None
         self.newest_tick = 0
         self.samples = self.undecodable = 0
+        self.admission = Admission(run, robots, tick_s=tick_s)
+        self.not_decoded: Counter[str] = Counter()
+        """Samples recorded raw only, by the reason bus/admission.py refused them (oversized, spoofed, ...)."""
         self.last_flush = time.monotonic()
 
     def _log_time_ns(self, tick: int | None) -> int:
@@ -85,10 +94,10 @@ class McapRecording:
 
     def write(self, key: str, payload: bytes, time_ns: int) -> None:
         """One sample of ``key`` received at wall time ``time_ns``."""
-        try:
-            message = codec.decode(payload, expected_run=self.expected_run)
-        except codec.CodecError:
-            self.undecodable += 1
+        message, reason = self.admission.judge(key, payload)
+        if reason is not None:  # raw only, at the newest tick's time: its decoded form would be a claim the run did not make
+            self.not_decoded[reason] += 1
+            self.undecodable += message is None
             message = None
         log_time = self._log_time_ns(getattr(message, "tick", None))
         self.writer.add_message(self._channel(key, RAW_ENCODING), log_time=log_time, data=payload, publish_time=time_ns,
@@ -118,11 +127,22 @@ class McapRecording:
         self.file.close()
 
 
+QUEUE_SAMPLES = 200_000
+"""Samples waiting to be written at most; beyond, a sample is dropped and counted (``overflow``)."""
+
+
 def record(run: str, endpoint: str, out: Path, seconds: float | None = None, ready_file: Path | None = None,
-           tick_s: float = 0.033) -> dict:
+           tick_s: float = 0.033, robots: int | None = None) -> dict:
     """Record until ``seconds`` pass or SIGINT/SIGTERM; returns counts. ``tick_s``: the world's tick (s)."""
     keys = RunKeys(run)
-    inbox: queue.Queue = queue.Queue()
+    inbox: queue.Queue = queue.Queue(maxsize=QUEUE_SAMPLES)
+    overflow = {"samples": 0}
+
+    def enqueue(sample) -> None:
+        try:
+            inbox.put_nowait((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        except queue.Full:
+            overflow["samples"] += 1
     stop = {"now": False}
 
     def on_signal(signum, frame):
@@ -130,11 +150,10 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    recording = McapRecording(out, run, tick_s)
+    recording = McapRecording(out, run, tick_s, robots=robots)
     started = time.monotonic()
     with open_session(client_config(endpoint)) as session:
-        subscriber = session.declare_subscriber(
-            keys.everything, lambda sample: inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())))
+        subscriber = session.declare_subscriber(keys.everything, enqueue)
         token = session.liveliness().declare_token(keys.liveliness("recorder"))
         if ready_file is not None:
             ready_file.write_text("ready\n")
@@ -153,7 +172,8 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
         finally:
             token.undeclare()
             recording.close()
-    return {"samples": recording.samples, "undecodable": recording.undecodable}
+    return {"samples": recording.samples, "undecodable": recording.undecodable,
+            "not_decoded": dict(recording.not_decoded), "overflow": overflow["samples"]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -164,8 +184,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=None)
     parser.add_argument("--ready-file", type=Path, default=None, help="written once the subscription is live")
     parser.add_argument("--tick-s", type=float, default=0.033, help="the world's tick in s: log times are tick x this")
+    parser.add_argument("--robots", type=int, default=None, help="the run's team size (bounds what is decoded)")
     args = parser.parse_args(argv)
-    counts = record(args.run, args.connect, args.out, args.seconds, args.ready_file, args.tick_s)
+    counts = record(args.run, args.connect, args.out, args.seconds, args.ready_file, args.tick_s, args.robots)
     print(json.dumps(counts))
     return 0
 

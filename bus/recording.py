@@ -36,8 +36,19 @@ class Recording:
         return decoded
 
     def ticks(self, expected_run: int | None = None) -> dict[str, np.ndarray]:
-        """World ticks as arrays: tick (T,), time_s (T,), poses (T, n, 3), goals (T, n, 2), alive (T, n)."""
-        ticks = [m for _, m in self.messages(expected_run) if isinstance(m, codec.WorldTick)]
+        """World ticks as arrays: tick (T,), time_s (T,), poses (T, n, 3), goals (T, n, 2), alive (T, n).
+
+        One per tick index (the first), of the team size most ticks have: a tick of another size (which no
+        receiver of the run admits) is left out, so the arrays stay rectangular."""
+        ticks, seen = [], set()
+        for _, message in self.messages(expected_run):
+            if isinstance(message, codec.WorldTick) and message.tick not in seen:
+                seen.add(message.tick)
+                ticks.append(message)
+        if ticks:
+            sizes = [len(t.poses) for t in ticks]
+            team = max(set(sizes), key=sizes.count)
+            ticks = [t for t in ticks if len(t.poses) == team]
         return {"tick": np.array([t.tick for t in ticks]), "time_s": np.array([t.time_s for t in ticks]),
                 "poses": np.array([t.poses for t in ticks]), "goals": np.array([t.goals for t in ticks]),
                 "alive": np.array([t.alive for t in ticks])}

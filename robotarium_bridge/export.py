@@ -17,6 +17,7 @@ from __future__ import annotations
 import ast
 import json
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -138,13 +139,38 @@ def package_sources(entry: Path = MAIN_TEMPLATE) -> dict[str, str]:
     return dict(sorted(files.items()))
 
 
+MADE_BY = "phmarl export"
+
+
+def _clear_previous_package(out: Path, force: bool) -> None:
+    """Make room for a package in ``out``: it must be missing or empty; with ``force``, a previous package there
+    is replaced, file by file as its policy_config.json lists them, and nothing else is touched."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out: {out} is a file, not a folder")
+    if not out.exists() or not any(out.iterdir()):
+        return
+    config = out / "policy_config.json"
+    try:
+        previous = json.loads(config.read_text()) if config.is_file() else {}
+    except ValueError:
+        previous = {}
+    if not force or previous.get("made_by") != MADE_BY:
+        raise ValueError(f"--out: {out} is not empty" + (" and holds no previous package" if force else "")
+                         + "; choose another folder" + ("" if force else ", or --force to replace a previous package there"))
+    for name in previous.get("files", []):
+        if "/" not in name and name not in ("..", "."):
+            (out / name).unlink(missing_ok=True)
+
+
 def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "perfect", seed: int = 0,
                    r_comm_m: float | None = None, iterations: int = ITERATIONS, log_links: bool = False,
-                   certificate: str = "joint") -> Path:
+                   certificate: str = "joint", force: bool = False) -> Path:
     """Write the package folder ``out`` and ``out.zip``; returns the zip's path.
 
     ``log_links``: the package also writes every link decision into its metrics.json (tests compare them);
-    ``certificate``: "joint" (one QP for the team, cvxopt) or "shares" (each robot's own, as the agents)."""
+    ``certificate``: "joint" (one QP for the team, cvxopt) or "shares" (each robot's own, as the agents);
+    ``force``: replace a previous package in ``out`` (only its own files; anything else there stays). A non-empty
+    ``out`` is otherwise an error: export never deletes what it did not write."""
     if certificate not in CERTIFICATES:
         raise ValueError(f"--certificate: {certificate!r} is not one of {', '.join(CERTIFICATES)}")
     loaded = load_checkpoint(checkpoint)
@@ -158,10 +184,10 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     headings = rng.uniform(-np.pi, np.pi, robots)
     goals = separated_points(rng, robots, (1.4, 0.7), 0.25)
     out = Path(out)
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
-    for name, text in package_sources().items():
+    _clear_previous_package(out, force)
+    out.mkdir(parents=True, exist_ok=True)
+    sources = package_sources()
+    for name, text in sources.items():
         (out / name).write_text(text)
     shutil.copy2(loaded.weights_path, out / "weights.npz")
     config = {"robots": robots, "iterations": iterations,
@@ -170,12 +196,16 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
               "log_links": log_links, "certificate": certificate,
               "goal_reached_m": GOAL_REACHED_M, "goals": goals.tolist(),
               "initial_conditions": np.vstack([starts.T, headings]).tolist(), "profile": load_profile(profile).as_dict(),
-              "seed": seed, "r_comm_m": r_comm_m, "checkpoint": str(checkpoint)}
+              "seed": seed, "r_comm_m": r_comm_m, "checkpoint": str(checkpoint), "made_by": MADE_BY,
+              "files": sorted([*sources, "weights.npz", "policy_config.json", "README.md"])}
     (out / "policy_config.json").write_text(json.dumps(config, indent=2) + "\n")
     (out / "README.md").write_text(
         f"# pH-MARL on the Robotarium ({robots} robots)\n\nMain file: `main.py`. Upload every file of this folder "
         f"(not `rps`). It runs {iterations} iterations ({iterations * CONTROL_PERIOD_S:.1f} s), each robot on its own "
         f"view with the `{config['profile']['name']}` impairment profile, through a barrier certificate (cvxopt), "
         f"and writes `metrics.json` to the working directory. Made by phmarl-testbed from `{checkpoint}`.\n")
-    archive = shutil.make_archive(str(out), "zip", root_dir=out)
-    return Path(archive)
+    archive = out.with_name(out.name + ".zip")
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as package_zip:
+        for name in config["files"]:
+            package_zip.write(out / name, arcname=name)
+    return archive

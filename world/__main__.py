@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
 
         np.savez(args.result, poses=result.poses, goals=result.goals, alive=result.alive, commands=result.commands,
                  report=json.dumps({"config": to_mapping(config), "ticks": result.ticks, "accounting": result.accounting,
-                                    "failed_robots": result.failed_robots}))
+                                    "failed_robots": result.failed_robots, "inbox_drops": result.inbox_drops}))
     print(json.dumps({"ticks": result.ticks, "accounting": result.accounting, "failed_robots": result.failed_robots}))
     return 0
 

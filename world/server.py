@@ -39,6 +39,7 @@ def make_backend(config: WorldConfig) -> WorldBackend:
 @dataclass
 class WorldRun:
     ticks: int
+    inbox_drops: dict
     poses: np.ndarray  # (T + 1, n, 3)
     goals: np.ndarray
     alive: np.ndarray  # (T + 1, n)
@@ -130,7 +131,7 @@ class WorldServer:
             final = {"final": True, "ticks": ticks_run, "failed_robots": failed, "accounting": accounting.as_dict(),
                      "inbox_drops": dict(inbox.drops)}
             report_publisher.put(codec.encode(codec.Report(self.rid, ticks_run, codec.WORLD_SENDER, final)))
-            return WorldRun(ticks=ticks_run, poses=np.array(poses), goals=goals, alive=np.array(alive_history),
+            return WorldRun(ticks=ticks_run, inbox_drops=dict(inbox.drops), poses=np.array(poses), goals=goals, alive=np.array(alive_history),
                             commands=np.array(applied).reshape(ticks_run, n, 2), accounting=accounting.as_dict(),
                             failed_robots=failed)
         finally:

@@ -1,0 +1,366 @@
+"""A run that only its own members can steer, that fails loudly, and that never loses a user's data.
+
+Each attack and fault found by trying a live run from outside has a test here: rejected (and counted where
+a receiver can see it), a non-zero exit with its reason, or no process left.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from agents.launcher import run_cosim
+from bus import codec
+from bus.admission import Admission
+from bus.keys import RunKeys
+from bus.recording import read_recording
+from bus.session import client_config, declare_publisher, open_session
+from tests.intruder import Intruder, find_agent
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKPOINT = ROOT / "checkpoints" / "robotarium_navigation"
+TICKS = 240
+
+
+def run(tmp_path: Path, name: str, **overrides) -> dict:
+    settings = {"robots": 4, "backend": "kinematic", "ticks": TICKS, "profile": "perfect", "run": name, "seed": 3,
+                "checkpoint": str(CHECKPOINT), **overrides}
+    return run_cosim(None, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
+
+
+FIGURES = ("success_rate", "collisions", "boundary_errors", "travel_distance_mean_m", "final_distance_mean_m", "per_robot")
+
+
+@pytest.fixture(scope="module")
+def baseline(tmp_path_factory) -> dict:
+    return run(tmp_path_factory.mktemp("baseline"), "hostile")
+
+
+def assert_unchanged(metrics: dict, baseline: dict) -> None:
+    for key in FIGURES:
+        assert metrics[key] == baseline[key], key
+    assert metrics["problems"] == [] and metrics["failed_robots"] == []
+
+
+def publish_each(session, key: str, payloads, stop, repeat_s: float = 0.0) -> int:
+    publisher = declare_publisher(session, key)
+    sent = 0
+    while not stop.is_set():
+        for payload in payloads:
+            publisher.put(payload)
+            sent += 1
+        if not repeat_s:
+            break
+        time.sleep(repeat_s)
+    return sent
+
+
+# ----- who may speak ---------------------------------------------------------------------------------------
+
+
+def test_a_process_without_the_runs_credentials_cannot_join_its_bus(tmp_path, baseline):
+    refused = {}
+
+    def outsider(session, stop):  # the intruder's own session has robot 1's credentials; it opens others
+        endpoint = find_agent("hostile", 1)[0]
+        for label, credentials in (("none", ("", "")), ("wrong password", ("robot1", "guess"))):
+            try:
+                with open_session(client_config(endpoint, credentials)):
+                    refused[label] = False
+            except zenoh.ZError:
+                refused[label] = True
+
+    with Intruder("hostile", outsider):
+        metrics = run(tmp_path, "hostile")
+    assert refused == {"none": True, "wrong password": True}
+    assert_unchanged(metrics, baseline)
+
+
+def test_a_member_cannot_publish_on_another_members_keys(tmp_path, baseline):
+    keys, rid = RunKeys("hostile"), codec.run_id("hostile")
+
+    def impersonate(session, stop):  # robot 1 drives robot 0 at the wall and ends the run, or tries to
+        forged = [(keys.command(0), codec.encode(codec.Command(rid, tick, 0, 0.2, 0.0))) for tick in range(TICKS)]
+        forged.append((keys.world_report, codec.encode(codec.Report(rid, 0, codec.WORLD_SENDER, {"final": True, "ticks": 0}))))
+        publishers = {key: declare_publisher(session, key) for key, _ in forged}
+        while not stop.is_set():
+            for key, payload in forged:
+                publishers[key].put(payload)
+            time.sleep(0.05)
+
+    with Intruder("hostile", impersonate):
+        metrics = run(tmp_path, "hostile")
+    assert_unchanged(metrics, baseline)
+    assert metrics["ticks"] == TICKS
+    def commands_of_robot_0(metrics: dict) -> list[bytes]:
+        recording = read_recording(Path(metrics["run_dir"]) / "run.mcap")
+        return [payload for _, key, payload in recording.samples if key == keys.command(0)]
+
+    assert commands_of_robot_0(metrics) == commands_of_robot_0(baseline)  # robot 0's own, nothing the intruder sent
+
+
+# ----- what a member says on its own keys ---------------------------------------------------------------
+
+
+def test_a_payload_that_claims_another_sender_than_its_key_is_dropped_and_counted(tmp_path, baseline):
+    keys, rid = RunKeys("hostile"), codec.run_id("hostile")
+
+    def spoof(session, stop):
+        command = [codec.encode(codec.Command(rid, tick, 3, 0.2, 0.0)) for tick in range(0, TICKS, 2)]
+        rounds = [codec.encode(codec.RoundMessage(rid, tick, 1, 3, {codec.EVERYONE: np.zeros(6)})) for tick in range(0, TICKS, 3)]
+        commands, round_1 = declare_publisher(session, keys.command(1)), declare_publisher(session, keys.robot_round(1, 1))
+        while not stop.is_set():
+            for payload in command:
+                commands.put(payload)
+            for payload in rounds:
+                round_1.put(payload)
+            time.sleep(0.1)
+
+    with Intruder("hostile", spoof):
+        metrics = run(tmp_path, "hostile")
+    assert_unchanged(metrics, baseline)
+    assert metrics["world_inbox_drops"].get("spoofed", 0) > 0
+    assert all(agent["inbox_drops"].get("spoofed", 0) > 0 for agent in metrics["agents"])
+
+
+def test_oversized_and_future_round_messages_are_dropped_and_memory_stays_bounded(tmp_path, baseline):
+    keys, rid = RunKeys("hostile"), codec.run_id("hostile")
+
+    def flood(session, stop):
+        big = codec.encode(codec.RoundMessage(rid, 3, 1, 1, {codec.EVERYONE: np.zeros(4000)}))  # 32 KiB
+        future = [codec.encode(codec.RoundMessage(rid, tick, 1, 1, {codec.EVERYONE: np.zeros(6)}))
+                  for tick in range(1000, 2500)]
+        return publish_each(session, keys.robot_round(1, 1), [big] * 50 + future, stop, repeat_s=0.2)
+
+    with Intruder("hostile", flood) as intruder:
+        metrics = run(tmp_path, "hostile")
+    assert_unchanged(metrics, baseline)
+    others = [a for a in metrics["agents"] if a["robot"] != 1]
+    assert all(a["inbox_drops"].get("oversized", 0) > 0 and a["inbox_drops"].get("outside_window", 0) > 0 for a in others)
+    assert all(a["max_rss_mb"] < 150 for a in metrics["agents"])
+    assert intruder.error is None
+
+
+def test_huge_link_reports_are_recorded_raw_and_the_recorder_keeps_up(tmp_path, baseline):
+    keys, rid = RunKeys("hostile"), codec.run_id("hostile")
+    decisions = np.zeros(65535, dtype=codec.LINK_DECISION)
+    decisions["round"] = 1
+
+    def flood(session, stop):
+        return publish_each(session, keys.links, [codec.encode(codec.LinkReport(rid, 5, decisions))] * 86, stop)
+
+    with Intruder("hostile", flood):
+        metrics = run(tmp_path, "hostile")
+    assert_unchanged(metrics, baseline)
+    recorder = metrics["recording"]["recorder"]
+    assert recorder["not_decoded"].get("oversized", 0) > 0 and recorder["overflow"] == 0
+    assert metrics["recording"]["ticks"] == TICKS + 1 and not metrics["recording"]["truncated"]
+
+
+def test_replayed_and_corrupted_messages_change_nothing(tmp_path, baseline):
+    keys = RunKeys("hostile")
+    heard: list[tuple[str, bytes]] = []
+
+    def replay_and_corrupt(session, stop):
+        subscriber = session.declare_subscriber(keys.everything, lambda s: heard.append((str(s.key_expr), s.payload.to_bytes())))
+        publishers = {key: declare_publisher(session, key) for key in
+                      (keys.robot_round(1, 1), keys.robot_round(1, 2), keys.robot_round(1, 3), keys.command(1))}
+        rng = np.random.default_rng(0)
+        sent = 0
+        while not stop.is_set():
+            mine = [(k, p) for k, p in heard[-200:] if k in publishers]
+            for key, payload in mine[-20:]:
+                corrupted = bytearray(payload)
+                corrupted[rng.integers(len(corrupted))] ^= 1 << int(rng.integers(8))
+                publishers[key].put(payload)  # replayed as it was
+                publishers[key].put(bytes(corrupted))  # one bit flipped
+                sent += 2
+            time.sleep(0.01)
+        subscriber.undeclare()
+        return sent
+
+    with Intruder("hostile", replay_and_corrupt) as intruder:
+        metrics = run(tmp_path, "hostile")
+    assert intruder.result and intruder.result > 100
+    assert_unchanged(metrics, baseline)
+    drops = [a["inbox_drops"] for a in metrics["agents"] if a["robot"] != 1]
+    assert all(d.get("undecodable", 0) > 0 and d.get("duplicate", 0) + d.get("outside_window", 0) > 0 for d in drops)
+
+
+# ----- judging a sample (no bus needed) ---------------------------------------------------------------------
+
+
+def tick_bytes(run: str, tick: int, robots: int, scale: float = 1.0) -> bytes:
+    poses = np.zeros((robots, 3))
+    poses[:, 0] = scale
+    return codec.encode(codec.WorldTick(codec.run_id(run), tick, tick * 0.033, poses, np.zeros((robots, 2)),
+                                        np.zeros((robots, 2)), np.ones(robots, dtype=bool)))
+
+
+def test_a_tick_listing_the_wrong_number_of_robots_is_refused():
+    admission = Admission("judged", 4, tick_s=0.033)
+    assert admission.judge(RunKeys("judged").world_tick, tick_bytes("judged", 3, 1))[1] == "wrong_robot_count"
+    assert admission.judge(RunKeys("judged").world_tick, tick_bytes("judged", 3, 4))[1] is None
+
+
+def test_a_tick_of_extreme_positions_is_refused_as_implausible():
+    admission = Admission("judged", 4, tick_s=0.033)
+    assert admission.judge(RunKeys("judged").world_tick, tick_bytes("judged", 3, 4, scale=1e300))[1] == "implausible"
+
+
+def test_a_bit_flipped_tick_index_is_refused():
+    admission = Admission("judged", 4, tick_s=0.033)
+    data = bytearray(tick_bytes("judged", 63, 4))
+    data[codec.HEADER.size - 6] ^= 0x40  # a bit of the tick index: 63 -> 4194367 as in the attack
+    assert admission.judge(RunKeys("judged").world_tick, bytes(data))[1] == "undecodable"
+    resealed = bytearray(codec.unseal(tick_bytes("judged", 63, 4)))
+    resealed[codec.HEADER.size - 6] ^= 0x40  # even with a valid checksum: its time says tick 63
+    message, reason = admission.judge(RunKeys("judged").world_tick, codec.seal(resealed))
+    assert message.tick == 4194367 and reason == "implausible"
+
+
+def test_a_final_report_must_come_from_the_worlds_key():
+    admission = Admission("judged", 4)
+    report = codec.encode(codec.Report(codec.run_id("judged"), 0, codec.WORLD_SENDER, {"final": True, "ticks": 0}))
+    assert admission.judge(RunKeys("judged").world_report, report)[1] is None
+    assert admission.judge(RunKeys("judged").robot_round(1, 1), report)[1] == "spoofed"
+    assert admission.judge(RunKeys("judged").command(1), report)[1] == "oversized"  # no report fits a command
+    assert admission.judge("phmarl/judged/world/other", report)[1] == "unknown_key"
+
+
+# ----- failing loudly ----------------------------------------------------------------------------------------
+
+
+def cli(*arguments: str, cwd: Path = ROOT, timeout: float = 120, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "agents.cli", *arguments], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, env={**os.environ, **(env or {})})
+
+
+def broken_checkpoint(tmp_path: Path, how: str) -> Path:
+    folder = tmp_path / how
+    shutil.copytree(CHECKPOINT, folder)
+    weights = folder / "weights.npz"
+    data = bytearray(weights.read_bytes())
+    if how == "truncated":
+        weights.write_bytes(bytes(data[: len(data) // 2]))
+    elif how == "bit_flipped":
+        data[len(data) // 2] ^= 0x10
+        weights.write_bytes(bytes(data))
+    return folder
+
+
+@pytest.mark.parametrize("how", ["truncated", "bit_flipped"])
+def test_a_damaged_checkpoint_fails_before_any_process_starts(tmp_path, how):
+    started = time.monotonic()
+    done = cli("cosim", "--checkpoint", str(broken_checkpoint(tmp_path, how)), "--robots", "2", "--backend", "kinematic",
+               "--ticks", "30", env={"PHMARL_RUNS": str(tmp_path / "runs")})
+    assert done.returncode == 2 and "SHA-256" in done.stderr and done.stderr.count("\n") == 1
+    assert time.monotonic() - started < 15  # interpreter start and imports included; no process was started
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("profile, says", [("probability = 1.5", "probability"), (None, "neither a built-in")])
+def test_a_bad_or_missing_profile_fails_before_any_process_starts(tmp_path, profile, says):
+    path = tmp_path / "profile.toml"
+    if profile is not None:
+        path.write_text(f'[[model]]\nkind = "bernoulli_loss"\n{profile}\n')
+    done = cli("cosim", "--profile", str(path), "--robots", "2", "--backend", "kinematic", "--ticks", "30",
+               env={"PHMARL_RUNS": str(tmp_path / "runs")})
+    assert done.returncode == 2 and says in done.stderr and not (tmp_path / "runs").exists()
+
+
+def test_a_dead_agent_makes_cosim_exit_non_zero_with_its_reason(tmp_path):
+    def kill_robot_2(session, stop):
+        time.sleep(1.5)
+        for pid in subprocess.run(["pgrep", "-f", "agents.agent --run dying .*--robot 2 "], capture_output=True,
+                                  text=True).stdout.split():
+            os.kill(int(pid), signal.SIGKILL)
+
+    with Intruder("dying", kill_robot_2):
+        done = cli("cosim", "--checkpoint", str(CHECKPOINT), "--robots", "3", "--backend", "kinematic", "--ticks", "400",
+                   "--run", "dying", env={"PHMARL_RUNS": str(tmp_path)})
+    assert done.returncode == 1, done.stderr
+    assert "agent_2 exited with code -9" in done.stderr and "FAILED ROBOTS [2]" in done.stdout
+
+
+def test_a_dead_recorder_makes_cosim_exit_non_zero_and_replay_warns(tmp_path):
+    def kill_recorder(session, stop):
+        time.sleep(1.5)
+        for pid in subprocess.run(["pgrep", "-f", "bus.recorder --run unrecorded "], capture_output=True, text=True).stdout.split():
+            os.kill(int(pid), signal.SIGKILL)
+
+    with Intruder("unrecorded", kill_recorder):
+        done = cli("cosim", "--checkpoint", str(CHECKPOINT), "--robots", "3", "--backend", "kinematic", "--ticks", "400",
+                   "--run", "unrecorded", env={"PHMARL_RUNS": str(tmp_path)})
+    assert done.returncode == 1 and "the recorder died" in done.stderr, done.stderr
+    recording = next(tmp_path.glob("cosim/unrecorded-*/run.mcap"))
+    replayed = cli("replay", str(recording))
+    assert replayed.returncode == 1
+    assert "warning: the recording is incomplete: it holds" in replayed.stderr and "of 401" in replayed.stderr
+
+
+def test_replay_of_another_runs_recording_is_an_error(tmp_path, baseline):
+    recording = Path(baseline["run_dir"]) / "run.mcap"
+    done = cli("replay", str(recording), "--run", "someone_else")
+    assert done.returncode == 2 and "no tick of run 'someone_else'" in done.stderr
+
+
+# ----- no orphans ---------------------------------------------------------------------------------------------
+
+
+def test_killing_the_launcher_leaves_no_process_after_5_s_and_a_finished_recording(tmp_path):
+    launcher = subprocess.Popen([sys.executable, "-m", "agents.cli", "cosim", "--checkpoint", str(CHECKPOINT), "--robots",
+                                 "3", "--backend", "kinematic", "--ticks", "100000", "--run", "orphans"], cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "PHMARL_RUNS": str(tmp_path)})
+    assert find_agent("orphans", 0) is not None
+    time.sleep(2.0)
+    launcher.kill()
+    launcher.wait()
+    killed = time.monotonic()
+    while time.monotonic() - killed < 5.0 and subprocess.run(["pgrep", "-f", "--run orphans"], capture_output=True).stdout:
+        time.sleep(0.1)
+    assert subprocess.run(["pgrep", "-af", "--run orphans"], capture_output=True, text=True).stdout == ""
+    recording = read_recording(next(tmp_path.glob("cosim/orphans-*/run.mcap")))
+    assert not recording.truncated and len(recording.ticks(codec.run_id("orphans"))["tick"]) > 10
+
+
+# ----- no silent data loss -------------------------------------------------------------------------------------
+
+
+def test_export_into_a_non_empty_folder_keeps_the_users_file(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("my notes")
+    done = cli("export", str(CHECKPOINT), "--robots", "2", "--out", str(out))
+    assert done.returncode == 2 and "not empty" in done.stderr
+    assert (out / "notes.txt").read_text() == "my notes" and sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    forced = cli("export", str(CHECKPOINT), "--robots", "2", "--out", str(out), "--force")
+    assert forced.returncode == 2 and (out / "notes.txt").read_text() == "my notes"  # no previous package there
+
+
+def test_force_replaces_a_previous_package_and_only_its_files(tmp_path):
+    out = tmp_path / "package"
+    assert cli("export", str(CHECKPOINT), "--robots", "2", "--out", str(out)).returncode == 0
+    (out / "my_analysis.py").write_text("# mine")
+    assert cli("export", str(CHECKPOINT), "--robots", "3", "--out", str(out)).returncode == 2
+    assert cli("export", str(CHECKPOINT), "--robots", "3", "--out", str(out), "--force").returncode == 0
+    assert json.loads((out / "policy_config.json").read_text())["robots"] == 3
+    assert (out / "my_analysis.py").read_text() == "# mine"
+
+
+def test_export_onto_a_file_is_a_one_line_error(tmp_path):
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    done = cli("export", str(CHECKPOINT), "--robots", "2", "--out", str(target))
+    assert done.returncode == 2 and "is a file" in done.stderr and done.stderr.count("\n") == 1
+    assert target.read_text() == "x"
