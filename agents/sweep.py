@@ -351,8 +351,11 @@ def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: 
     axes[0, 0].set_ylim(-0.02, 1.02)
     axes[0, 0].legend(fontsize=8)
     runs = sorted({r["runs"] for rows in series.values() for r in rows})
-    n_text = f"n = {runs[0]} runs per point" if len(runs) == 1 else f"n = {runs[0]}..{runs[-1]} runs per point"
-    figure.suptitle(f"{title}: mean and 95% interval, {n_text}" if runs else title)
+    if runs:
+        n_text = f"n = {runs[0]} runs per point" if len(runs) == 1 else f"n = {runs[0]}..{runs[-1]} runs per point"
+        figure.suptitle(f"{title}: mean and 95% interval, {n_text}")
+    else:
+        figure.suptitle(title)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     pyplot.close(figure)

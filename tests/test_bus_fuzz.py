@@ -59,6 +59,8 @@ class Fuzzer:
             return rng.bytes(int(rng.integers(0, 2000)))
         if kind == "mutated" and self.heard:
             data = bytearray(self.heard[int(rng.integers(len(self.heard)))][1])
+            if not data:  # an empty sample (the fuzzer hears its own too)
+                return rng.bytes(8)
             for _ in range(int(rng.integers(1, 9))):
                 data[int(rng.integers(len(data)))] = int(rng.integers(256))
             return bytes(data)

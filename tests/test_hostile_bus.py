@@ -364,3 +364,59 @@ def test_export_onto_a_file_is_a_one_line_error(tmp_path):
     done = cli("export", str(CHECKPOINT), "--robots", "2", "--out", str(target))
     assert done.returncode == 2 and "is a file" in done.stderr and done.stderr.count("\n") == 1
     assert target.read_text() == "x"
+
+
+def test_the_launchers_progress_watcher_keeps_nothing(tmp_path):
+    from bus.inbox import Inbox
+    from bus.session import free_tcp_endpoint, router_config
+
+    seen = []
+    keys = RunKeys("watched")
+    with open_session(router_config(free_tcp_endpoint())) as session:
+        inbox = Inbox(session, [keys.world_tick], "watched", on_message=lambda m: seen.append(m.tick),
+                      admission=Admission("watched", 4, tick_s=0.033), keep=False)
+        publisher = declare_publisher(session, keys.world_tick)
+        for tick in range(300):
+            publisher.put(tick_bytes("watched", tick, 4))
+        deadline = time.monotonic() + 5
+        while len(seen) < 300 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        inbox.close()
+    assert seen == list(range(300)) and inbox.kept == 0
+
+
+def test_a_recording_holding_ticks_of_another_team_size_still_replays(tmp_path):
+    from bus.recorder import McapRecording
+
+    keys = RunKeys("mixed")
+    path = tmp_path / "run.mcap"
+    recording = McapRecording(path, "mixed", 0.033)
+    for tick in range(40):
+        recording.write(keys.world_tick, tick_bytes("mixed", tick, 4), time.time_ns())
+        if tick in (10, 11, 12):  # what an intruder once published: ticks listing one robot
+            recording.write(keys.world_tick, tick_bytes("mixed", tick + 100, 1), time.time_ns())
+    recording.close()
+    ticks = read_recording(path).ticks(codec.run_id("mixed"))
+    assert ticks["poses"].shape == (40, 4, 3) and ticks["tick"].tolist() == list(range(40))
+    done = cli("replay", str(path), "--run", "mixed", "--json")
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["robots"] == 4
+
+
+def test_an_agent_that_cannot_compute_a_step_stops_its_robot_and_counts_why():
+    from agents.agent import Agent, AgentConfig
+    from bus.session import free_tcp_endpoint, router_config
+
+    config = AgentConfig(run="extreme", robot=0, checkpoint=CHECKPOINT, r_comm_m=0.28, robots=2, round_deadline_s=0.1)
+    with open_session(router_config(free_tcp_endpoint())) as session:
+        agent = Agent(config, session)
+        try:
+            poses = np.array([[1e300, -1e300, 0.0], [0.5, 0.0, 0.0]])
+            world = codec.WorldTick(codec.run_id("extreme"), 0, 0.0, poses, np.zeros((2, 2)), np.zeros((2, 2)),
+                                    np.array([True, False]))
+            command = agent._step(0, world)
+        finally:
+            agent.inbox.close()
+            agent.liveness.close()
+    assert command.tolist() == [0.0, 0.0]
+    assert sum(agent.unsafe_steps.values()) == 1, agent.unsafe_steps
