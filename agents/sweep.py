@@ -75,6 +75,8 @@ class StudyConfig:
     barrier_certificates: tuple[bool, ...] = field(default=(True,), metadata=bounds(min_length=1))
     """Run every cell with (true) and/or without (false) each robot's share of the barrier certificate."""
     workers: int = field(default=2, metadata=bounds(1, 64))
+    scheduler: str = ""
+    """A Dask scheduler's address (``tcp://host:8786``): its workers run the cells. Empty: local processes."""
     r_comm_m: float | None = field(default=None, metadata=bounds(1e-3, 100.0))
     """None: each checkpoint's deployment radius (agents/experiment.py)."""
     world: WorldConfig = WorldConfig(ticks=900)
@@ -174,6 +176,27 @@ def run_cell(study: StudyConfig, cell: Cell, scratch: Path) -> dict:
     return Launcher(config, scratch / cell.key, out=open(os.devnull, "w")).run()
 
 
+SCHEDULER_TIMEOUT_S = 10
+
+
+def _run_on_scheduler(address: str, study_data: dict, cells: list[Cell], folder: str, record) -> None:
+    """Every cell as a task of the Dask scheduler at ``address``, recorded here as each finishes.
+
+    Dask, not Ray: a pure-Python wheel from the registry, a scheduler and workers started with one command each
+    (``dask scheduler``, ``dask worker ADDRESS``), and tasks that are plain functions, which is what a cell is.
+    The workers need the project installed; cells are written by this process only, so resuming works as locally."""
+    from distributed import Client, as_completed as finished_in_turn
+
+    try:
+        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, TimeoutError) as error:
+        raise ConfigError(f"scheduler: cannot reach the Dask scheduler at {address!r} ({error})") from None
+    with client:
+        futures = [client.submit(_cell_job, study_data, cell, folder, pure=False) for cell in cells]
+        for future in finished_in_turn(futures):
+            record(*future.result())
+
+
 def _cell_job(study_data: dict, cell: Cell, folder: str) -> tuple[Cell, dict, float]:
     started = time.perf_counter()
     metrics = run_cell(from_mapping(StudyConfig, study_data), cell, Path(folder) / "full_runs")
@@ -202,7 +225,9 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
 
     study_data = to_mapping(study)
     with bar:
-        if workers == 1:
+        if study.scheduler:
+            _run_on_scheduler(study.scheduler, study_data, todo, str(folder), record)
+        elif workers == 1:
             for cell in todo:
                 record(*_cell_job(study_data, cell, str(folder)))
         else:
