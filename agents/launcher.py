@@ -109,13 +109,14 @@ class Launcher:
         self.problems: list[str] = []
         """What went wrong, one line each: a process failed, the recorder died, the recording or the run is short."""
 
-    def _start(self, name: str, arguments: list[str], member: str) -> Process:
+    def _start(self, name: str, arguments: list[str], member: str, die_with_launcher: bool = True) -> Process:
+        """``die_with_launcher``: the parent-death signal; False for a child that watches for the launcher itself."""
         log = self.run_dir / "logs" / f"{name}.log"
         handle = log.open("w")
         popen = subprocess.Popen([sys.executable, "-m", *arguments], stdout=handle, stderr=subprocess.STDOUT,
                                  env={**os.environ, **self.access.environment(member)},
                                  start_new_session=True,  # in the caller's folder: relative paths mean the same
-                                 preexec_fn=_terminate_with_parent)
+                                 preexec_fn=_terminate_with_parent if die_with_launcher else None)
         process = Process(name, popen, log)
         self.processes.append(process)
         return process
@@ -152,7 +153,8 @@ class Launcher:
                     recorder = self._start("recorder", ["bus.recorder", "--run", config.run, "--connect", endpoint,
                                                         "--out", str(mcap_path), "--ready-file", str(ready),
                                                         "--tick-s", repr(world_config.control_period_s),
-                                                        "--robots", str(config.robots)], "recorder")
+                                                        "--robots", str(config.robots)], "recorder",
+                                           die_with_launcher=False)
                     self._wait_for(lambda: ready.exists(), recorder, "the recorder")
                 agents = [self._start(f"agent_{i}", ["agents.agent", "--run", config.run, "--connect", endpoint,
                                                      "--robot", str(i), "--checkpoint", str(Path(config.checkpoint).resolve()),

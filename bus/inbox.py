@@ -113,18 +113,16 @@ class Inbox:
             return
         slot = slot_of(message)
         digest = hash(payload)
-        with self._changed:
+        with self._changed:  # one acquisition per sample: the callback runs under the lock (it only sets fields)
             seen = self._digests.get(slot)
             if seen is not None:
                 self.drops["duplicate" if seen == digest else "conflicting"] += 1
                 return
-            if self.keep:
-                self._digests[slot] = digest
-        if self.on_message is not None:
-            self.on_message(message)
-        if not self.keep:
-            return
-        with self._changed:
+            if self.on_message is not None:
+                self.on_message(message)
+            if not self.keep:
+                return
+            self._digests[slot] = digest
             self._messages[slot] = message
             self.received += 1
             completes = slot in self._awaited

@@ -25,6 +25,7 @@ last line of output (the launcher reads them from its log).
 from __future__ import annotations
 
 import argparse
+import os
 import json
 import queue
 import signal
@@ -127,6 +128,14 @@ class McapRecording:
         self.file.close()
 
 
+def _quietly(undeclare) -> None:
+    """Undeclare on a session whose router may be gone (the launcher died): an error here must not lose the file."""
+    try:
+        undeclare()
+    except Exception:  # noqa: BLE001 - zenoh's errors of a closed transport
+        pass
+
+
 QUEUE_SAMPLES = 200_000
 """Samples waiting to be written at most; beyond, a sample is dropped and counted (``overflow``)."""
 
@@ -146,12 +155,15 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     stop = {"now": False}
 
     def on_signal(signum, frame):
+        if not stop["now"]:
+            print(f"recorder: signal {signum}, finishing the file", file=sys.stderr, flush=True)
         stop["now"] = True
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     recording = McapRecording(out, run, tick_s, robots=robots)
     started = time.monotonic()
+    parent = os.getppid()
     with open_session(client_config(endpoint)) as session:
         subscriber = session.declare_subscriber(keys.everything, enqueue)
         token = session.liveliness().declare_token(keys.liveliness("recorder"))
@@ -159,6 +171,9 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
             ready_file.write_text("ready\n")
         try:
             while not stop["now"] and (seconds is None or time.monotonic() - started < seconds):
+                if os.getppid() != parent:  # the launcher is gone: finish the file (it sends no signal when killed)
+                    print("recorder: the launcher is gone, finishing the file", file=sys.stderr, flush=True)
+                    break
                 try:
                     key, payload, time_ns = inbox.get(timeout=0.1)
                 except queue.Empty:
@@ -166,17 +181,20 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                         recording.flush()
                     continue
                 recording.write(key, payload, time_ns)
-            subscriber.undeclare()
+            _quietly(subscriber.undeclare)
             while not inbox.empty():
                 recording.write(*inbox.get_nowait())
         finally:
-            token.undeclare()
-            recording.close()
+            recording.close()  # first: whatever the bus does now (its router may be gone), the file is finished
+            _quietly(token.undeclare)
     return {"samples": recording.samples, "undecodable": recording.undecodable,
             "not_decoded": dict(recording.not_decoded), "overflow": overflow["samples"]}
 
 
 def main(argv: list[str] | None = None) -> int:
+    import faulthandler
+
+    faulthandler.enable()  # a crash inside the bus's native code still leaves its trace in the log
     parser = argparse.ArgumentParser(prog="python -m bus.recorder", description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True)
     parser.add_argument("--connect", required=True, help="endpoint of the run's router, e.g. tcp/127.0.0.1:7447")

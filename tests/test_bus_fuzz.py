@@ -35,8 +35,11 @@ FIGURES = ("success_rate", "collisions", "boundary_errors", "deadline_misses", "
 
 
 def run(tmp_path: Path, name: str, ticks: int) -> dict:
-    return run_cosim(None, {"robots": 4, "backend": "kinematic", "ticks": ticks, "profile": "paper", "run": name,
-                            "seed": 11, "checkpoint": str(CHECKPOINT)}, out=open(os.devnull, "w"), runs_root=tmp_path)
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    experiment = tmp_path / "patient.toml"  # a flood may slow the lockstep run, never make a message late
+    experiment.write_text("round_deadline_s = 30.0\n[world]\ncommand_deadline_s = 30.0\n")
+    return run_cosim(experiment, {"robots": 4, "backend": "kinematic", "ticks": ticks, "profile": "paper", "run": name,
+                                  "seed": 11, "checkpoint": str(CHECKPOINT)}, out=open(os.devnull, "w"), runs_root=tmp_path)
 
 
 class Fuzzer:

@@ -146,7 +146,7 @@ def test_ctrl_c_stops_every_process_within_5_s_and_leaves_a_readable_recording(t
     process.send_signal(signal.SIGINT)
     stopped = time.monotonic()
     process.communicate(timeout=30)
-    leftover = subprocess.run(["pgrep", "-f", "--run ctrlc"], capture_output=True, text=True).stdout.split()
+    leftover = subprocess.run(["pgrep", "-f", "--", "--run ctrlc"], capture_output=True, text=True).stdout.split()
     assert time.monotonic() - stopped < 5.0 + 1.0
     assert leftover == []
     recording = read_recording(next((tmp_path / "cosim").glob("ctrlc-*/run.mcap")))

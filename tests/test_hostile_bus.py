@@ -32,13 +32,22 @@ CHECKPOINT = ROOT / "checkpoints" / "robotarium_navigation"
 TICKS = 240
 
 
+PATIENT = "round_deadline_s = 30.0\n[world]\ncommand_deadline_s = 30.0\n"
+"""Deadlines long enough that a flood's load can only slow a lockstep run, never change what it computes: these
+tests are about what is admitted, not about how fast (a late message would be a deadline miss)."""
+
+
 def run(tmp_path: Path, name: str, **overrides) -> dict:
+    experiment = tmp_path / f"{name}.toml"
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    experiment.write_text(PATIENT)
     settings = {"robots": 4, "backend": "kinematic", "ticks": TICKS, "profile": "perfect", "run": name, "seed": 3,
                 "checkpoint": str(CHECKPOINT), **overrides}
-    return run_cosim(None, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
+    return run_cosim(experiment, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
 
 
-FIGURES = ("success_rate", "collisions", "boundary_errors", "travel_distance_mean_m", "final_distance_mean_m", "per_robot")
+FIGURES = ("success_rate", "collisions", "boundary_errors", "deadline_misses", "travel_distance_mean_m",
+           "final_distance_mean_m", "per_robot")
 
 
 @pytest.fixture(scope="module")
@@ -159,8 +168,9 @@ def test_huge_link_reports_are_recorded_raw_and_the_recorder_keeps_up(tmp_path, 
     def flood(session, stop):
         return publish_each(session, keys.links, [codec.encode(codec.LinkReport(rid, 5, decisions))] * 86, stop)
 
-    with Intruder("hostile", flood):
+    with Intruder("hostile", flood) as intruder:
         metrics = run(tmp_path, "hostile")
+    assert not intruder.thread.is_alive()
     assert_unchanged(metrics, baseline)
     recorder = metrics["recording"]["recorder"]
     assert recorder["not_decoded"].get("oversized", 0) > 0 and recorder["overflow"] == 0
@@ -327,11 +337,13 @@ def test_killing_the_launcher_leaves_no_process_after_5_s_and_a_finished_recordi
     launcher.kill()
     launcher.wait()
     killed = time.monotonic()
-    while time.monotonic() - killed < 5.0 and subprocess.run(["pgrep", "-f", "--run orphans"], capture_output=True).stdout:
+    while time.monotonic() - killed < 5.0 and subprocess.run(["pgrep", "-f", "--", "--run orphans"], capture_output=True).stdout:
         time.sleep(0.1)
-    assert subprocess.run(["pgrep", "-af", "--run orphans"], capture_output=True, text=True).stdout == ""
-    recording = read_recording(next(tmp_path.glob("cosim/orphans-*/run.mcap")))
-    assert not recording.truncated and len(recording.ticks(codec.run_id("orphans"))["tick"]) > 10
+    assert subprocess.run(["pgrep", "-af", "--", "--run orphans"], capture_output=True, text=True).stdout == ""
+    path = next(tmp_path.glob("cosim/orphans-*/run.mcap"))
+    recording = read_recording(path)
+    log = (path.parent / "logs" / "recorder.log").read_text()
+    assert not recording.truncated and len(recording.ticks(codec.run_id("orphans"))["tick"]) > 10, log
 
 
 # ----- no silent data loss -------------------------------------------------------------------------------------
