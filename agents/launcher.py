@@ -248,7 +248,7 @@ class Launcher:
             decisions = recording.link_decisions(codec.run_id(config.run))
             if len(decisions):
                 last_links = decisions[decisions["tick"] == decisions["tick"].max()]
-            recorded_ticks = len(set(recording.ticks(codec.run_id(config.run))["tick"].tolist()))
+            recorded_ticks = len(recording.ticks(codec.run_id(config.run))["tick"])  # one per tick index
             metrics["recording"] = {"samples": len(recording.samples), "truncated": recording.truncated,
                                     "ticks": recorded_ticks, "recorder": recorder_counts(self.run_dir / "logs" / "recorder.log")}
             if metrics["recording"]["recorder"].get("overflow"):

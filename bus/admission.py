@@ -43,6 +43,14 @@ OVERHEAD_BYTES = codec.HEADER.size + codec.CHECKSUM.size
 KINDS = ("tick", "report", "round", "command", "links")
 
 
+def decode_or_reason(payload: bytes, expected_run: int, receiver: int | None = None) -> tuple[codec.Message | None, str | None]:
+    """(the message, None), or (None, "foreign_run" or "undecodable")."""
+    try:
+        return codec.decode(payload, expected_run=expected_run, receiver=receiver), None
+    except codec.CodecError as error:
+        return None, "foreign_run" if "another run" in str(error) else "undecodable"
+
+
 @dataclass(frozen=True)
 class KeyRole:
     kind: str
@@ -102,10 +110,9 @@ class Admission:
             return None, "unknown_key"
         if len(payload) > self.max_bytes(role.kind):
             return None, "oversized"
-        try:
-            message = codec.decode(payload, expected_run=self.expected_run, receiver=receiver)
-        except codec.CodecError as error:
-            return None, "foreign_run" if "another run" in str(error) else "undecodable"
+        message, reason = decode_or_reason(payload, self.expected_run, receiver)
+        if message is None:
+            return None, reason
         reason = self._mismatch(role, message)
         if reason is None and current_tick is not None and role.kind in self.windows:
             behind, ahead = self.windows[role.kind]

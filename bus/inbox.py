@@ -27,7 +27,7 @@ import numpy as np
 import zenoh
 
 from bus import codec
-from bus.admission import Admission
+from bus.admission import Admission, decode_or_reason
 from bus.impairment.layer import ImpairmentLayer
 from bus.impairment.receiver import LinkReceiver
 
@@ -94,10 +94,7 @@ class Inbox:
         if self.admission is not None:
             tick = self.current_tick() if self.current_tick is not None else None
             return self.admission.judge(key, payload, tick, receiver=self.receiver)
-        try:
-            return codec.decode(payload, expected_run=self.expected_run, receiver=self.receiver), None
-        except codec.CodecError as error:
-            return None, "foreign_run" if "another run" in str(error) else "undecodable"
+        return decode_or_reason(payload, self.expected_run, self.receiver)
 
     def _drop(self, reason: str) -> None:
         with self._changed:

@@ -11,6 +11,7 @@ libraries, and says so: a rehearsal there cannot catch syntax or standard librar
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -63,7 +64,9 @@ def find_server_python() -> Path | None:
     return None
 
 
+@functools.lru_cache(maxsize=None)
 def _version(python: Path) -> str:
+    """The interpreter's version (asked once per interpreter and process)."""
     try:
         done = subprocess.run([str(python), "-c", "import platform; print(platform.python_version())"],
                               capture_output=True, text=True, timeout=60)

@@ -78,19 +78,24 @@ def test_study_writes_tidy_results_summary_and_plots(tmp_path, checkpoint):
         (p, n, 2) for p in ("perfect", "paper") for n in (2, 3)}
 
 
-def test_interrupted_study_resumes_without_rerunning_finished_cells(tmp_path, checkpoint):
-    study, text = load_study(write_study(tmp_path, checkpoint))
+def assert_resumes_without_rerunning(study, text: str, tmp_path: Path, kept: int) -> None:
+    """Run the study, delete all but ``kept`` cells (as if it had stopped), run it again: only the rest run."""
     folder = tmp_path / "out"
     run_study(study, text, folder, out=open(os.devnull, "w"))
     cells = sorted((folder / "cells").glob("*.json"))
-    stamps = {c.name: c.stat().st_mtime_ns for c in cells[:5]}
-    for cell in cells[5:]:  # as if the sweep had stopped after five cells
+    stamps = {c.name: c.stat().st_mtime_ns for c in cells[:kept]}
+    for cell in cells[kept:]:
         cell.unlink()
     log = tmp_path / "log.txt"
     with log.open("w") as out:
         run_study(study, text, folder, out=out)
-    assert "5 already done, 3 to run" in log.read_text()
-    assert {c.name: c.stat().st_mtime_ns for c in sorted((folder / "cells").glob("*.json"))[:5]} == stamps
+    assert f"{kept} already done, {len(cells) - kept} to run" in log.read_text()
+    assert {c.name: c.stat().st_mtime_ns for c in sorted((folder / "cells").glob("*.json"))[:kept]} == stamps
+
+
+def test_interrupted_study_resumes_without_rerunning_finished_cells(tmp_path, checkpoint):
+    study, text = load_study(write_study(tmp_path, checkpoint))
+    assert_resumes_without_rerunning(study, text, tmp_path, kept=5)
 
 
 def test_parameter_sweep_writes_its_profiles_and_plot(tmp_path, checkpoint):

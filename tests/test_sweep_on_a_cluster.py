@@ -14,7 +14,7 @@ import pytest
 from agents.sweep import load_study, run_study
 from bus.session import free_tcp_endpoint
 from configuration import ConfigError
-from tests.test_sweep import checkpoint, write_study  # noqa: F401  (the module's policy fixture)
+from tests.test_sweep import assert_resumes_without_rerunning, checkpoint, write_study  # noqa: F401  (the policy fixture)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,17 +66,7 @@ def test_a_study_on_a_scheduler_and_two_workers_gives_the_local_summary(tmp_path
 
 def test_a_study_on_a_scheduler_resumes_without_rerunning_finished_cells(tmp_path, checkpoint, scheduler):  # noqa: F811
     study, text = load_study(write_study(tmp_path, checkpoint, f'scheduler = "{scheduler}"\n'))
-    folder = tmp_path / "out"
-    run_study(study, text, folder, out=open(os.devnull, "w"))
-    cells = sorted((folder / "cells").glob("*.json"))
-    stamps = {c.name: c.stat().st_mtime_ns for c in cells[:6]}
-    for cell in cells[6:]:
-        cell.unlink()
-    log = tmp_path / "log.txt"
-    with log.open("w") as out:
-        run_study(study, text, folder, out=out)
-    assert "6 already done, 2 to run" in log.read_text()
-    assert {c.name: c.stat().st_mtime_ns for c in sorted((folder / "cells").glob("*.json"))[:6]} == stamps
+    assert_resumes_without_rerunning(study, text, tmp_path, kept=6)
 
 
 def test_an_unreachable_scheduler_is_a_clear_error(tmp_path, checkpoint):  # noqa: F811
