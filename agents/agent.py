@@ -41,6 +41,7 @@ from bus.admission import Admission
 from bus.impairment import ImpairmentLayer, link_report, load_profile
 from bus.inbox import BusLinkReceiver, Inbox, Slot
 from bus.liveliness import LivenessWatch
+from bus.results import measure_round_trips, publish_result
 from bus.keys import RunKeys
 from bus.session import client_config, declare_publisher, open_session
 from controllers.robot_runtime import BROADCAST, CONTROL_PERIOD_S, RobotRuntime, load_checkpoint_policy
@@ -136,6 +137,7 @@ class Agent:
     # ----- the loop -------------------------------------------------------------------------------
     def run(self) -> dict:
         me = self.config.robot
+        network = measure_round_trips(self.session, self.config.run)  # before the token: the world waits for it
         token = self.session.liveliness().declare_token(self.keys.liveliness("robot", me))
         tick, timeout = 0, self.config.start_timeout_s
         try:
@@ -165,7 +167,7 @@ class Agent:
         return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.robot.rejected,
                 "barrier": dataclasses.asdict(self.robot.barrier), "inbox_drops": dict(self.inbox.drops),
                 "unsafe_steps": dict(self.unsafe_steps), "contradicted_final_reports": self.contradicted_finals,
-                "torch_loaded": "torch" in sys.modules, "max_rss_mb": peak_resident_mb()}
+                "torch_loaded": "torch" in sys.modules, "max_rss_mb": peak_resident_mb(), "network": network}
 
 
 def peak_resident_mb() -> float:
@@ -198,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
                          robots=args.robots)
     with open_session(client_config(args.connect)) as session:
         summary = Agent(config, session).run()
-    text = json.dumps(summary)
+        text = json.dumps(summary)
+        publish_result(session, config.run, f"robot{config.robot}", text.encode())
     if args.summary is not None:
         args.summary.write_text(text + "\n")
     print(text)

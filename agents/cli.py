@@ -1,7 +1,7 @@
 """The ``phmarl`` console script: each subcommand parses its arguments and calls one function of the owner.
 
-Subcommands: ``rollout``, ``train``, ``eval``, ``transfer``, ``cosim``, ``replay``, ``sweep``, ``export``
-and ``rehearse``.
+Subcommands: ``rollout``, ``train``, ``eval``, ``transfer``, ``cosim``, ``host``, ``bus-credentials``,
+``ros2-driver``, ``replay``, ``sweep``, ``export`` and ``rehearse``.
 """
 
 from __future__ import annotations
@@ -101,6 +101,33 @@ def _cosim(args: argparse.Namespace) -> int:
     if metrics["problems"]:
         print(f"phmarl cosim: error: {'; '.join(metrics['problems'])}", file=sys.stderr)
         return 1
+    return 0
+
+
+def _host(args: argparse.Namespace) -> int:
+    from agents.hosts import robot_range, run_host
+
+    robots = robot_range(args.robots) if args.robots is not None else None
+    result = run_host(args.experiment, args.role, robots, args.connect, out=sys.stderr, recording=args.recording)
+    if args.json:
+        print(json.dumps(result))
+    if "exit_codes" in result:
+        return 0 if all(code == 0 for code in result["exit_codes"].values()) else 1
+    if not args.json:
+        print(f"\nrun folder {result['run_dir']}: success rate {result['success_rate']:.2f}, collisions {result['collisions']}, "
+          f"network one-way delay (mean) {result['network']['one_way_delay_ms_mean']} ms")
+    if result["problems"]:
+        print(f"phmarl host: error: {'; '.join(result['problems'])}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _bus_credentials(args: argparse.Namespace) -> int:
+    from bus.credentials import make_credentials
+
+    folder = make_credentials(args.out, args.robots, args.host)
+    print(f"{folder}: ca.pem, router.pem/.key, users.txt and a certificate, key and password per member "
+          f"(world, recorder, robot0..robot{args.robots - 1})")
     return 0
 
 
@@ -247,7 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
     cosim.add_argument("--robots", type=_positive_int, default=None, help="team size (None: the experiment's)")
     cosim.add_argument("--profile", default=None,
                        help="impairment profile: perfect, paper, heavy, silent, delay_only or a TOML file (None: the experiment's)")
-    cosim.add_argument("--backend", choices=("pybullet", "kinematic"), default=None, help="world physics (None: the experiment's)")
+    cosim.add_argument("--backend", choices=("pybullet", "kinematic", "external"), default=None,
+                       help="world physics, or external: a driver of real robots joins (None: the experiment's)")
     cosim.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                        help="lockstep: the world waits for every command; realtime: it does not (None: the experiment's)")
     cosim.add_argument("--seed", type=int, default=None, help="starts, goals and impairment decisions (None: the experiment's)")
@@ -258,6 +286,30 @@ def build_parser() -> argparse.ArgumentParser:
                        help="send the policy's commands unfiltered (else each agent runs its share of the certificate)")
     cosim.add_argument("--json", action="store_true", help="print the team metrics as one JSON object on stdout")
     cosim.set_defaults(handler=_cosim)
+
+    host = _command(commands, "host", "start one host's share of an experiment that spans several hosts "
+                                      "(the [bus] table names the router and the credentials)",
+                    ["phmarl host exp.toml --role router --role world   # the run's owner: router, world, run folder",
+                     "phmarl host exp.toml --role recorder",
+                     "phmarl host exp.toml --role agents --robots 0:4",
+                     "phmarl host exp.toml --role agents --robots 4:8 --connect tls/10.0.0.9:7448"])
+    host.add_argument("experiment", type=Path, help="experiment TOML with a [bus] table (the same file on every host)")
+    host.add_argument("--role", action="append", choices=("router", "world", "recorder", "agents"), default=[],
+                      help="what this host runs (repeat for several); router: the run's owner, which writes the run folder")
+    host.add_argument("--robots", default=None, help="agents' robots FIRST:END, END exclusive (None: all)")
+    host.add_argument("--connect", default=None, help="the router's endpoint as this host reaches it (None: bus.router)")
+    host.add_argument("--recording", type=Path, default=None, help="recorder: the MCAP file (None: in the host's folder)")
+    host.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
+    host.set_defaults(handler=_host)
+
+    credentials = _command(commands, "bus-credentials", "make a run's certificates (mutual TLS) and passwords for "
+                                                         "several hosts", ["phmarl bus-credentials --robots 8 --host 10.0.0.1 "
+                                                                           "--out bus-credentials"])
+    credentials.add_argument("--robots", type=_positive_int, required=True, help="team size (a certificate per robot)")
+    credentials.add_argument("--host", action="append", default=[],
+                             help="an address or name the router is reached at (repeat for several)")
+    credentials.add_argument("--out", type=Path, required=True, help="the folder (made private, 0700)")
+    credentials.set_defaults(handler=_bus_credentials)
 
     replay = _command(commands, "replay", "recompute a run's metrics and plot from its run.mcap alone",
                       ["phmarl replay runs/cosim/<run>/run.mcap"])

@@ -10,14 +10,20 @@
     barrier_certificate = true                      # each agent filters its own command (decentralised certificate)
     record = true                                   # write run.mcap
     [world]                                         # world/contract.py WorldConfig (run, n_robots, seed: from above)
-    backend = "pybullet"
+    backend = "pybullet"                            # or "kinematic", or "external": a driver of real robots joins
     mode = "lockstep"
     ticks = 900
+    [bus]                                           # several hosts (README "Several hosts and real robots")
+    router = "tls/10.0.0.1:7447"                    # where every member connects; empty: a loopback router of the run's own
+    listen = ["tls/0.0.0.0:7447"]                   # what the router listens on (empty: router)
+    credentials = "bus-credentials"                 # phmarl bus-credentials' folder: passwords, and certificates for tls/
+    join_timeout_s = 120                            # how long the run's owner waits for members on other hosts
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +34,40 @@ from controllers.robot_runtime import deployment_r_comm_m
 from world.contract import WorldConfig
 
 DEFAULT_CHECKPOINT = "checkpoints/robotarium_navigation"
+
+
+@dataclass(frozen=True)
+class RunBusConfig:
+    """The ``[bus]`` table: where a run's router is, and how its members prove who they are."""
+
+    router: str = ""
+    """The endpoint every member connects to, e.g. ``tls/10.0.0.1:7447``; empty: the launcher opens a router
+    on a free loopback port (one host)."""
+    listen: tuple[str, ...] = ()
+    """The router's own listen endpoints (``tls/0.0.0.0:7447``); empty: ``router``."""
+    credentials: str = ""
+    """A folder made by ``phmarl bus-credentials`` (bus/credentials.py): the members' passwords and, for
+    ``tls/`` endpoints, the certificates for mutual TLS; empty: random passwords for this run, no TLS."""
+    join_timeout_s: float = field(default=120.0, metadata=bounds(1.0, 3600.0))
+    """How long the run's owner waits for the world, and for results, from members it did not start."""
+
+    def validate(self) -> None:
+        for endpoint in (self.router, *self.listen):
+            if endpoint and not re.match(r"^(tcp|tls|udp|quic)/[^/]+:\d+$", endpoint):
+                raise ConfigError(f"bus.router/listen: {endpoint!r} is not an endpoint like tls/10.0.0.1:7447")
+        if self.listen and not self.router:
+            raise ConfigError("bus.listen: give bus.router too (the endpoint the members connect to)")
+        tls = any(endpoint.startswith("tls/") for endpoint in (self.router, *self.listen))
+        if tls and not self.credentials:
+            raise ConfigError("bus.credentials: a tls/ router needs the run's certificates (phmarl bus-credentials)")
+        if self.credentials and not Path(self.credentials).is_dir():
+            raise ConfigError(f"bus.credentials: {self.credentials!r} is not a folder (make it with phmarl bus-credentials)")
+        if tls and not (Path(self.credentials) / "ca.pem").is_file():
+            raise ConfigError(f"bus.credentials: {self.credentials!r} holds no ca.pem: it was made without certificates")
+
+    @property
+    def listen_endpoints(self) -> tuple[str, ...]:
+        return self.listen or (self.router,)
 
 
 @dataclass(frozen=True)
@@ -46,6 +86,7 @@ class ExperimentConfig:
     the Robotarium run behind one; false: the policy's commands as they are."""
     record: bool = True
     world: WorldConfig = WorldConfig(ticks=900)
+    bus: RunBusConfig = RunBusConfig()
 
     def validate(self) -> None:
         try:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TextIO
 
 import numpy as np
+import zenoh
 
 from agents.experiment import ExperimentConfig
 from agents.metrics import metrics_from_recording, team_metrics
@@ -35,6 +36,7 @@ from bus.impairment.profile_files import load_profile
 from bus.inbox import Inbox
 from bus.keys import RunKeys
 from bus.recording import read_recording
+from bus.results import ResultCollector
 from bus.session import free_tcp_endpoint, open_session, router_config
 from configuration import ConfigError, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
@@ -88,6 +90,38 @@ def last_error_line(log: Path, lines: int = 3) -> str:
     return " | ".join(tail[-lines:]) or "(empty log)"
 
 
+@dataclass(frozen=True)
+class LocalShare:
+    """Which of a run's members this host starts (the launcher of ``phmarl cosim``: all of them)."""
+
+    world: bool = True
+    recorder: bool = True
+    robots: tuple[int, int] | None = None
+    """Robots [first, last) started here; None: every robot."""
+
+    def robot_indices(self, n_robots: int) -> list[int]:
+        first, last = self.robots if self.robots is not None else (0, n_robots)
+        return list(range(first, min(last, n_robots)))
+
+
+def member_commands(config: ExperimentConfig, endpoint: str, run_dir: Path, mcap_path: Path,
+                    world_result: Path) -> dict[str, list[str]]:
+    """member -> the ``python -m`` arguments of its process, on whichever host it runs."""
+    world_config = config.world_config()
+    commands = {"recorder": ["bus.recorder", "--run", config.run, "--connect", endpoint, "--out", str(mcap_path),
+                             "--tick-s", repr(world_config.control_period_s), "--robots", str(config.robots)],
+                "world": ["world", "--connect", endpoint, "--config-json", json.dumps(to_mapping(world_config)),
+                          "--result", str(world_result)]}
+    for i in range(config.robots):
+        commands[f"robot{i}"] = ["agents.agent", "--run", config.run, "--connect", endpoint, "--robot", str(i),
+                                 "--checkpoint", str(Path(config.checkpoint).resolve()), "--r-comm", str(config.r_comm_m),
+                                 "--profile", config.profile, "--seed", str(config.seed), "--robots", str(config.robots),
+                                 "--control-period", str(world_config.control_period_s), "--round-deadline",
+                                 str(config.round_deadline_s), "--summary", str(run_dir / "logs" / f"agent_{i}.json"),
+                                 *(["--barrier-certificate"] if config.barrier_certificate else [])]
+    return commands
+
+
 @dataclass
 class Process:
     name: str
@@ -97,8 +131,9 @@ class Process:
 
 class Launcher:
     def __init__(self, config: ExperimentConfig, run_dir: Path, experiment_text: str | None = None,
-                 out: TextIO = sys.stderr):
-        self.config, self.run_dir, self.out = config, Path(run_dir).resolve(), out
+                 out: TextIO = sys.stderr, share: LocalShare = LocalShare()):
+        self.config, self.run_dir, self.out, self.share = config, Path(run_dir).resolve(), out, share
+        self.started = time.monotonic()
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "logs").mkdir(exist_ok=True)
         (self.run_dir / "experiment.json").write_text(json.dumps(to_mapping(config), indent=2) + "\n")
@@ -133,51 +168,94 @@ class Launcher:
                 process.popen.kill()
                 process.popen.wait()
 
+    def member_commands(self, endpoint: str, mcap_path: Path, world_result: Path) -> dict[str, list[str]]:
+        """member -> the ``python -m`` arguments of its process (what any host starts for its share)."""
+        return member_commands(self.config, endpoint, self.run_dir, mcap_path, world_result)
+
     def run(self) -> dict:
         config, keys = self.config, RunKeys(self.config.run)
         world_config = config.world_config()
-        endpoint = free_tcp_endpoint()
+        bus = config.bus
+        endpoint = bus.router or free_tcp_endpoint()
+        listen = bus.listen_endpoints if bus.router else (endpoint,)
         mcap_path = self.run_dir / "run.mcap"
         world_result = self.run_dir / "world.npz"
         progress = {"tick": -1}
-        self.access = RunAccess(config.run, config.robots)
-        with self.access, open_session(router_config(endpoint), self.access.router_settings()) as session:
+        self.access = RunAccess(config.run, config.robots, credentials=Path(bus.credentials) if bus.credentials else None)
+        tls_folder = self.access.credentials if self.access.tls else None
+        share = self.share
+        with self.access, open_session(router_config(listen, tls_folder), self.access.router_settings()) as session:
+            self.results = ResultCollector(session, config.run)
+            world_present = {"seen": False, "gone": False}
+
+            def on_world(sample) -> None:
+                if sample.kind == zenoh.SampleKind.PUT:
+                    world_present["seen"] = True
+                elif world_present["seen"]:
+                    world_present["gone"] = True
+            world_watch = session.liveliness().declare_subscriber(keys.all_liveliness("world"), on_world, history=True)
             ticks_seen = Inbox(session, [keys.world_tick], config.run,
                                on_message=lambda m: progress.__setitem__("tick", max(progress["tick"], m.tick)),
                                admission=Admission(config.run, config.robots, tick_s=world_config.control_period_s,
                                                    windows={"tick": (world_config.ticks, 2)}),
                                current_tick=lambda: max(progress["tick"], 0), keep=False)
+            commands = self.member_commands(endpoint, mcap_path, world_result)
             try:
-                if config.record:
+                if config.record and share.recorder:
                     ready = self.run_dir / "logs" / "recorder.ready"
-                    recorder = self._start("recorder", ["bus.recorder", "--run", config.run, "--connect", endpoint,
-                                                        "--out", str(mcap_path), "--ready-file", str(ready),
-                                                        "--tick-s", repr(world_config.control_period_s),
-                                                        "--robots", str(config.robots)], "recorder",
+                    recorder = self._start("recorder", commands["recorder"] + ["--ready-file", str(ready)], "recorder",
                                            die_with_launcher=False)
                     self._wait_for(lambda: ready.exists(), recorder, "the recorder")
-                agents = [self._start(f"agent_{i}", ["agents.agent", "--run", config.run, "--connect", endpoint,
-                                                     "--robot", str(i), "--checkpoint", str(Path(config.checkpoint).resolve()),
-                                                     "--r-comm", str(config.r_comm_m), "--profile", config.profile,
-                                                     "--seed", str(config.seed), "--robots", str(config.robots), "--control-period",
-                                                     str(world_config.control_period_s), "--round-deadline",
-                                                     str(config.round_deadline_s), "--summary",
-                                                     str(self.run_dir / "logs" / f"agent_{i}.json"),
-                                                     *(["--barrier-certificate"] if config.barrier_certificate else [])],
-                                      f"robot{i}")
-                          for i in range(config.robots)]
-                world = self._start("world", ["world", "--connect", endpoint, "--config-json",
-                                              json.dumps(to_mapping(world_config)), "--result", str(world_result)], "world")
-                self._supervise(world, agents, progress, world_config.ticks)
+                agents = [self._start(f"agent_{i}", commands[f"robot{i}"], f"robot{i}") for i in share.robot_indices(config.robots)]
+                if share.world and world_config.backend != "external":
+                    world = self._start("world", commands["world"], "world")
+                    self._supervise(world.popen.poll, world, agents, progress, world_config.ticks)
+                else:
+                    self._supervise(lambda: self._remote_world_state(world_present), None, agents, progress,
+                                    world_config.ticks)
                 for agent in agents:  # agents end on the world's final report
                     try:
                         agent.popen.wait(timeout=10)
                     except subprocess.TimeoutExpired:
                         pass
+                self._gather_remote_results(share, world_result)
             finally:
                 self._stop_all()
                 ticks_seen.close()
+                world_watch.undeclare()
+                self.results.close()
         return self._results(mcap_path, world_result, world_config.control_period_s)
+
+    def _remote_world_state(self, world_present: dict) -> int | None:
+        """Like ``Popen.poll`` for a world this launcher did not start: None while it runs, 0 once its result is here,
+        1 when it left without one; a world that never joins is an error after ``[bus] join_timeout_s``."""
+        if self.results.get("world") is not None:
+            return 0
+        if world_present["gone"]:
+            return 0 if self.results.wait_for(["world"], 5.0) == [] else 1
+        if not world_present["seen"] and time.monotonic() - self.started > self.config.bus.join_timeout_s:
+            raise RuntimeError(f"no world joined run {self.config.run!r} within {self.config.bus.join_timeout_s:g} s "
+                               f"(bus.join_timeout_s): start it on its host (phmarl host EXPERIMENT --role world) or, "
+                               f"for world.backend = \"external\", a driver that honours world/contract.py "
+                               f"(phmarl ros2-driver EXPERIMENT)")
+        return None
+
+    def _gather_remote_results(self, share: "LocalShare", world_result: Path) -> None:
+        """Write what members on other hosts left on the bus (bus/results.py) where local members write theirs."""
+        config = self.config
+        remote_robots = [i for i in range(config.robots) if i not in share.robot_indices(config.robots)]
+        wanted = [f"robot{i}" for i in remote_robots] + (["recorder"] if config.record and not share.recorder else [])
+        missing = self.results.wait_for(wanted, timeout_s=min(30.0, config.bus.join_timeout_s))
+        for member in missing:
+            self.problems.append(f"{member} on another host left no result on the bus")
+        for i in remote_robots:
+            payload = self.results.get(f"robot{i}")
+            if payload is not None:
+                (self.run_dir / "logs" / f"agent_{i}.json").write_bytes(payload)
+        if not world_result.exists() and self.results.get("world") is not None:
+            world_result.write_bytes(self.results.get("world"))
+        if config.record and not share.recorder and self.results.get("recorder") is not None:
+            (self.run_dir / "logs" / "recorder.json").write_bytes(self.results.get("recorder"))
 
     def _wait_for(self, condition, process: Process, what: str, timeout_s: float = 60) -> None:
         deadline = time.monotonic() + timeout_s
@@ -188,11 +266,12 @@ class Launcher:
                 raise RuntimeError(f"{what} was not ready after {timeout_s} s; see {process.log}")
             time.sleep(0.02)
 
-    def _supervise(self, world: Process, agents: list[Process], progress: dict, ticks: int) -> None:
+    def _supervise(self, world_poll, world: Process | None, agents: list[Process], progress: dict, ticks: int) -> None:
+        """``world_poll``: the world's exit code, None while it runs (its process's, or _remote_world_state)."""
         reported_dead: set[str] = set()
         recorder = next((p for p in self.processes if p.name == "recorder"), None)
         with Progress(ticks, "cosim", "tick", stream=self.out) as bar:
-            while world.popen.poll() is None and not self.interrupted.is_set():
+            while world_poll() is None and not self.interrupted.is_set():
                 for agent in agents:
                     if agent.popen.poll() not in (None, 0) and agent.name not in reported_dead:  # 0: ended with the run
                         reported_dead.add(agent.name)
@@ -211,8 +290,9 @@ class Launcher:
                 time.sleep(0.05)
         if self.interrupted.is_set():
             raise KeyboardInterrupt
-        if world.popen.returncode != 0:
-            raise RuntimeError(f"the world exited with code {world.popen.returncode}; see {world.log}")
+        if world_poll() != 0:
+            raise RuntimeError(f"the world exited with code {world.popen.returncode}; see {world.log}" if world is not None
+                               else "the world on another host left without its result")
 
     def _results(self, mcap_path: Path, world_result: Path, control_period_s: float) -> dict:
         config = self.config
@@ -232,8 +312,9 @@ class Launcher:
                                report["failed_robots"], link_fates, barrier if config.barrier_certificate else None)
         metrics["run_dir"] = str(self.run_dir)
         kept = ("robot", "ticks", "rejected", "barrier", "inbox_drops", "unsafe_steps", "contradicted_final_reports",
-                "torch_loaded", "max_rss_mb")
-        metrics["agents"] = [{k: s[k] for k in kept} for s in agent_summaries]
+                "torch_loaded", "max_rss_mb", "network")
+        metrics["agents"] = [{k: s.get(k) for k in kept} for s in agent_summaries]
+        metrics["network"] = network_metrics(agent_summaries)
         metrics["world_inbox_drops"] = report.get("inbox_drops", {})
         if report["ticks"] < config.world.ticks:
             self.problems.append(f"the world ended early, at tick {report['ticks']} of {config.world.ticks}")
@@ -257,6 +338,9 @@ class Launcher:
             if recording.truncated or recorded_ticks < report["ticks"] + 1:
                 self.problems.append(f"the recording is incomplete: {recorded_ticks} of {report['ticks'] + 1} ticks"
                                      + (", its file cut short" if recording.truncated else ""))
+        elif config.record and not self.share.recorder:
+            remote = self.run_dir / "logs" / "recorder.json"
+            metrics["recording"] = {"host": "another", "recorder": json.loads(remote.read_text()) if remote.is_file() else {}}
         elif config.record:
             self.problems.append("the recording is missing: no run.mcap")
         plot_trajectories(world["poses"], world["goals"], self.run_dir / "trajectories.png",
@@ -264,6 +348,16 @@ class Launcher:
         metrics["problems"] = list(self.problems)
         (self.run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         return metrics
+
+
+def network_metrics(agent_summaries: list[dict]) -> dict:
+    """The delay the network itself added, per robot: half the median round trip to the run's router that each
+    agent measured before the run (bus/results.py); it comes on top of the impairment layer's delays."""
+    one_way = {str(s["robot"]): s["network"]["one_way_ms"] for s in agent_summaries if s.get("network")}
+    values = list(one_way.values())
+    return {"one_way_delay_ms": one_way, "one_way_delay_ms_mean": float(np.mean(values)) if values else None,
+            "one_way_delay_ms_max": max(values) if values else None,
+            "method": "half the median round trip of queries to the run's router, timed on each agent's own clock"}
 
 
 def runs_folder() -> Path:

@@ -8,6 +8,8 @@ control (Zenoh's ACL, default deny) then lets each member publish only on its ow
     robot<i>   phmarl/<run>/robot/<i>/**, .../net/links, and its liveliness token
     recorder   nothing but its liveliness token
 
+and each its own result for the run's owner (``phmarl-results/<run>/<member>``, bus/results.py),
+
 while every member may subscribe to, and be delivered, anything of the run. A process without the
 run's credentials cannot connect at all; a member cannot speak for another. So the key a sample
 arrives on says who sent it (what bus/admission.py relies on), and what a member sends on its own
@@ -16,6 +18,11 @@ keys is still judged there.
 The passwords travel to each child in its environment (``PHMARL_BUS_USER``, ``PHMARL_BUS_PASSWORD``;
 readable only by the same user, unlike a command line) and in a dictionary file in a private folder
 (mode 0700) that lives as long as the run.
+
+Several hosts: the passwords, and the certificates for mutual TLS, come from a folder made once by
+``phmarl bus-credentials`` (bus/credentials.py) that every host holds its share of; its path
+travels as ``PHMARL_BUS_CREDENTIALS``. With TLS a member is identified twice, and the ACL asks for
+both: its user name and its certificate's common name must be the member's.
 """
 
 from __future__ import annotations
@@ -28,8 +35,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bus.keys import RunKeys
+from configuration import ConfigError
 
 USER_VARIABLE, PASSWORD_VARIABLE = "PHMARL_BUS_USER", "PHMARL_BUS_PASSWORD"
+CREDENTIALS_VARIABLE = "PHMARL_BUS_CREDENTIALS"
 MEMBER_RECEIVES = ["put", "delete", "reply", "query", "declare_subscriber", "declare_queryable", "liveliness_token",
                    "declare_liveliness_subscriber", "liveliness_query"]
 """What a member may be delivered (egress), and ask for (ingress), within the run's prefix."""
@@ -48,9 +57,24 @@ class RunAccess:
     run: str
     robots: int
     passwords: dict[str, str] = field(default_factory=dict)
+    credentials: Path | None = None
+    """A folder of bus/credentials.py (several hosts, TLS): its passwords and certificates; None: random
+    passwords for this run only, and no TLS."""
 
     def __post_init__(self) -> None:
+        from bus.credentials import read_passwords
+
         self.keys = RunKeys(self.run)
+        self.tls = False
+        if self.credentials is not None:
+            self.credentials = Path(self.credentials).resolve()
+            known = read_passwords(self.credentials)
+            missing = [member for member in self.members if member not in known]
+            if missing:
+                raise ConfigError(f"bus.credentials: {self.credentials}/users.txt has no password for {', '.join(missing)} "
+                                  f"(made for fewer robots?)")
+            self.passwords.update({member: known[member] for member in self.members})
+            self.tls = (self.credentials / "router.pem").is_file()
         for member in self.members:
             self.passwords.setdefault(member, secrets.token_urlsafe(24))
         self.folder = Path(tempfile.mkdtemp(prefix="phmarl-bus-"))  # 0700
@@ -63,17 +87,20 @@ class RunAccess:
         return ["world", "recorder", *(f"robot{i}" for i in range(self.robots))]
 
     def owned_keys(self, member: str) -> list[str]:
-        prefix = self.keys.prefix
+        prefix, result = self.keys.prefix, self.keys.result(member)
         if member == "world":
-            return [f"{prefix}/world/**", self.keys.liveliness("world")]
+            return [f"{prefix}/world/**", self.keys.liveliness("world"), result]
         if member == "recorder":
-            return [self.keys.liveliness("recorder")]
+            return [self.keys.liveliness("recorder"), result]
         robot = int(member.removeprefix("robot"))
-        return [f"{prefix}/robot/{robot}/**", self.keys.links, self.keys.liveliness("robot", robot)]
+        return [f"{prefix}/robot/{robot}/**", self.keys.links, self.keys.liveliness("robot", robot), result]
 
     def environment(self, member: str) -> dict[str, str]:
         """The variables a member's process needs to join the bus (bus.session.client_config reads them)."""
-        return {USER_VARIABLE: member, PASSWORD_VARIABLE: self.passwords[member]}
+        variables = {USER_VARIABLE: member, PASSWORD_VARIABLE: self.passwords[member]}
+        if self.credentials is not None:
+            variables[CREDENTIALS_VARIABLE] = str(self.credentials)
+        return variables
 
     def router_settings(self) -> dict[str, object]:
         """Zenoh configuration entries (path -> value) for the run's router."""
@@ -86,7 +113,7 @@ class RunAccess:
         for member in self.members:
             rules.append({"id": f"own_{member}", "permission": "allow", "flows": ["ingress"],
                           "messages": ["put", "delete", "liveliness_token"], "key_exprs": self.owned_keys(member)})
-            subjects.append({"id": member, "usernames": [member]})
+            subjects.append({"id": member, "usernames": [member], **({"cert_common_names": [member]} if self.tls else {})})
             policies.append({"rules": ["receive", "ask", f"own_{member}"], "subjects": [member]})
         return {"transport/auth/usrpwd": {"dictionary_file": str(self.dictionary)},
                 "access_control": {"enabled": True, "default_permission": "deny", "rules": rules,

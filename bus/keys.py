@@ -8,6 +8,8 @@
     phmarl/<run>/robot/<i>/cmd        robot i -> world: unicycle command (v, w) for a tick
     phmarl/<run>/net/links            impairment decisions (link reports)
     phmarl/<run>/alive/<role>/<i>     liveliness tokens (role: world, robot, recorder)
+    phmarl/<run>/ping                 the run's router answers queries here (round trips, bus/results.py)
+    phmarl-results/<run>/<member>     member -> the run's owner: its result at the end (bus/results.py)
 
 A run name is the namespace: two experiments with different run names on one machine never hear
 each other. Run names are restricted to [A-Za-z0-9_-] so that they cannot widen an expression.
@@ -19,6 +21,8 @@ import re
 from dataclasses import dataclass
 
 ROOT = "phmarl"
+RESULTS_ROOT = "phmarl-results"
+"""Results live outside the run's prefix: they are for the run's owner, not for the recorder or the agents."""
 ROUNDS = (1, 2, 3)
 RUN_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
@@ -80,6 +84,20 @@ class RunKeys:
 
     def all_liveliness(self, role: str = "*") -> str:
         return f"{self.prefix}/alive/{role}/*"
+
+    @property
+    def ping(self) -> str:
+        return f"{self.prefix}/ping"
+
+    def result(self, member: str) -> str:
+        """Where ``member`` (world, recorder, robot<i>) leaves its result for the run's owner."""
+        if not re.match(r"^(world|recorder|robot\d+)$", member):
+            raise ValueError(f"member must be world, recorder or robot<i>, got {member!r}")
+        return f"{RESULTS_ROOT}/{self.run}/{member}"
+
+    @property
+    def all_results(self) -> str:
+        return f"{RESULTS_ROOT}/{self.run}/*"
 
 
 def robot_of(key: str) -> int | None:

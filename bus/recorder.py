@@ -34,6 +34,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import zenoh
 from mcap.writer import CompressionType, Writer
 
 from bus import codec
@@ -41,6 +42,7 @@ from bus.admission import Admission
 from bus.decoded import SCHEMAS, decoded_messages
 from bus.foxglove import SCENE_ENCODING, SCENE_SCHEMA_NAME, file_descriptor_set, links_scene, robots_scene
 from bus.keys import RunKeys
+from bus.results import publish_result
 from bus.session import client_config, open_session
 
 RAW_ENCODING = "phmarl-bus-v1"
@@ -141,8 +143,10 @@ QUEUE_SAMPLES = 200_000
 
 
 def record(run: str, endpoint: str, out: Path, seconds: float | None = None, ready_file: Path | None = None,
-           tick_s: float = 0.033, robots: int | None = None) -> dict:
-    """Record until ``seconds`` pass or SIGINT/SIGTERM; returns counts. ``tick_s``: the world's tick (s)."""
+           tick_s: float = 0.033, robots: int | None = None, until_world_ends: bool = False) -> dict:
+    """Record until ``seconds`` pass or SIGINT/SIGTERM; returns counts. ``tick_s``: the world's tick (s).
+    ``until_world_ends``: also stop once the world's liveliness token, seen, is gone (a recorder on a host of
+    its own, which no launcher stops). The counts also go to the run's owner (bus/results.py)."""
     keys = RunKeys(run)
     inbox: queue.Queue = queue.Queue(maxsize=QUEUE_SAMPLES)
     overflow = {"samples": 0}
@@ -167,12 +171,23 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     with open_session(client_config(endpoint)) as session:
         subscriber = session.declare_subscriber(keys.everything, enqueue)
         token = session.liveliness().declare_token(keys.liveliness("recorder"))
+        world = {"seen": False, "gone": False}
+
+        def on_world(sample) -> None:
+            if sample.kind == zenoh.SampleKind.PUT:
+                world["seen"] = True
+            elif world["seen"]:
+                world["gone"] = True
+        world_watch = session.liveliness().declare_subscriber(keys.all_liveliness("world"), on_world, history=True)
         if ready_file is not None:
             ready_file.write_text("ready\n")
         try:
             while not stop["now"] and (seconds is None or time.monotonic() - started < seconds):
                 if os.getppid() != parent:  # the launcher is gone: finish the file (it sends no signal when killed)
                     print("recorder: the launcher is gone, finishing the file", file=sys.stderr, flush=True)
+                    break
+                if until_world_ends and world["gone"]:
+                    time.sleep(FLUSH_EVERY_S)  # the world's last samples are still on their way
                     break
                 try:
                     key, payload, time_ns = inbox.get(timeout=0.1)
@@ -186,9 +201,12 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                 recording.write(*inbox.get_nowait())
         finally:
             recording.close()  # first: whatever the bus does now (its router may be gone), the file is finished
+            _quietly(world_watch.undeclare)
             _quietly(token.undeclare)
-    return {"samples": recording.samples, "undecodable": recording.undecodable,
-            "not_decoded": dict(recording.not_decoded), "overflow": overflow["samples"]}
+        counts = {"samples": recording.samples, "undecodable": recording.undecodable,
+                  "not_decoded": dict(recording.not_decoded), "overflow": overflow["samples"], "file": str(Path(out).resolve())}
+        _quietly(lambda: publish_result(session, run, "recorder", json.dumps(counts).encode()))
+    return counts
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -203,8 +221,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ready-file", type=Path, default=None, help="written once the subscription is live")
     parser.add_argument("--tick-s", type=float, default=0.033, help="the world's tick in s: log times are tick x this")
     parser.add_argument("--robots", type=int, default=None, help="the run's team size (bounds what is decoded)")
+    parser.add_argument("--until-world-ends", action="store_true",
+                        help="stop once the world has come and gone (a recorder that no launcher stops)")
     args = parser.parse_args(argv)
-    counts = record(args.run, args.connect, args.out, args.seconds, args.ready_file, args.tick_s, args.robots)
+    counts = record(args.run, args.connect, args.out, args.seconds, args.ready_file, args.tick_s, args.robots,
+                    args.until_world_ends)
     print(json.dumps(counts))
     return 0
 

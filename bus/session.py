@@ -17,12 +17,15 @@ Publishers use congestion control BLOCK: DROP silently lost 3-22% of bursts on t
 from __future__ import annotations
 
 import json
+import os
 import socket
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import zenoh
 
-from bus.access import credentials_from_environment
+from bus.access import CREDENTIALS_VARIABLE, credentials_from_environment
+from bus.credentials import member_credentials
 from configuration import ConfigError, choices
 
 
@@ -36,6 +39,11 @@ class BusConfig:
     user: str = ""
     password: str = ""
     """A member's credentials for a router that authenticates (bus/access.py); empty: none."""
+    root_ca: str = ""
+    certificate: str = ""
+    private_key: str = ""
+    """TLS (``tls/`` endpoints, bus/credentials.py): the run's CA and this session's certificate and key (a
+    router's server pair, a client's own pair for mutual TLS); empty: no TLS."""
 
     def validate(self) -> None:
         for endpoint in (*self.listen, *self.connect):
@@ -43,6 +51,10 @@ class BusConfig:
                 raise ConfigError(f"listen/connect: {endpoint!r} is not a Zenoh endpoint like tcp/127.0.0.1:7447")
         if self.mode == "client" and not self.connect:
             raise ConfigError("connect: a client session needs at least one endpoint to connect to")
+        uses_tls = any(endpoint.startswith("tls/") for endpoint in (*self.listen, *self.connect))
+        if uses_tls and not (self.root_ca and self.certificate and self.private_key):
+            raise ConfigError("credentials: a tls/ endpoint needs the run's CA, a certificate and a key "
+                              "(bus.credentials, made by phmarl bus-credentials)")
 
 
 def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
@@ -62,6 +74,12 @@ def zenoh_config(config: BusConfig, settings: dict[str, object] | None = None) -
     zconfig.insert_json5("scouting/multicast/enabled", json.dumps(config.multicast_scouting))
     if config.user:
         zconfig.insert_json5("transport/auth/usrpwd", json.dumps({"user": config.user, "password": config.password}))
+    if config.root_ca:
+        side = "listen" if config.mode == "router" else "connect"
+        tls = {"root_ca_certificate": config.root_ca, f"{side}_certificate": config.certificate,
+               f"{side}_private_key": config.private_key, "enable_mtls": True}
+        for key, value in tls.items():
+            zconfig.insert_json5(f"transport/link/tls/{key}", json.dumps(value))
     for path, value in (settings or {}).items():
         zconfig.insert_json5(path, json.dumps(value))
     return zconfig
@@ -72,14 +90,29 @@ def open_session(config: BusConfig = BusConfig(), settings: dict[str, object] | 
     return zenoh.open(zenoh_config(config, settings))
 
 
-def router_config(endpoint: str) -> BusConfig:
-    return BusConfig(mode="router", listen=(endpoint,))
+def router_config(endpoint: str | tuple[str, ...], credentials_folder: str | Path | None = None) -> BusConfig:
+    """A router listening on ``endpoint`` (one or several); TLS with the router's pair of ``credentials_folder``."""
+    listen = (endpoint,) if isinstance(endpoint, str) else tuple(endpoint)
+    tls = {}
+    if credentials_folder:
+        folder = Path(credentials_folder)
+        tls = {"root_ca": str(folder / "ca.pem"), "certificate": str(folder / "router.pem"),
+               "private_key": str(folder / "router.key")}
+    return BusConfig(mode="router", listen=listen, **tls)
 
 
 def client_config(endpoint: str, credentials: tuple[str, str] | None = None) -> BusConfig:
-    """A client of ``endpoint``, joining with ``credentials`` (default: the member's from the environment)."""
+    """A client of ``endpoint``, joining with ``credentials`` (default: the member's from the environment, and
+    for TLS the member's files in the folder ``PHMARL_BUS_CREDENTIALS`` names)."""
     user, password = credentials or credentials_from_environment() or ("", "")
-    return BusConfig(mode="client", listen=(), connect=(endpoint,), user=user, password=password)
+    tls = {}
+    folder = os.environ.get(CREDENTIALS_VARIABLE)
+    if folder and user:
+        member = member_credentials(Path(folder), user)
+        if member.root_ca is not None:
+            tls = {"root_ca": str(member.root_ca), "certificate": str(member.certificate),
+                   "private_key": str(member.private_key)}
+    return BusConfig(mode="client", listen=(), connect=(endpoint,), user=user, password=password, **tls)
 
 
 def declare_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:

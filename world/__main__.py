@@ -8,11 +8,25 @@ import signal
 import sys
 from pathlib import Path
 
+from bus.results import publish_result
 from bus.session import client_config, open_session
 from configuration import ConfigError, from_mapping, to_mapping
 from configuration.toml_files import read_toml
 from world.contract import WorldConfig
-from world.server import WorldServer
+from world.server import WorldRun, WorldServer
+
+
+def result_archive(result: WorldRun, config: WorldConfig) -> bytes:
+    """The run's poses and report as ``.npz`` bytes (what ``--result`` writes and the run's owner receives)."""
+    import io
+
+    import numpy as np
+
+    buffer = io.BytesIO()
+    np.savez(buffer, poses=result.poses, goals=result.goals, alive=result.alive, commands=result.commands,
+             report=json.dumps({"config": to_mapping(config), "ticks": result.ticks, "accounting": result.accounting,
+                                "failed_robots": result.failed_robots, "inbox_drops": result.inbox_drops}))
+    return buffer.getvalue()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,12 +59,10 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, lambda *_: server.stop_requested.set())
         signal.signal(signal.SIGINT, lambda *_: server.stop_requested.set())
         result = server.run()
+        archive = result_archive(result, config)
+        publish_result(session, config.run, "world", archive)
     if args.result is not None:
-        import numpy as np
-
-        np.savez(args.result, poses=result.poses, goals=result.goals, alive=result.alive, commands=result.commands,
-                 report=json.dumps({"config": to_mapping(config), "ticks": result.ticks, "accounting": result.accounting,
-                                    "failed_robots": result.failed_robots, "inbox_drops": result.inbox_drops}))
+        args.result.write_bytes(archive)
     print(json.dumps({"ticks": result.ticks, "accounting": result.accounting, "failed_robots": result.failed_robots}))
     return 0
 

@@ -44,7 +44,9 @@ from world.gternal import ARENA_HALF_EXTENT_M, CONTROL_PERIOD_S
 class WorldConfig:
     run: str = "phmarl"
     n_robots: int = field(default=8, metadata=bounds(1, 50))
-    backend: str = field(default="pybullet", metadata=choices("pybullet", "kinematic"))
+    backend: str = field(default="pybullet", metadata=choices("pybullet", "kinematic", "external"))
+    """``external``: the run starts no world; a driver of real robots (world/ros2_driver.py) joins the bus as the
+    world and honours this contract; the run's owner waits for it (``[bus] join_timeout_s``)."""
     mode: str = field(default="lockstep", metadata=choices("lockstep", "realtime"))
     ticks: int = field(default=900, metadata=bounds(1, 10_000_000))
     seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))

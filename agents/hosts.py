@@ -1,0 +1,109 @@
+"""``phmarl host``: one host's share of an experiment that spans several hosts.
+
+Every host holds the same experiment file, whose ``[bus]`` table names the router and the credentials
+folder (bus/credentials.py), and starts its share:
+
+    phmarl host exp.toml --role router --role world          # the run's owner: router, run folder, metrics
+    phmarl host exp.toml --role recorder                     # run.mcap on this host
+    phmarl host exp.toml --role agents --robots 0:4          # robots 0..3
+    phmarl host exp.toml --role agents --robots 4:8 --connect tls/10.0.0.9:7448   # through another address
+
+The host with ``router`` owns the run: it opens the router, starts what else it was given, waits for
+the members on other hosts (``[bus] join_timeout_s``), gathers their results over the bus
+(bus/results.py) and writes the run folder and ``metrics.json`` as ``phmarl cosim`` does. A host
+without ``router`` starts its members as processes, each with its own credentials from the folder,
+waits for them and reports how each ended; its logs go to ``runs/hosts/<run>-<roles>-<time>/``.
+
+Clocks: lockstep needs none (the world waits for every command). In real-time mode the world's
+monotonic clock alone paces the run; agents act on each tick when it arrives and no two hosts'
+clocks are compared. Network delay is measured as round trips (bus/results.py).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import TextIO
+
+from agents.launcher import Launcher, LocalShare, _terminate_with_parent, load_experiment, member_commands, preflight, runs_folder
+from bus.access import CREDENTIALS_VARIABLE, PASSWORD_VARIABLE, USER_VARIABLE
+from bus.credentials import member_credentials
+from configuration import ConfigError
+
+ROLES = ("router", "world", "recorder", "agents")
+
+
+def robot_range(text: str) -> tuple[int, int]:
+    """``"0:4"`` -> (0, 4), robots 0..3; ``"5"`` -> (5, 6)."""
+    try:
+        if ":" in text:
+            first, last = (int(part) for part in text.split(":", 1))
+        else:
+            first = int(text)
+            last = first + 1
+    except ValueError:
+        raise ValueError(f"--robots: expected FIRST:END like 0:4, got {text!r}") from None
+    if not 0 <= first < last:
+        raise ValueError(f"--robots: {text!r} is an empty range (FIRST:END, END exclusive)")
+    return first, last
+
+
+def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None = None, connect: str | None = None,
+             out: TextIO = sys.stderr, runs_root: Path | None = None, recording: Path | None = None) -> dict:
+    """Start this host's share; returns the run's metrics (router) or each process's exit code (other hosts)."""
+    config, text = load_experiment(experiment, {})
+    unknown = sorted(set(roles) - set(ROLES))
+    if unknown or not roles:
+        raise ValueError(f"--role: {', '.join(unknown) or 'none given'}; choose among {', '.join(ROLES)}")
+    if "agents" in roles and robots is None:
+        robots = (0, config.robots)
+    if robots is not None and robots[1] > config.robots:
+        raise ValueError(f"--robots: {robots[0]}:{robots[1]} goes beyond the run's {config.robots} robots")
+    if not config.bus.router:
+        raise ConfigError("bus.router: a run over several hosts needs the router's endpoint in the [bus] table")
+    preflight(config)
+    runs_root = runs_root or runs_folder().parent
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    share = LocalShare(world="world" in roles, recorder="recorder" in roles,
+                       robots=robots if "agents" in roles else (0, 0))
+    if "router" in roles:
+        launcher = Launcher(config, runs_root / "cosim" / f"{config.run}-{stamp}", text, out=out, share=share)
+        return launcher.run()
+    folder = (runs_root / "hosts" / f"{config.run}-{'-'.join(sorted(roles))}-{stamp}-{os.getpid()}").resolve()
+    (folder / "logs").mkdir(parents=True, exist_ok=True)
+    endpoint = connect or config.bus.router
+    mcap = (recording or folder / "run.mcap").resolve()
+    commands = member_commands(config, endpoint, folder, mcap, folder / "world.npz")
+    members = ([["world"]] if share.world else []) + ([["recorder"]] if share.recorder else [])
+    members = [m[0] for m in members] + [f"robot{i}" for i in share.robot_indices(config.robots)]
+    if share.recorder:
+        commands["recorder"].append("--until-world-ends")
+    processes = {member: _start_member(member, commands[member], config.bus.credentials, folder) for member in members}
+    print(f"phmarl host: started {', '.join(members)} for run {config.run!r} on {endpoint}; logs in {folder / 'logs'}",
+          file=out, flush=True)
+    codes = {}
+    try:
+        for member, popen in processes.items():
+            codes[member] = popen.wait()
+    except KeyboardInterrupt:
+        for popen in processes.values():
+            popen.terminate()
+        raise
+    for member, code in codes.items():
+        print(f"phmarl host: {member} exited with code {code}", file=out)
+    return {"folder": str(folder), "exit_codes": codes, "recording": str(mcap) if share.recorder else None}
+
+
+def _start_member(member: str, arguments: list[str], credentials: str, folder: Path) -> subprocess.Popen:
+    environment = dict(os.environ)
+    if credentials:
+        own = member_credentials(Path(credentials), member)
+        environment.update({USER_VARIABLE: member, PASSWORD_VARIABLE: own.password,
+                            CREDENTIALS_VARIABLE: str(Path(credentials).resolve())})
+    name = "agent_" + member.removeprefix("robot") if member.startswith("robot") else member
+    log = (folder / "logs" / f"{name}.log").open("w")
+    return subprocess.Popen([sys.executable, "-m", *arguments], stdout=log, stderr=subprocess.STDOUT, env=environment,
+                            start_new_session=True, preexec_fn=_terminate_with_parent)
