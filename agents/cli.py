@@ -122,6 +122,14 @@ def _host(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ros2_driver(args: argparse.Namespace) -> int:
+    from agents.hosts import run_ros2_driver
+
+    result = run_ros2_driver(args.experiment, args.connect, args.result)
+    print(json.dumps(result))
+    return 0
+
+
 def _bus_credentials(args: argparse.Namespace) -> int:
     from bus.credentials import make_credentials
 
@@ -301,6 +309,15 @@ def build_parser() -> argparse.ArgumentParser:
     host.add_argument("--recording", type=Path, default=None, help="recorder: the MCAP file (None: in the host's folder)")
     host.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     host.set_defaults(handler=_host)
+
+    driver = _command(commands, "ros2-driver", "be the world of a run whose robots are ROS 2 robots on Zenoh "
+                                               "(Twist commands out, PoseStamped or Odometry in)",
+                      ["phmarl cosim exp.toml &      # [world] backend = \"external\": the run waits for its world",
+                       "phmarl ros2-driver exp.toml  # [ros2] connect: the zenoh-bridge-ros2dds endpoint"])
+    driver.add_argument("experiment", type=Path, help="experiment TOML with backend = \"external\", [bus] and [ros2]")
+    driver.add_argument("--connect", default=None, help="the run's router as this host reaches it (None: bus.router)")
+    driver.add_argument("--result", type=Path, default=None, help="also write the world's result (.npz) here")
+    driver.set_defaults(handler=_ros2_driver)
 
     credentials = _command(commands, "bus-credentials", "make a run's certificates (mutual TLS) and passwords for "
                                                          "several hosts", ["phmarl bus-credentials --robots 8 --host 10.0.0.1 "

@@ -32,6 +32,7 @@ from bus.keys import check_run_name
 from configuration import ConfigError, bounds, project_path
 from controllers.robot_runtime import deployment_r_comm_m
 from world.contract import WorldConfig
+from world.ros2_driver import Ros2Config
 
 DEFAULT_CHECKPOINT = "checkpoints/robotarium_navigation"
 
@@ -87,6 +88,8 @@ class ExperimentConfig:
     record: bool = True
     world: WorldConfig = WorldConfig(ticks=900)
     bus: RunBusConfig = RunBusConfig()
+    ros2: Ros2Config = Ros2Config()
+    """Robots on ROS 2 (world.backend = "external" with ``phmarl ros2-driver``, world/ros2_driver.py)."""
 
     def validate(self) -> None:
         try:
@@ -96,6 +99,9 @@ class ExperimentConfig:
         load_profile(self.profile)  # a malformed or missing profile is an error here, not in every agent
         if not (project_path(self.checkpoint) / "weights.npz").is_file():
             raise ConfigError(f"checkpoint: {self.checkpoint!r} is not a checkpoint folder (no weights.npz)")
+        if self.world.backend == "external" and not (self.bus.router and self.bus.credentials):
+            raise ConfigError("world.backend: \"external\" needs bus.router and bus.credentials, so that the driver "
+                              "knows where to join and with what (phmarl bus-credentials)")
         defaults = WorldConfig()
         for key, own in (("run", "run"), ("n_robots", "robots"), ("seed", "seed")):
             given = getattr(self.world, key)

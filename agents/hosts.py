@@ -31,6 +31,7 @@ from typing import TextIO
 from agents.launcher import Launcher, LocalShare, _terminate_with_parent, load_experiment, member_commands, preflight, runs_folder
 from bus.access import CREDENTIALS_VARIABLE, PASSWORD_VARIABLE, USER_VARIABLE
 from bus.credentials import member_credentials
+from bus.session import CONNECT_TIMEOUT_VARIABLE
 from configuration import ConfigError
 
 ROLES = ("router", "world", "recorder", "agents")
@@ -81,6 +82,7 @@ def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None 
     members = [m[0] for m in members] + [f"robot{i}" for i in share.robot_indices(config.robots)]
     if share.recorder:
         commands["recorder"].append("--until-world-ends")
+    os.environ[CONNECT_TIMEOUT_VARIABLE] = repr(config.bus.join_timeout_s)  # the router's host may start later
     processes = {member: _start_member(member, commands[member], config.bus.credentials, folder) for member in members}
     print(f"phmarl host: started {', '.join(members)} for run {config.run!r} on {endpoint}; logs in {folder / 'logs'}",
           file=out, flush=True)
@@ -107,3 +109,41 @@ def _start_member(member: str, arguments: list[str], credentials: str, folder: P
     log = (folder / "logs" / f"{name}.log").open("w")
     return subprocess.Popen([sys.executable, "-m", *arguments], stdout=log, stderr=subprocess.STDOUT, env=environment,
                             start_new_session=True, preexec_fn=_terminate_with_parent)
+
+
+def run_ros2_driver(experiment: Path, connect: str | None = None, result: Path | None = None) -> dict:
+    """``phmarl ros2-driver``: join the run as its world and drive its ROS 2 robots (world/ros2_driver.py) until the
+    run's last tick; the world's result goes to the run's owner as any world's does."""
+    import dataclasses
+    import signal
+
+    from bus.results import publish_result
+    from bus.session import BusConfig, client_config, open_session
+    from world.__main__ import result_archive
+    from world.ros2_driver import Ros2Robots
+    from world.server import WorldServer
+
+    config, _ = load_experiment(experiment, {})
+    if config.world.backend != "external":
+        raise ConfigError(f"world.backend: {config.world.backend!r}; the ROS 2 driver is the world of an experiment "
+                          f"with backend = \"external\"")
+    own = member_credentials(Path(config.bus.credentials), "world")
+    os.environ.update({USER_VARIABLE: "world", PASSWORD_VARIABLE: own.password,
+                       CREDENTIALS_VARIABLE: str(Path(config.bus.credentials).resolve()),
+                       CONNECT_TIMEOUT_VARIABLE: repr(config.bus.join_timeout_s)})  # the run may not be up yet
+    world_config = dataclasses.replace(config.world_config(), mode="realtime")  # real robots do not wait
+    ros_side = BusConfig(mode="client", listen=(), connect=tuple(config.ros2.connect),
+                         connect_timeout_s=config.bus.join_timeout_s)
+    with open_session(client_config(connect or config.bus.router)) as bus, open_session(ros_side) as ros:
+        robots = Ros2Robots(config.robots, world_config.control_period_s, config.ros2, ros, bus, config.run,
+                            start_timeout_s=world_config.start_deadline_s)
+        server = WorldServer(world_config, bus, backend=robots)
+        signal.signal(signal.SIGTERM, lambda *_: server.stop_requested.set())
+        signal.signal(signal.SIGINT, lambda *_: server.stop_requested.set())
+        run = server.run()
+        archive = result_archive(run, world_config)
+        publish_result(bus, config.run, "world", archive)
+    if result is not None:
+        result.write_bytes(archive)
+    return {"ticks": run.ticks, "failed_robots": run.failed_robots, "undecodable_poses": robots.undecodable.tolist(),
+            "accounting": run.accounting}

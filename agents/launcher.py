@@ -181,7 +181,8 @@ class Launcher:
         mcap_path = self.run_dir / "run.mcap"
         world_result = self.run_dir / "world.npz"
         progress = {"tick": -1}
-        self.access = RunAccess(config.run, config.robots, credentials=Path(bus.credentials) if bus.credentials else None)
+        self.access = RunAccess(config.run, config.robots, credentials=Path(bus.credentials) if bus.credentials else None,
+                                tls=any(endpoint.startswith("tls/") for endpoint in listen))
         tls_folder = self.access.credentials if self.access.tls else None
         share = self.share
         with self.access, open_session(router_config(listen, tls_folder), self.access.router_settings()) as session:

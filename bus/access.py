@@ -60,12 +60,15 @@ class RunAccess:
     credentials: Path | None = None
     """A folder of bus/credentials.py (several hosts, TLS): its passwords and certificates; None: random
     passwords for this run only, and no TLS."""
+    tls: bool = False
+    """The router speaks TLS (its endpoints are ``tls/``): members are then known by their certificates too."""
 
     def __post_init__(self) -> None:
         from bus.credentials import read_passwords
 
         self.keys = RunKeys(self.run)
-        self.tls = False
+        if self.tls and self.credentials is None:
+            raise ConfigError("bus.credentials: a tls/ router needs the run's certificates (phmarl bus-credentials)")
         if self.credentials is not None:
             self.credentials = Path(self.credentials).resolve()
             known = read_passwords(self.credentials)
@@ -74,7 +77,6 @@ class RunAccess:
                 raise ConfigError(f"bus.credentials: {self.credentials}/users.txt has no password for {', '.join(missing)} "
                                   f"(made for fewer robots?)")
             self.passwords.update({member: known[member] for member in self.members})
-            self.tls = (self.credentials / "router.pem").is_file()
         for member in self.members:
             self.passwords.setdefault(member, secrets.token_urlsafe(24))
         self.folder = Path(tempfile.mkdtemp(prefix="phmarl-bus-"))  # 0700

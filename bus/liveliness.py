@@ -41,6 +41,11 @@ class LivenessWatch:
                     self.failed[robot] = True
                 self.present[robot] = False
 
+    def fail(self, robots) -> None:
+        """Fail ``robots`` for good, whatever their tokens say (a robot the world no longer hears from)."""
+        with self._lock:
+            self.failed[np.asarray(robots, dtype=int)] = True
+
     def failed_now(self) -> np.ndarray:
         """(n,) robots seen alive and then gone (a robot not seen yet is not failed)."""
         with self._lock:

@@ -43,6 +43,7 @@ from bus.decoded import SCHEMAS, decoded_messages
 from bus.foxglove import SCENE_ENCODING, SCENE_SCHEMA_NAME, file_descriptor_set, links_scene, robots_scene
 from bus.keys import RunKeys
 from bus.results import publish_result
+from bus.ros2_messages import parse_mirror_key, schema_text
 from bus.session import client_config, open_session
 
 RAW_ENCODING = "phmarl-bus-v1"
@@ -61,7 +62,8 @@ class McapRecording:
         self.writer = Writer(self.file, chunk_size=CHUNK_BYTES, compression=compression)
         self.writer.start(profile="", library="phmarl-testbed")
         self.writer.add_metadata("run", {"run": run, "run_id": str(codec.run_id(run)), "tick_s": repr(tick_s)})
-        self.expected_run, self.tick_s = codec.run_id(run), tick_s
+        self.run, self.expected_run, self.tick_s = run, codec.run_id(run), tick_s
+        self.ros2_samples = 0
         self.channels: dict[str, int] = {}
         scene = self.writer.register_schema(SCENE_SCHEMA_NAME, SCENE_ENCODING, file_descriptor_set())
         self.robots_channel = self.writer.register_channel("/scene/robots", SCENE_ENCODING, scene)
@@ -95,8 +97,23 @@ class McapRecording:
             channel = self.channels[topic] = self.writer.register_channel(topic, encoding, schema)
         return channel
 
+    def _ros2_channel(self, topic: str, type_name: str) -> int:
+        """A channel of ROS 2 traffic: ``cdr`` messages with the type's ``ros2msg`` schema (bus/ros2_messages.py)."""
+        channel = self.channels.get(topic)
+        if channel is None:
+            if type_name not in self.schemas:
+                self.schemas[type_name] = self.writer.register_schema(type_name, "ros2msg", schema_text(type_name).encode())
+            channel = self.channels[topic] = self.writer.register_channel(topic, "cdr", self.schemas[type_name])
+        return channel
+
     def write(self, key: str, payload: bytes, time_ns: int) -> None:
         """One sample of ``key`` received at wall time ``time_ns``."""
+        ros2 = parse_mirror_key(self.run, key)
+        if ros2 is not None:  # a ROS 2 robot's traffic, as the ROS 2 driver sent and received it
+            self.writer.add_message(self._ros2_channel(*ros2), log_time=self._log_time_ns(None), data=payload,
+                                    publish_time=time_ns, sequence=self.ros2_samples)
+            self.ros2_samples += 1
+            return
         message, reason = self.admission.judge(key, payload)
         if reason is not None:  # raw only, at the newest tick's time: its decoded form would be a claim the run did not make
             self.not_decoded[reason] += 1
@@ -203,7 +220,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
             recording.close()  # first: whatever the bus does now (its router may be gone), the file is finished
             _quietly(world_watch.undeclare)
             _quietly(token.undeclare)
-        counts = {"samples": recording.samples, "undecodable": recording.undecodable,
+        counts = {"samples": recording.samples, "ros2_samples": recording.ros2_samples, "undecodable": recording.undecodable,
                   "not_decoded": dict(recording.not_decoded), "overflow": overflow["samples"], "file": str(Path(out).resolve())}
         _quietly(lambda: publish_result(session, run, "recorder", json.dumps(counts).encode()))
     return counts

@@ -25,6 +25,8 @@ from pathlib import Path
 import zenoh
 
 from bus.access import CREDENTIALS_VARIABLE, credentials_from_environment
+
+CONNECT_TIMEOUT_VARIABLE = "PHMARL_BUS_CONNECT_TIMEOUT_S"
 from bus.credentials import member_credentials
 from configuration import ConfigError, choices
 
@@ -39,6 +41,8 @@ class BusConfig:
     user: str = ""
     password: str = ""
     """A member's credentials for a router that authenticates (bus/access.py); empty: none."""
+    connect_timeout_s: float = 0.0
+    """How long opening a client session keeps trying to reach its router (0: fail at once)."""
     root_ca: str = ""
     certificate: str = ""
     private_key: str = ""
@@ -72,6 +76,8 @@ def zenoh_config(config: BusConfig, settings: dict[str, object] | None = None) -
     zconfig.insert_json5("listen/endpoints", json.dumps(listen))
     zconfig.insert_json5("connect/endpoints", json.dumps(list(config.connect)))
     zconfig.insert_json5("scouting/multicast/enabled", json.dumps(config.multicast_scouting))
+    if config.connect_timeout_s > 0:
+        zconfig.insert_json5("connect/timeout_ms", json.dumps(int(config.connect_timeout_s * 1e3)))
     if config.user:
         zconfig.insert_json5("transport/auth/usrpwd", json.dumps({"user": config.user, "password": config.password}))
     if config.root_ca:
@@ -103,7 +109,8 @@ def router_config(endpoint: str | tuple[str, ...], credentials_folder: str | Pat
 
 def client_config(endpoint: str, credentials: tuple[str, str] | None = None) -> BusConfig:
     """A client of ``endpoint``, joining with ``credentials`` (default: the member's from the environment, and
-    for TLS the member's files in the folder ``PHMARL_BUS_CREDENTIALS`` names)."""
+    for TLS the member's files in the folder ``PHMARL_BUS_CREDENTIALS`` names). ``PHMARL_BUS_CONNECT_TIMEOUT_S``:
+    how long to keep trying to reach the router (a member on another host may start before it)."""
     user, password = credentials or credentials_from_environment() or ("", "")
     tls = {}
     folder = os.environ.get(CREDENTIALS_VARIABLE)
@@ -112,7 +119,9 @@ def client_config(endpoint: str, credentials: tuple[str, str] | None = None) -> 
         if member.root_ca is not None:
             tls = {"root_ca": str(member.root_ca), "certificate": str(member.certificate),
                    "private_key": str(member.private_key)}
-    return BusConfig(mode="client", listen=(), connect=(endpoint,), user=user, password=password, **tls)
+    wait_s = float(os.environ.get(CONNECT_TIMEOUT_VARIABLE, "0") or 0)
+    return BusConfig(mode="client", listen=(), connect=(endpoint,), user=user, password=password,
+                     connect_timeout_s=wait_s, **tls)
 
 
 def declare_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:

@@ -24,7 +24,8 @@ def subcommands() -> dict[str, argparse.ArgumentParser]:
 
 
 def test_every_subcommand_is_listed():
-    assert set(subcommands()) == {"rollout", "train", "eval", "transfer", "cosim", "replay", "sweep", "export", "rehearse"}
+    assert set(subcommands()) == {"rollout", "train", "eval", "transfer", "cosim", "host", "bus-credentials", "ros2-driver",
+                                  "replay", "sweep", "export", "rehearse"}
 
 
 @pytest.mark.parametrize("name", sorted(subcommands()))

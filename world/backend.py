@@ -20,6 +20,8 @@ class BackendStep:
     """Robot pairs in physical contact after the step."""
     wall_contacts: int = 0
     """Robots touching a wall after the step."""
+    lost: np.ndarray | None = None
+    """(n,) robots the backend no longer hears from (a real robot whose poses stopped): failed by the server."""
 
 
 class WorldBackend(Protocol):

@@ -89,6 +89,8 @@ class WorldServer:
             while not liveness.present.all() and time.monotonic() < deadline and not self.stop_requested.is_set():
                 time.sleep(0.01)
             step = self.backend.reset(starts)
+            if step.lost is not None and step.lost.any():
+                liveness.fail(np.flatnonzero(step.lost))
             if hasattr(self.backend, "show_goals"):
                 self.backend.show_goals(goals)
             commands = np.zeros((n, 2))
@@ -118,6 +120,8 @@ class WorldServer:
                         accounting.count_deadline_miss(i)
                 inbox.forget_before(tick + 1)
                 step, limited, counts = advance_world(self.backend, accounting, commands, alive)
+                if step.lost is not None and step.lost.any():
+                    liveness.fail(np.flatnonzero(step.lost))
                 applied.append(limited.copy())
                 poses.append(step.poses)
                 report_publisher.put(codec.encode(codec.Report(self.rid, tick, codec.WORLD_SENDER, {"tick_counts": counts})))
