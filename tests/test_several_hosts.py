@@ -1,8 +1,9 @@
 """One experiment over four hosts made as network namespaces, on a bus with mutual TLS and access control.
 
 Host A holds the router and the world (the run's owner), host B the recorder, hosts C and D two robots
-each. D reaches the router through a relay that adds 20 ms each way and stalls the stream as lost
-segments would (tests/delay_relay.py; this kernel has no netem). The run must complete, its metrics
+each. D's link has 20 ms each way and 2 % loss: from the kernel's netem where it has one, else (this
+machine) through a relay that adds the delay and stalls the stream as lost segments would
+(tests/delay_relay.py). The run must complete, its metrics
 and poses must equal a one-host run (lockstep: delay changes when things happen, not what), and the
 one-way delay each agent measured must be the one configured on its link. Needs root and ``ip netns``;
 skipped with the reason otherwise. Every address is the test's own; nothing leaves the machine.
@@ -78,6 +79,20 @@ class Hosts:
                                 stdout=log.open("w"), stderr=subprocess.STDOUT,
                                 env={**os.environ, "PYTHONPATH": str(REPO)})
 
+    def netem(self, name: str, delay_ms: float, loss: float) -> bool:
+        """Delay and loss on host ``name``'s link, both directions, with the kernel's netem; False where the kernel
+        has none (this machine's: "Specified qdisc kind is unknown"), and nothing is changed then."""
+        ends = [(self.namespace(name), f"{self.tag}{name}i"), (f"{self.tag}hub", f"{self.tag}{name}o")]
+        for namespace, device in ends:
+            made = subprocess.run(["ip", "netns", "exec", namespace, "tc", "qdisc", "add", "dev", device, "root", "netem",
+                                   "delay", f"{delay_ms}ms", "loss", f"{100 * loss}%"], capture_output=True)
+            if made.returncode != 0:
+                for other, other_device in ends:
+                    subprocess.run(["ip", "netns", "exec", other, "tc", "qdisc", "del", "dev", other_device, "root"],
+                                   capture_output=True)
+                return False
+        return True
+
     def remove(self) -> None:
         for namespace in reversed(self.made):
             subprocess.run(["ip", "netns", "del", namespace], capture_output=True)
@@ -110,10 +125,13 @@ def four_host_run(tmp_path_factory):
         (folder / "single.toml").write_text(EXPERIMENT)
         (folder / "exp.toml").write_text(EXPERIMENT + f'[bus]\nrouter = "tls/{router}:7447"\ncredentials = "creds"\n'
                                                       f'join_timeout_s = 120\n')
-        relay = hosts.start("a", ["-m", "tests.delay_relay", "--listen", f"{router}:7448", "--upstream",
-                                  f"{router}:7447", "--delay-ms", str(RELAY_DELAY_MS), "--loss", str(RELAY_LOSS)],
-                            folder, folder / "relay.log")
-        processes.append(relay)
+        netem = shutil.which("tc") is not None and hosts.netem("d", RELAY_DELAY_MS, RELAY_LOSS)
+        relay = None
+        if not netem:  # the test's own relay: D reaches the router through it
+            relay = hosts.start("a", ["-m", "tests.delay_relay", "--listen", f"{router}:7448", "--upstream",
+                                      f"{router}:7447", "--delay-ms", str(RELAY_DELAY_MS), "--loss", str(RELAY_LOSS)],
+                                folder, folder / "relay.log")
+            processes.append(relay)
         host = ["-m", "agents.cli", "host", "exp.toml"]
         owner = hosts.start("a", [*host, "--role", "router", "--role", "world", "--json"], folder, folder / "a.log")
         processes.append(owner)
@@ -121,21 +139,24 @@ def four_host_run(tmp_path_factory):
         processes.append(hosts.start("b", [*host, "--role", "recorder", "--recording", str(folder / "b.mcap")], folder,
                                      folder / "b.log"))
         processes.append(hosts.start("c", [*host, "--role", "agents", "--robots", "0:2"], folder, folder / "c.log"))
-        processes.append(hosts.start("d", [*host, "--role", "agents", "--robots", "2:4", "--connect",
-                                           f"tls/{router}:7448"], folder, folder / "d.log"))
+        processes.append(hosts.start("d", [*host, "--role", "agents", "--robots", "2:4",
+                                           *([] if netem else ["--connect", f"tls/{router}:7448"])], folder, folder / "d.log"))
         owner.wait(timeout=300)
-        for process in processes[2:]:
+        members = [p for p in processes if p not in (relay, owner)]
+        for process in members:
             process.wait(timeout=60)
-        relay.terminate()
-        relay.wait(timeout=10)
+        if relay is not None:
+            relay.terminate()
+            relay.wait(timeout=10)
         lines = [line for line in (folder / "a.log").read_text().splitlines() if line.startswith("{")]
         assert lines, (folder / "a.log").read_text()[-2000:]
         metrics = json.loads(lines[-1])
         intruder = subprocess.run(["ip", "netns", "exec", hosts.namespace("c"), sys.executable, "-c",
                                    _INTRUDER.format(endpoint=f"tls/{router}:7447", ca=folder / "creds" / "ca.pem")],
                                   capture_output=True, text=True, timeout=60, env={**os.environ, "PYTHONPATH": str(REPO)})
-        yield {"folder": folder, "metrics": metrics, "codes": [p.returncode for p in processes[1:]],
-               "intruder": intruder.stdout.strip(), "relay": (folder / "relay.log").read_text()}
+        yield {"folder": folder, "metrics": metrics, "codes": [p.returncode for p in [owner, *members]],
+               "intruder": intruder.stdout.strip(), "netem": netem,
+               "relay": None if netem else (folder / "relay.log").read_text()}
     finally:
         for process in processes:
             if process.poll() is None:
@@ -188,6 +209,8 @@ def test_each_agent_measures_the_delay_of_its_own_link(four_host_run):
 
 
 def test_the_relay_really_stalled_the_delayed_link(four_host_run):
+    if four_host_run["netem"]:
+        pytest.skip("the kernel's netem made the delay and loss; no relay ran")
     counts = json.loads(four_host_run["relay"].strip().splitlines()[-1])
     assert counts["stopped"] and counts["connections"] >= 2 and counts["stalled"] >= 1, counts
 
