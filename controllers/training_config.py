@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from controllers.architecture import PolicyArchitecture
 from configuration import ConfigError, bounds, choices
 
-SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "reverse_transport", "sampling", "food_collection", "grassland",
+SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team", "reverse_transport", "sampling", "food_collection", "grassland",
                   "adversarial")
 
 

@@ -41,6 +41,13 @@ def test_robotarium_navigation_pays_a_bonus_on_the_goal():
     assert env.scenario.team_reward()[0].tolist() == pytest.approx([-0.07 + 1.0, -0.08], abs=1e-6)
 
 
+def test_robotarium_team_reward_gives_every_robot_the_teams_progress_and_its_own_overlaps():
+    env = placed("robotarium_navigation_team", [[0.0, 0.0], [0.15, 0.0], [1.0, 0.5]],
+                 [[0.0, 0.3], [0.55, 0.3], [1.0, 0.46]])
+    progress = -0.3 - 0.5 + (-0.04 + 1.0)  # robot 2 is on its goal
+    assert env.scenario.team_reward()[0].tolist() == pytest.approx([progress - 5, progress - 5, progress], abs=1e-6)
+
+
 def test_step_reward_is_the_reward_of_the_state_reached():
     env = placed("robotarium_navigation", [[0.0, 0.0], [1.0, 0.0]], [[0.5, 0.0], [1.0, 0.6]])
     step = env.step(torch.tensor([[[0.3, 0.0], [0.0, 0.0]]]))

@@ -15,10 +15,29 @@ every length the policy sees, are exact; the robot only takes longer to cover th
 
 from __future__ import annotations
 
-from world.scenarios.robotarium_navigation import RobotariumNavigation
-from world.scenarios.team_scenario import RobotModel
+import torch
+
+from world.scenarios.robotarium_navigation import COLLISION_PENALTY, ON_GOAL_BONUS, RobotariumNavigation
+from world.scenarios.team_scenario import GOAL_REACHED_M, RobotModel
 
 
 class RobotariumNavigationNative(RobotariumNavigation):
     robot_model = RobotModel(dt_s=0.1, drag_per_step=0.25, mass_kg=1.0, max_speed_m_s=None, u_range_n=1.0)
     episode_steps = 200
+
+
+class RobotariumNavigationTeam(RobotariumNavigationNative):
+    """The same, with navigation's sharing of the reward: every robot is given the team's progress.
+
+        r^i = sum_j ( - ||q^j - g^j||  +  1 [ ||q^j - g^j|| < 0.075 m ] )  -  5 * #{j != i : overlapping}
+
+    as navigation gives every robot the team's coverage (world/scenarios/navigation.py); the critic's team
+    reward, summed over the robots, is then n times the progress term, the scale at which navigation
+    learns (README, "Why direct training on robotarium_navigation stalls"). Overlaps stay each robot's own.
+    """
+
+    def team_reward(self) -> torch.Tensor:
+        overlaps = self.overlapping_pairs().sum(dim=-1).to(torch.float32)
+        distance = self.goal_distances_m()
+        progress = -distance + ON_GOAL_BONUS * (distance < GOAL_REACHED_M).to(distance.dtype)
+        return progress.sum(dim=-1, keepdim=True) - COLLISION_PENALTY * overlaps
