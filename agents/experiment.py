@@ -29,6 +29,7 @@ from pathlib import Path
 
 from bus.impairment.profile_files import load_profile
 from bus.keys import check_run_name
+from bus.session import uses_tls
 from configuration import ConfigError, bounds, project_path
 from controllers.robot_runtime import deployment_r_comm_m
 from world.contract import WorldConfig
@@ -58,7 +59,7 @@ class RunBusConfig:
                 raise ConfigError(f"bus.router/listen: {endpoint!r} is not an endpoint like tls/10.0.0.1:7447")
         if self.listen and not self.router:
             raise ConfigError("bus.listen: give bus.router too (the endpoint the members connect to)")
-        tls = any(endpoint.startswith("tls/") for endpoint in (self.router, *self.listen))
+        tls = uses_tls((self.router, *self.listen))
         if tls and not self.credentials:
             raise ConfigError("bus.credentials: a tls/ router needs the run's certificates (phmarl bus-credentials)")
         if self.credentials and not Path(self.credentials).is_dir():

@@ -29,8 +29,7 @@ from pathlib import Path
 from typing import TextIO
 
 from agents.launcher import Launcher, LocalShare, _terminate_with_parent, load_experiment, member_commands, preflight, runs_folder
-from bus.access import CREDENTIALS_VARIABLE, PASSWORD_VARIABLE, USER_VARIABLE
-from bus.credentials import member_credentials
+from bus.access import member_environment
 from bus.session import CONNECT_TIMEOUT_VARIABLE
 from configuration import ConfigError
 
@@ -78,8 +77,8 @@ def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None 
     endpoint = connect or config.bus.router
     mcap = (recording or folder / "run.mcap").resolve()
     commands = member_commands(config, endpoint, folder, mcap, folder / "world.npz")
-    members = ([["world"]] if share.world else []) + ([["recorder"]] if share.recorder else [])
-    members = [m[0] for m in members] + [f"robot{i}" for i in share.robot_indices(config.robots)]
+    members = (["world"] if share.world else []) + (["recorder"] if share.recorder else []) + [
+        f"robot{i}" for i in share.robot_indices(config.robots)]
     if share.recorder:
         commands["recorder"].append("--until-world-ends")
     os.environ[CONNECT_TIMEOUT_VARIABLE] = repr(config.bus.join_timeout_s)  # the router's host may start later
@@ -100,11 +99,7 @@ def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None 
 
 
 def _start_member(member: str, arguments: list[str], credentials: str, folder: Path) -> subprocess.Popen:
-    environment = dict(os.environ)
-    if credentials:
-        own = member_credentials(Path(credentials), member)
-        environment.update({USER_VARIABLE: member, PASSWORD_VARIABLE: own.password,
-                            CREDENTIALS_VARIABLE: str(Path(credentials).resolve())})
+    environment = {**os.environ, **(member_environment(Path(credentials), member) if credentials else {})}
     name = "agent_" + member.removeprefix("robot") if member.startswith("robot") else member
     log = (folder / "logs" / f"{name}.log").open("w")
     return subprocess.Popen([sys.executable, "-m", *arguments], stdout=log, stderr=subprocess.STDOUT, env=environment,
@@ -127,9 +122,7 @@ def run_ros2_driver(experiment: Path, connect: str | None = None, result: Path |
     if config.world.backend != "external":
         raise ConfigError(f"world.backend: {config.world.backend!r}; the ROS 2 driver is the world of an experiment "
                           f"with backend = \"external\"")
-    own = member_credentials(Path(config.bus.credentials), "world")
-    os.environ.update({USER_VARIABLE: "world", PASSWORD_VARIABLE: own.password,
-                       CREDENTIALS_VARIABLE: str(Path(config.bus.credentials).resolve()),
+    os.environ.update({**member_environment(Path(config.bus.credentials), "world"),
                        CONNECT_TIMEOUT_VARIABLE: repr(config.bus.join_timeout_s)})  # the run may not be up yet
     world_config = dataclasses.replace(config.world_config(), mode="realtime")  # real robots do not wait
     ros_side = BusConfig(mode="client", listen=(), connect=tuple(config.ros2.connect),

@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import TextIO
 
 import numpy as np
-import zenoh
 
 from agents.experiment import ExperimentConfig
 from agents.metrics import metrics_from_recording, team_metrics
@@ -35,9 +34,10 @@ from bus.admission import Admission
 from bus.impairment.profile_files import load_profile
 from bus.inbox import Inbox
 from bus.keys import RunKeys
+from bus.liveliness import WorldPresence
 from bus.recording import read_recording
 from bus.results import ResultCollector
-from bus.session import free_tcp_endpoint, open_session, router_config
+from bus.session import free_tcp_endpoint, open_session, router_config, uses_tls
 from configuration import ConfigError, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
 from configuration.toml_files import parse_toml
@@ -168,10 +168,6 @@ class Launcher:
                 process.popen.kill()
                 process.popen.wait()
 
-    def member_commands(self, endpoint: str, mcap_path: Path, world_result: Path) -> dict[str, list[str]]:
-        """member -> the ``python -m`` arguments of its process (what any host starts for its share)."""
-        return member_commands(self.config, endpoint, self.run_dir, mcap_path, world_result)
-
     def run(self) -> dict:
         config, keys = self.config, RunKeys(self.config.run)
         world_config = config.world_config()
@@ -182,25 +178,18 @@ class Launcher:
         world_result = self.run_dir / "world.npz"
         progress = {"tick": -1}
         self.access = RunAccess(config.run, config.robots, credentials=Path(bus.credentials) if bus.credentials else None,
-                                tls=any(endpoint.startswith("tls/") for endpoint in listen))
+                                tls=uses_tls(listen))
         tls_folder = self.access.credentials if self.access.tls else None
         share = self.share
         with self.access, open_session(router_config(listen, tls_folder), self.access.router_settings()) as session:
             self.results = ResultCollector(session, config.run)
-            world_present = {"seen": False, "gone": False}
-
-            def on_world(sample) -> None:
-                if sample.kind == zenoh.SampleKind.PUT:
-                    world_present["seen"] = True
-                elif world_present["seen"]:
-                    world_present["gone"] = True
-            world_watch = session.liveliness().declare_subscriber(keys.all_liveliness("world"), on_world, history=True)
+            world_presence = WorldPresence(session, keys)
             ticks_seen = Inbox(session, [keys.world_tick], config.run,
                                on_message=lambda m: progress.__setitem__("tick", max(progress["tick"], m.tick)),
                                admission=Admission(config.run, config.robots, tick_s=world_config.control_period_s,
                                                    windows={"tick": (world_config.ticks, 2)}),
                                current_tick=lambda: max(progress["tick"], 0), keep=False)
-            commands = self.member_commands(endpoint, mcap_path, world_result)
+            commands = member_commands(config, endpoint, self.run_dir, mcap_path, world_result)
             try:
                 if config.record and share.recorder:
                     ready = self.run_dir / "logs" / "recorder.ready"
@@ -212,7 +201,7 @@ class Launcher:
                     world = self._start("world", commands["world"], "world")
                     self._supervise(world.popen.poll, world, agents, progress, world_config.ticks)
                 else:
-                    self._supervise(lambda: self._remote_world_state(world_present), None, agents, progress,
+                    self._supervise(lambda: self._remote_world_state(world_presence), None, agents, progress,
                                     world_config.ticks)
                 for agent in agents:  # agents end on the world's final report
                     try:
@@ -223,18 +212,18 @@ class Launcher:
             finally:
                 self._stop_all()
                 ticks_seen.close()
-                world_watch.undeclare()
+                world_presence.close()
                 self.results.close()
         return self._results(mcap_path, world_result, world_config.control_period_s)
 
-    def _remote_world_state(self, world_present: dict) -> int | None:
+    def _remote_world_state(self, world: WorldPresence) -> int | None:
         """Like ``Popen.poll`` for a world this launcher did not start: None while it runs, 0 once its result is here,
         1 when it left without one; a world that never joins is an error after ``[bus] join_timeout_s``."""
         if self.results.get("world") is not None:
             return 0
-        if world_present["gone"]:
+        if world.gone:
             return 0 if self.results.wait_for(["world"], 5.0) == [] else 1
-        if not world_present["seen"] and time.monotonic() - self.started > self.config.bus.join_timeout_s:
+        if not world.seen and time.monotonic() - self.started > self.config.bus.join_timeout_s:
             raise RuntimeError(f"no world joined run {self.config.run!r} within {self.config.bus.join_timeout_s:g} s "
                                f"(bus.join_timeout_s): start it on its host (phmarl host EXPERIMENT --role world) or, "
                                f"for world.backend = \"external\", a driver that honours world/contract.py "

@@ -34,6 +34,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bus.credentials import member_credentials, members, read_passwords
 from bus.keys import RunKeys
 from configuration import ConfigError
 
@@ -43,6 +44,13 @@ MEMBER_RECEIVES = ["put", "delete", "reply", "query", "declare_subscriber", "dec
                    "declare_liveliness_subscriber", "liveliness_query"]
 """What a member may be delivered (egress), and ask for (ingress), within the run's prefix."""
 MEMBER_ASKS = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "query"]
+
+
+def member_environment(folder: Path, member: str) -> dict[str, str]:
+    """The variables a member's process needs to join a run whose credentials are in ``folder``
+    (bus/credentials.py), as :meth:`RunAccess.environment` gives them to the launcher's children."""
+    return {USER_VARIABLE: member, PASSWORD_VARIABLE: member_credentials(Path(folder), member).password,
+            CREDENTIALS_VARIABLE: str(Path(folder).resolve())}
 
 
 def credentials_from_environment() -> tuple[str, str] | None:
@@ -64,8 +72,6 @@ class RunAccess:
     """The router speaks TLS (its endpoints are ``tls/``): members are then known by their certificates too."""
 
     def __post_init__(self) -> None:
-        from bus.credentials import read_passwords
-
         self.keys = RunKeys(self.run)
         if self.tls and self.credentials is None:
             raise ConfigError("bus.credentials: a tls/ router needs the run's certificates (phmarl bus-credentials)")
@@ -86,7 +92,7 @@ class RunAccess:
 
     @property
     def members(self) -> list[str]:
-        return ["world", "recorder", *(f"robot{i}" for i in range(self.robots))]
+        return members(self.robots)
 
     def owned_keys(self, member: str) -> list[str]:
         prefix, result = self.keys.prefix, self.keys.result(member)

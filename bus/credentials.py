@@ -1,6 +1,6 @@
 """A run's certificates and passwords in one folder, for a bus that spans several hosts.
 
-    phmarl bus-credentials --run demo --robots 8 --host 10.0.0.1 --out bus-credentials/
+    phmarl bus-credentials --robots 8 --host 10.0.0.1 --out bus-credentials/
 
 makes, for every member of the run (``world``, ``recorder``, ``robot<i>``, and ``router``):
 
@@ -33,7 +33,7 @@ VALIDITY_DAYS = 30
 
 
 def members(robots: int) -> list[str]:
-    """The run's members, in the order of bus/access.py."""
+    """The run's members: the world, the recorder and each robot (bus/access.py)."""
     return ["world", "recorder", *(f"robot{i}" for i in range(robots))]
 
 

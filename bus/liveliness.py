@@ -57,3 +57,22 @@ class LivenessWatch:
 
     def close(self) -> None:
         self._subscriber.undeclare()
+
+
+class WorldPresence:
+    """Whether the run's world has come (its liveliness token seen) and gone again (the token undeclared or its
+    process dead): how a process that did not start the world knows the run is over."""
+
+    def __init__(self, session: zenoh.Session, keys: RunKeys):
+        self.seen = self.gone = False
+        self._subscriber = session.liveliness().declare_subscriber(keys.all_liveliness("world"), self._on_sample,
+                                                                   history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            self.seen = True
+        elif self.seen:
+            self.gone = True
+
+    def close(self) -> None:
+        self._subscriber.undeclare()

@@ -34,7 +34,6 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import zenoh
 from mcap.writer import CompressionType, Writer
 
 from bus import codec
@@ -42,6 +41,7 @@ from bus.admission import Admission
 from bus.decoded import SCHEMAS, decoded_messages
 from bus.foxglove import SCENE_ENCODING, SCENE_SCHEMA_NAME, file_descriptor_set, links_scene, robots_scene
 from bus.keys import RunKeys
+from bus.liveliness import WorldPresence
 from bus.results import publish_result
 from bus.ros2_messages import parse_mirror_key, schema_text
 from bus.session import client_config, open_session
@@ -188,14 +188,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     with open_session(client_config(endpoint)) as session:
         subscriber = session.declare_subscriber(keys.everything, enqueue)
         token = session.liveliness().declare_token(keys.liveliness("recorder"))
-        world = {"seen": False, "gone": False}
-
-        def on_world(sample) -> None:
-            if sample.kind == zenoh.SampleKind.PUT:
-                world["seen"] = True
-            elif world["seen"]:
-                world["gone"] = True
-        world_watch = session.liveliness().declare_subscriber(keys.all_liveliness("world"), on_world, history=True)
+        world = WorldPresence(session, keys)
         if ready_file is not None:
             ready_file.write_text("ready\n")
         try:
@@ -203,7 +196,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                 if os.getppid() != parent:  # the launcher is gone: finish the file (it sends no signal when killed)
                     print("recorder: the launcher is gone, finishing the file", file=sys.stderr, flush=True)
                     break
-                if until_world_ends and world["gone"]:
+                if until_world_ends and world.gone:
                     time.sleep(FLUSH_EVERY_S)  # the world's last samples are still on their way
                     break
                 try:
@@ -218,7 +211,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                 recording.write(*inbox.get_nowait())
         finally:
             recording.close()  # first: whatever the bus does now (its router may be gone), the file is finished
-            _quietly(world_watch.undeclare)
+            _quietly(world.close)
             _quietly(token.undeclare)
         counts = {"samples": recording.samples, "ros2_samples": recording.ros2_samples, "undecodable": recording.undecodable,
                   "not_decoded": dict(recording.not_decoded), "overflow": overflow["samples"], "file": str(Path(out).resolve())}

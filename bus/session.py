@@ -25,10 +25,15 @@ from pathlib import Path
 import zenoh
 
 from bus.access import CREDENTIALS_VARIABLE, credentials_from_environment
-
-CONNECT_TIMEOUT_VARIABLE = "PHMARL_BUS_CONNECT_TIMEOUT_S"
 from bus.credentials import member_credentials
 from configuration import ConfigError, choices
+
+CONNECT_TIMEOUT_VARIABLE = "PHMARL_BUS_CONNECT_TIMEOUT_S"
+
+
+def uses_tls(endpoints) -> bool:
+    """Whether any of the Zenoh ``endpoints`` is a ``tls/`` one."""
+    return any(endpoint.startswith("tls/") for endpoint in endpoints)
 
 
 @dataclass(frozen=True)
@@ -55,8 +60,7 @@ class BusConfig:
                 raise ConfigError(f"listen/connect: {endpoint!r} is not a Zenoh endpoint like tcp/127.0.0.1:7447")
         if self.mode == "client" and not self.connect:
             raise ConfigError("connect: a client session needs at least one endpoint to connect to")
-        uses_tls = any(endpoint.startswith("tls/") for endpoint in (*self.listen, *self.connect))
-        if uses_tls and not (self.root_ca and self.certificate and self.private_key):
+        if uses_tls((*self.listen, *self.connect)) and not (self.root_ca and self.certificate and self.private_key):
             raise ConfigError("credentials: a tls/ endpoint needs the run's CA, a certificate and a key "
                               "(bus.credentials, made by phmarl bus-credentials)")
 

@@ -58,6 +58,12 @@ def advance_world(backend: WorldBackend, accounting: Accounting, commands: np.nd
     return step, limited, counts
 
 
+def fail_lost(liveness: LivenessWatch, step: BackendStep) -> None:
+    """Fail, for good, the robots the backend says it no longer hears from (world/backend.py ``lost``)."""
+    if step.lost is not None and step.lost.any():
+        liveness.fail(np.flatnonzero(step.lost))
+
+
 class WorldServer:
     def __init__(self, config: WorldConfig, session: zenoh.Session, backend: WorldBackend | None = None,
                  on_tick=None):
@@ -89,8 +95,7 @@ class WorldServer:
             while not liveness.present.all() and time.monotonic() < deadline and not self.stop_requested.is_set():
                 time.sleep(0.01)
             step = self.backend.reset(starts)
-            if step.lost is not None and step.lost.any():
-                liveness.fail(np.flatnonzero(step.lost))
+            fail_lost(liveness, step)
             if hasattr(self.backend, "show_goals"):
                 self.backend.show_goals(goals)
             commands = np.zeros((n, 2))
@@ -120,8 +125,7 @@ class WorldServer:
                         accounting.count_deadline_miss(i)
                 inbox.forget_before(tick + 1)
                 step, limited, counts = advance_world(self.backend, accounting, commands, alive)
-                if step.lost is not None and step.lost.any():
-                    liveness.fail(np.flatnonzero(step.lost))
+                fail_lost(liveness, step)
                 applied.append(limited.copy())
                 poses.append(step.poses)
                 report_publisher.put(codec.encode(codec.Report(self.rid, tick, codec.WORLD_SENDER, {"tick_counts": counts})))
