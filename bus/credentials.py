@@ -72,6 +72,9 @@ def make_credentials(folder: Path, robots: int, hosts: list[str]) -> Path:
     if not hosts:
         raise ConfigError("--host: give the router's address or name (several --host for several)")
     folder = Path(folder)
+    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        raise ConfigError(f"--out: {folder} exists and is not an empty folder; the credentials go into a new one "
+                          f"(nothing there is overwritten or made private)")
     folder.mkdir(parents=True, exist_ok=True)
     os.chmod(folder, 0o700)
     now = datetime.datetime.now(datetime.timezone.utc) - datetime.timedelta(minutes=5)

@@ -95,9 +95,20 @@ def zenoh_config(config: BusConfig, settings: dict[str, object] | None = None) -
     return zconfig
 
 
+class BusUnreachable(RuntimeError, zenoh.ZError):
+    """A session that could not be opened: its router unreachable, or its credentials refused. A RuntimeError, so
+    that a command reports it in one line; still a zenoh.ZError for callers that expect Zenoh's own."""
+
+
 def open_session(config: BusConfig = BusConfig(), settings: dict[str, object] | None = None) -> zenoh.Session:
     """An open Zenoh session; close it (``with open_session(...) as session:``)."""
-    return zenoh.open(zenoh_config(config, settings))
+    try:
+        return zenoh.open(zenoh_config(config, settings))
+    except zenoh.ZError as error:
+        endpoints = ", ".join(config.connect if config.mode == "client" else config.listen)
+        waited = f" within {config.connect_timeout_s:g} s" if config.connect_timeout_s else ""
+        raise BusUnreachable(f"cannot open a {config.mode} session on {endpoints}{waited} (router not up, address "
+                             f"unreachable or taken, or credentials refused): {str(error).split(' at ')[0]}") from None
 
 
 def router_config(endpoint: str | tuple[str, ...], credentials_folder: str | Path | None = None) -> BusConfig:

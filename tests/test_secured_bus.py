@@ -114,6 +114,15 @@ def test_credentials_files_are_private_and_cover_every_member(credentials):
     assert credentials.stat().st_mode & 0o077 == 0
 
 
+def test_credentials_are_never_written_into_a_folder_that_holds_something(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    tmp_path.chmod(0o755)
+    with pytest.raises(ConfigError, match="not an empty folder"):
+        make_credentials(tmp_path, ROBOTS, ["127.0.0.1"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    assert tmp_path.stat().st_mode & 0o777 == 0o755  # left as it was, not made private
+
+
 def test_a_folder_made_for_fewer_robots_is_a_clear_error(credentials):
     with pytest.raises(ConfigError, match="robot2"):
         RunAccess(RUN, 3, credentials=credentials)
