@@ -8,7 +8,8 @@ round trip gains twice that). A TCP stream cannot lose bytes; what a lost segmen
 application above TCP is to hold the stream until the retransmission arrives. So with probability
 ``loss`` a chunk is held ``retransmit_ms`` longer (Linux's minimum retransmission timeout is 200
 ms), and what follows waits behind it: order is kept, as TCP keeps it. The relay prints one JSON
-line when it is ready, and on SIGTERM one with its counts.
+line when it is ready, and on SIGTERM one with its counts. A client that comes while the upstream
+refuses (a member reconnecting after the router has gone) is closed and counted, never a crash.
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ class DelayingPump:
 def serve(listen: tuple[str, int], upstream: tuple[str, int], delay_s: float, loss: float, retransmit_s: float,
           seed: int) -> None:
     rng = random.Random(seed)
-    counts = {"connections": 0, "chunks": 0, "stalled": 0}
+    counts = {"connections": 0, "refused": 0, "chunks": 0, "stalled": 0}
     server = socket.create_server(listen, reuse_port=False)
     stop = threading.Event()
 
@@ -98,7 +99,12 @@ def serve(listen: tuple[str, int], upstream: tuple[str, int], delay_s: float, lo
             client, _ = server.accept()
         except OSError:
             break
-        upstream_socket = socket.create_connection(upstream)
+        try:
+            upstream_socket = socket.create_connection(upstream)
+        except OSError:  # the router is gone (a member reconnecting after the run): refuse this one, serve on
+            counts["refused"] += 1
+            client.close()
+            continue
         for end in (client, upstream_socket):
             end.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         counts["connections"] += 1
