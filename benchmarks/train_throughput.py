@@ -8,7 +8,7 @@ for the appendix batch (1024) and the shipped recipe's batch (256).
 REFERENCE.md section 1: the authors' update costs 0.60 s with the pH-MARL actor and 18.9 ms with the MLP
 actor on this kind of machine (batch 1024, n = 4, 2 threads).
 
-Usage: python benchmarks/train_throughput.py [--threads 2] [--robots 4] [--repeats 20]
+Usage: python benchmarks/train_throughput.py [--threads 2] [--robots 4] [--repeats 20] [--actors phmarl mlp msa gsa]
 Run it on an idle machine: a second torch process on the two cores slows both several times over.
 """
 
@@ -60,12 +60,13 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--robots", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--actors", nargs="+", default=["phmarl", "mlp", "msa", "gsa"], choices=["phmarl", "mlp", "msa", "gsa"])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"machine: {describe_machine()}; torch {torch.__version__} with {torch.get_num_threads()} threads")
     print(f"scenario {SCENARIO}, n = {args.robots}; medians over {args.repeats} updates")
     print(f"{'actor':>7} {'envs':>5} {'batch':>6} {'env steps/s':>12} {'updates/s':>10} {'critic ms':>10} {'actor ms':>9} {'temp ms':>8}")
-    for kind in ("phmarl", "mlp", "msa", "gsa"):
+    for kind in args.actors:
         for num_envs, batch_size in ((96, 1024), (32, 256)):
             config = TrainConfig(scenario=ScenarioConfig(name=SCENARIO, n_robots=args.robots),
                                  sac=SACConfig(num_envs=num_envs, batch_size=batch_size))
