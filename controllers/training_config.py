@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from controllers.architecture import PolicyArchitecture
 from configuration import ConfigError, bounds, choices
 
-SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team", "reverse_transport", "sampling", "food_collection", "grassland",
+SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team",
+                  "robotarium_navigation_team_no_contact", "reverse_transport", "sampling", "food_collection", "grassland",
                   "adversarial")
 
 

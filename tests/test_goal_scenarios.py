@@ -48,6 +48,25 @@ def test_robotarium_team_reward_gives_every_robot_the_teams_progress_and_its_own
     assert env.scenario.team_reward()[0].tolist() == pytest.approx([progress - 5, progress - 5, progress], abs=1e-6)
 
 
+@pytest.mark.parametrize("scenario,pushed_apart", [("robotarium_navigation_team", True),
+                                                   ("robotarium_navigation_team_no_contact", False)])
+def test_overlapping_robots_at_rest_are_pushed_apart_only_where_robots_collide(scenario, pushed_apart):
+    env = placed(scenario, [[0.0, 0.0], [0.15, 0.0]], [[0.0, 0.5], [0.15, 0.5]])
+    for _ in range(5):
+        step = env.step(torch.zeros(1, 2, 2))
+    gap = float(step.states[0, 1, 0] - step.states[0, 0, 0])
+    if pushed_apart:
+        assert gap > 0.16, gap
+    else:
+        assert gap == pytest.approx(0.15, abs=1e-6) and bool(step.overlapping[0, 0, 1])
+
+
+def test_robots_that_pass_through_each_other_still_pay_for_the_overlap():
+    env = placed("robotarium_navigation_team_no_contact", [[0.0, 0.0], [0.15, 0.0]], [[0.0, 0.3], [0.15, 0.3]])
+    progress = -0.3 - 0.3
+    assert env.scenario.team_reward()[0].tolist() == pytest.approx([progress - 5, progress - 5], abs=1e-6)
+
+
 def test_step_reward_is_the_reward_of_the_state_reached():
     env = placed("robotarium_navigation", [[0.0, 0.0], [1.0, 0.0]], [[0.5, 0.0], [1.0, 0.6]])
     step = env.step(torch.tensor([[[0.3, 0.0], [0.0, 0.0]]]))

@@ -8,7 +8,8 @@ from world.scenarios.grassland import Grassland
 from world.scenarios.navigation import Navigation
 from world.scenarios.reverse_transport import ReverseTransport
 from world.scenarios.robotarium_navigation import RobotariumNavigation
-from world.scenarios.robotarium_navigation_native import RobotariumNavigationNative, RobotariumNavigationTeam
+from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNative, RobotariumNavigationTeam,
+                                                        RobotariumNavigationTeamNoContact)
 from world.scenarios.sampling import Sampling
 from world.scenarios.team_scenario import TeamScenario
 
@@ -17,6 +18,7 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation": RobotariumNavigation,
     "robotarium_navigation_native": RobotariumNavigationNative,
     "robotarium_navigation_team": RobotariumNavigationTeam,
+    "robotarium_navigation_team_no_contact": RobotariumNavigationTeamNoContact,
     "reverse_transport": ReverseTransport,
     "sampling": Sampling,
     "food_collection": FoodCollection,

@@ -55,6 +55,9 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
     start_separation_m = 0.0
     goal_separation_m = 0.0
     world_semidims_m: tuple[float | None, float | None] = (None, None)
+    robots_collide = True
+    """VMAS's contact forces between robots; False: robots pass through each other, and only the reward's
+    overlap penalty keeps them apart (what a policy must do alone where real bodies are smaller than its discs)."""
 
     def make_world(self, batch_dim: int, device: torch.device, **kwargs) -> World:
         n_robots = kwargs.pop("n_agents", 4)
@@ -64,7 +67,7 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
         world = World(batch_dim=batch_dim, device=device, dt=model.dt_s, drag=model.drag_per_step,
                       x_semidim=self.world_semidims_m[0], y_semidim=self.world_semidims_m[1])
         for i in range(n_robots):
-            world.add_agent(Agent(name=f"robot_{i}", collide=True, shape=Sphere(radius=self.robot_radius_m),
+            world.add_agent(Agent(name=f"robot_{i}", collide=self.robots_collide, shape=Sphere(radius=self.robot_radius_m),
                                   mass=model.mass_kg, max_speed=model.max_speed_m_s, u_range=model.u_range_n,
                                   color=Color.BLUE))
         for i in range(n_robots):

@@ -41,3 +41,16 @@ class RobotariumNavigationTeam(RobotariumNavigationNative):
         distance = self.goal_distances_m()
         progress = -distance + ON_GOAL_BONUS * (distance < GOAL_REACHED_M).to(distance.dtype)
         return progress.sum(dim=-1, keepdim=True) - COLLISION_PENALTY * overlaps
+
+
+class RobotariumNavigationTeamNoContact(RobotariumNavigationTeam):
+    """robotarium_navigation_team with no contact forces between the robots' 0.11 m discs.
+
+    In VMAS two robots touching at 0.22 m push each other apart; a GTernal's body is half that disc
+    (0.11 m across), so deployed nothing separates them until 0.11 m, past the Robotarium's too-close
+    0.135 m. Policies trained with VMAS's contacts lean on them: at n = 4 the same weights came within
+    too-close 25.6 pair-ticks per run with the kinematic world and 407 in PyBullet (README). Here the
+    overlap penalty alone keeps robots apart, so the separation is the policy's own.
+    """
+
+    robots_collide = False
