@@ -169,6 +169,7 @@ class Trainer:
     def _initialise_learners(self, path: Path) -> None:
         if not path.is_file():
             raise ConfigError(f"sac.init_training_state: {path} is not a file")
+        self._check_stage_architecture(path)
         state = torch.load(path, weights_only=False)["sac"]
         try:
             self.sac.load_state_dict({**state, "updates": 0})
@@ -180,6 +181,20 @@ class Trainer:
                               (self.sac.alpha_optimizer, self.config.sac.alpha_lr)):
             for group in optimizer.param_groups:  # this run's learning rates, not the saved ones
                 group["lr"] = lr
+
+    def _check_stage_architecture(self, path: Path) -> None:
+        """Refuse a training state whose run (its config.json) had another architecture: a choice such as
+        ``potential`` changes the policy without changing a weight's shape, so loading alone would not notice."""
+        recorded = path.parent / "config.json"
+        if not recorded.is_file():
+            return
+        theirs = json.loads(recorded.read_text()).get("architecture", {})
+        ours = json.loads(json.dumps(to_mapping(self.config)["architecture"]))
+        differing = sorted(k for k in ours.keys() | theirs.keys() if k not in ROBOT_MODEL_FIELDS and ours.get(k) != theirs.get(k))
+        if differing:
+            listed = ", ".join(f"architecture.{k} = {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in differing)
+            raise ConfigError(f"sac.init_training_state: {path} was trained with another architecture ({listed}); "
+                              f"give this stage the same [architecture]")
 
     # ----- run folder ----------------------------------------------------------------------------
     def _write_config(self, config_text: str | None) -> None:

@@ -11,7 +11,7 @@ import torch
 
 from agents.cli import main
 from controllers.checkpoint import load_checkpoint
-from configuration import ConfigError, from_mapping
+from configuration import ConfigError, from_mapping, to_mapping
 from controllers.training import Trainer
 from controllers.training_config import SCENARIO_NAMES, TrainConfig
 
@@ -194,6 +194,14 @@ def test_a_stage_from_a_training_state_takes_its_networks_and_this_runs_learning
         assert torch.equal(second.sac.critic.state_dict()[name], tensor), name
     assert {g["lr"] for g in second.sac.actor_optimizer.param_groups} == {5e-5}
     assert second.step == 0 and second.buffer.size == 0
+
+
+def test_a_stage_from_a_training_state_refuses_another_architecture_of_the_same_shapes(tmp_path):
+    Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
+    data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))
+    data["architecture"]["potential"] = "goal_gated"
+    with pytest.raises(ConfigError, match=r"architecture.potential = 'plain' there, 'goal_gated' here"):
+        Trainer(from_mapping(TrainConfig, data), tmp_path / "stage2", out=open("/dev/null", "w"))
 
 
 def test_a_configured_radius_replaces_the_scenarios_in_training_and_evaluation(tmp_path):
