@@ -13,8 +13,8 @@ from controllers.architecture import PolicyArchitecture
 from configuration import ConfigError, bounds, choices
 
 SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team",
-                  "robotarium_navigation_team_no_contact", "reverse_transport", "sampling", "food_collection", "grassland",
-                  "adversarial")
+                  "robotarium_navigation_team_no_contact", "robotarium_navigation_team_keep_apart", "reverse_transport",
+                  "sampling", "food_collection", "grassland", "adversarial")
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from world.scenarios.navigation import Navigation
 from world.scenarios.reverse_transport import ReverseTransport
 from world.scenarios.robotarium_navigation import RobotariumNavigation
 from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNative, RobotariumNavigationTeam,
-                                                        RobotariumNavigationTeamNoContact)
+                                                        RobotariumNavigationTeamKeepApart, RobotariumNavigationTeamNoContact)
 from world.scenarios.sampling import Sampling
 from world.scenarios.team_scenario import TeamScenario
 
@@ -19,6 +19,7 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation_native": RobotariumNavigationNative,
     "robotarium_navigation_team": RobotariumNavigationTeam,
     "robotarium_navigation_team_no_contact": RobotariumNavigationTeamNoContact,
+    "robotarium_navigation_team_keep_apart": RobotariumNavigationTeamKeepApart,
     "reverse_transport": ReverseTransport,
     "sampling": Sampling,
     "food_collection": FoodCollection,

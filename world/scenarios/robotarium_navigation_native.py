@@ -54,3 +54,25 @@ class RobotariumNavigationTeamNoContact(RobotariumNavigationTeam):
     """
 
     robots_collide = False
+
+
+class RobotariumNavigationTeamKeepApart(RobotariumNavigationTeam):
+    """robotarium_navigation_team that also charges for coming near another robot, before the discs touch.
+
+        r^i = (robotarium_navigation_team's r^i)  -  k * sum_{j != i} max(0, d_safe - ||q^i - q^j||)
+
+    with d_safe = 0.25 m (the goals' separation, so robots on their goals pay nothing) and k = 20 per m.
+    The overlap penalty alone is paid only inside 0.22 m, where VMAS's contact forces already push the
+    robots apart; this charge grows before that, so the policy learns to keep its distance instead of
+    relying on the contact (README, "Attempts of 2026-12-16").
+    """
+
+    safe_distance_m = 0.25
+    proximity_penalty_per_m = 20.0
+
+    def team_reward(self) -> torch.Tensor:
+        positions = self.positions()
+        distance = torch.cdist(positions, positions, compute_mode="donot_use_mm_for_euclid_dist")
+        eye = torch.eye(positions.shape[1], dtype=torch.bool, device=positions.device)
+        shortfall = (self.safe_distance_m - distance).clamp_min(0.0).masked_fill(eye, 0.0)
+        return super().team_reward() - self.proximity_penalty_per_m * shortfall.sum(dim=-1)
