@@ -67,12 +67,12 @@ def test_robots_that_pass_through_each_other_still_pay_for_the_overlap():
     assert env.scenario.team_reward()[0].tolist() == pytest.approx([progress - 5, progress - 5], abs=1e-6)
 
 
-def test_keep_apart_charges_twenty_per_metre_inside_a_quarter_metre_and_the_overlap_inside_the_discs():
+def test_keep_apart_charges_sixty_per_metre_inside_a_quarter_metre_and_the_overlap_inside_the_discs():
     # 0 and 1 are 0.2 m apart (discs overlap), 1 and 2 0.23 m (no overlap, inside 0.25 m), 3 far from all.
     env = placed("robotarium_navigation_team_keep_apart", [[0.0, 0.0], [0.2, 0.0], [0.43, 0.0], [1.2, 0.6]],
                  [[0.0, 0.3], [0.2, 0.3], [0.43, 0.3], [1.2, 0.3]])
     progress = 4 * -0.3
-    expected = [progress - 5 - 20 * 0.05, progress - 5 - 20 * (0.05 + 0.02), progress - 20 * 0.02, progress]
+    expected = [progress - 5 - 60 * 0.05, progress - 5 - 60 * (0.05 + 0.02), progress - 60 * 0.02, progress]
     assert env.scenario.team_reward()[0].tolist() == pytest.approx(expected, abs=1e-5)
 
 

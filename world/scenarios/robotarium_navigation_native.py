@@ -61,14 +61,15 @@ class RobotariumNavigationTeamKeepApart(RobotariumNavigationTeam):
 
         r^i = (robotarium_navigation_team's r^i)  -  k * sum_{j != i} max(0, d_safe - ||q^i - q^j||)
 
-    with d_safe = 0.25 m (the goals' separation, so robots on their goals pay nothing) and k = 20 per m.
+    with d_safe = 0.25 m (the goals' separation, so robots on their goals pay nothing) and k = 60 per m
+    (20 per m was tried too: README).
     The overlap penalty alone is paid only inside 0.22 m, where VMAS's contact forces already push the
     robots apart; this charge grows before that, so the policy learns to keep its distance instead of
     relying on the contact (README, "Attempts of 2026-12-16").
     """
 
     safe_distance_m = 0.25
-    proximity_penalty_per_m = 20.0
+    proximity_penalty_per_m = 60.0
 
     def team_reward(self) -> torch.Tensor:
         positions = self.positions()
