@@ -48,9 +48,9 @@ class RobotariumNavigationTeamNoContact(RobotariumNavigationTeam):
 
     In VMAS two robots touching at 0.22 m push each other apart; a GTernal's body is half that disc
     (0.11 m across), so deployed nothing separates them until 0.11 m, past the Robotarium's too-close
-    0.135 m. Policies trained with VMAS's contacts lean on them: at n = 4 the same weights came within
-    too-close 25.6 pair-ticks per run with the kinematic world and 407 in PyBullet (README). Here the
-    overlap penalty alone keeps robots apart, so the separation is the policy's own.
+    0.135 m. Policies trained with VMAS's contacts lean on them: deployed at n = 4, the same weights
+    were too close 22 pair-ticks per run in the kinematic world and 274 in PyBullet, where bodies jam
+    (README). Here the overlap penalty alone keeps robots apart, so the separation is the policy's own.
     """
 
     robots_collide = False
