@@ -72,8 +72,6 @@ class RobotariumNavigationTeamKeepApart(RobotariumNavigationTeam):
     proximity_penalty_per_m = 60.0
 
     def team_reward(self) -> torch.Tensor:
-        positions = self.positions()
-        distance = torch.cdist(positions, positions, compute_mode="donot_use_mm_for_euclid_dist")
-        eye = torch.eye(positions.shape[1], dtype=torch.bool, device=positions.device)
+        distance, eye = self.pair_distances_m()
         shortfall = (self.safe_distance_m - distance).clamp_min(0.0).masked_fill(eye, 0.0)
         return super().team_reward() - self.proximity_penalty_per_m * shortfall.sum(dim=-1)

@@ -68,12 +68,16 @@ class TeamScenario:
         distances = self.goal_distances_m()
         return None if distances is None else distances < GOAL_REACHED_M
 
+    def pair_distances_m(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, n, n) distances between robot centres (exactly symmetric), and the (n, n) bool diagonal."""
+        positions = self.positions()
+        distance = torch.cdist(positions, positions, compute_mode="donot_use_mm_for_euclid_dist")
+        return distance, torch.eye(positions.shape[1], dtype=torch.bool, device=positions.device)
+
     def overlapping_pairs(self) -> torch.Tensor:
         """(B, n, n) bool: robot discs overlap (centres closer than the sum of radii), diagonal False."""
-        positions = self.positions()
-        radii = torch.tensor([a.shape.radius for a in self.team], device=positions.device)
-        distance = torch.cdist(positions, positions, compute_mode="donot_use_mm_for_euclid_dist")
-        eye = torch.eye(positions.shape[1], dtype=torch.bool, device=positions.device)
+        distance, eye = self.pair_distances_m()
+        radii = torch.tensor([a.shape.radius for a in self.team], device=distance.device)
         return (distance < radii[:, None] + radii[None, :]) & ~eye
 
     def robot_index(self, agent: Agent) -> int:
