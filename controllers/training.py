@@ -133,7 +133,7 @@ class Trainer:
     def __init__(self, config: TrainConfig, run_dir: Path, config_text: str | None = None, out: TextIO = sys.stderr):
         self.config, self.run_dir, self.out = config, Path(run_dir), out
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self._write_config(config_text)
+        self._refuse_another_run()
         torch.set_num_threads(config.run.threads)
         torch.manual_seed(config.run.seed)
         self.architecture = policy_architecture(config)
@@ -144,6 +144,7 @@ class Trainer:
         self.sac = SoftActorCritic(self.actor, n, config.sac)
         if config.sac.init_training_state:
             self._initialise_learners(Path(config.sac.init_training_state))
+        self._write_config(config_text)  # only once the stage's start is accepted: a refused one leaves no record
         self.buffer = ReplayBuffer(config.sac.replay_size, n, self.architecture.token_dim)
         self.train_log = _CsvLog(self.run_dir / "train_log.csv", TRAIN_LOG_COLUMNS)
         self.eval_log = _CsvLog(self.run_dir / "eval_log.csv", EVAL_LOG_COLUMNS)
@@ -197,14 +198,15 @@ class Trainer:
                               f"give this stage the same [architecture]")
 
     # ----- run folder ----------------------------------------------------------------------------
-    def _write_config(self, config_text: str | None) -> None:
-        resolved = to_mapping(self.config)
+    def _refuse_another_run(self) -> None:
         recorded = self.run_dir / "config.json"
-        if recorded.exists() and _learning_part(json.loads(recorded.read_text())) != _learning_part(resolved):
+        if recorded.exists() and _learning_part(json.loads(recorded.read_text())) != _learning_part(to_mapping(self.config)):
             raise ConfigError(f"{self.run_dir}: holds a run with another configuration (config.json); "
                               f"use a new run folder, or resume with the same [scenario], [sac], [architecture] and run.seed "
                               f"(the rest of [run] may change: threads, evaluation, stopping)")
-        recorded.write_text(json.dumps(resolved, indent=2, sort_keys=True) + "\n")
+
+    def _write_config(self, config_text: str | None) -> None:
+        (self.run_dir / "config.json").write_text(json.dumps(to_mapping(self.config), indent=2, sort_keys=True) + "\n")
         if config_text is not None:
             (self.run_dir / "config.toml").write_text(config_text)
 

@@ -204,6 +204,18 @@ def test_a_stage_from_a_training_state_refuses_another_architecture_of_the_same_
         Trainer(from_mapping(TrainConfig, data), tmp_path / "stage2", out=open("/dev/null", "w"))
 
 
+def test_a_refused_stage_leaves_its_run_folder_free_for_the_corrected_one(tmp_path):
+    Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
+    data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))
+    data["architecture"]["potential"] = "goal_gated"
+    with pytest.raises(ConfigError, match="another architecture"):
+        Trainer(from_mapping(TrainConfig, data), tmp_path / "stage2", out=open("/dev/null", "w"))
+    assert not (tmp_path / "stage2" / "config.json").exists()
+    data["architecture"]["potential"] = "plain"
+    Trainer(from_mapping(TrainConfig, data), tmp_path / "stage2", out=open("/dev/null", "w"))
+    assert (tmp_path / "stage2" / "config.json").exists()
+
+
 def test_a_configured_radius_replaces_the_scenarios_in_training_and_evaluation(tmp_path):
     data = json.loads(json.dumps(TINY))
     data["scenario"] = {"name": "robotarium_navigation", "n_robots": 3, "episode_steps": 15, "r_comm_m": 0.3}
