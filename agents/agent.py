@@ -77,7 +77,7 @@ class Agent:
         self.keys, self.rid = RunKeys(config.run), codec.run_id(config.run)
         self.robot = RobotRuntime(load_checkpoint_policy(config.checkpoint), config.robot,
                                   control_period_s=config.control_period_s, projection_m=config.projection_m,
-                                  barrier_certificate=config.barrier_certificate)
+                                  barrier_certificate=config.barrier_certificate, r_comm_m=config.r_comm_m)
         self.final_tick: int | None = None
         """The world's last tick, from its final report (which may overtake that tick's message)."""
         self.tick = 0

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from configuration.progress import configure_logging
 from configuration import project_path
+from controllers.architecture import INTERACTION_GRAPHS
 
 
 def _positive_int(text: str) -> int:
@@ -74,7 +75,7 @@ def _transfer(args: argparse.Namespace) -> int:
     from controllers.transfer import write_transferred_checkpoint
 
     folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm,
-                                          args.time_scale)
+                                          args.time_scale, args.interaction_graph)
     print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
     return 0
 
@@ -268,6 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="deployment radius in metres (None: the scenario's)")
     transfer.add_argument("--time-scale", type=_positive_float, default=1.0,
                           help="a policy step lasts this times dt deployed, and the velocity is sent divided by it")
+    transfer.add_argument("--interaction-graph", choices=INTERACTION_GRAPHS, default=None,
+                          help="the neighbours the policy attends to among those within r_comm: disk (all) or thinned "
+                               "(those no nearer robot screens; for teams larger than the trained one) (None: the policy's)")
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     transfer.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     transfer.set_defaults(handler=_transfer)

@@ -43,7 +43,7 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
                        keep_decisions=link_log is not None)
     team = TeamRuntime(PolicyRuntime.load(Path(config.checkpoint) / "weights.npz"), links,
                        control_period_s=world_config.control_period_s, projection_m=projection_m,
-                       certificate="shares" if config.barrier_certificate else None)
+                       certificate="shares" if config.barrier_certificate else None, r_comm_m=config.r_comm_m)
     backend = make_backend(world_config)
     accounting = Accounting(n)
     alive = np.ones(n, dtype=bool)

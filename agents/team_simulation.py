@@ -38,7 +38,7 @@ def simulate_team(runtime: PolicyRuntime, starts: np.ndarray, goals: np.ndarray,
                   ) -> tuple[np.ndarray, list[LinkReceiver]]:
     """((ticks + 1, n, 3) poses, every robot's LinkReceiver) of the team on the numpy runtime through ``profile``."""
     links = team_links(profile, seed, r_comm_m, len(starts), deadline_ms=None, keep_decisions=True)
-    team = TeamRuntime(runtime, links, control_period_s=control_period_s)
+    team = TeamRuntime(runtime, links, control_period_s=control_period_s, r_comm_m=r_comm_m)
     return _drive(team, starts, goals, ticks, control_period_s), links
 
 
@@ -49,7 +49,7 @@ def simulate_team_batched(actor: SquashedGaussianActor, starts: np.ndarray, goal
     ``runtime`` is the same policy's numpy runtime: it supplies the robot model and the step, not the actions."""
     dtype = next(actor.parameters()).dtype
     team = TeamRuntime(runtime, team_links("perfect", 0, r_comm_m, len(starts), deadline_ms=None),
-                       control_period_s=control_period_s)
+                       control_period_s=control_period_s, r_comm_m=r_comm_m)
 
     def batched_force(states: np.ndarray) -> np.ndarray:
         adjacency = adjacency_within(states[:, :2], r_comm_m)

@@ -17,9 +17,11 @@ from torch import nn
 from torch.nn import functional as F
 
 from controllers.architecture import STATE_BASE_DIM, PolicyArchitecture
+from controllers.dynamics import POSITION_DIM
 from controllers.gsa_policy import GSAPolicy
 from controllers.mlp_policy import MLPPolicy, MLPStdNetwork
 from controllers.msa_policy import MSAPolicy, MSAStdNetwork
+from controllers.neighbourhood import checked_adjacency, thinned_adjacency
 from controllers.phmarl_policy import PHMARLPolicy, PolicyOutput
 from controllers.std_network import AttentionStdNetwork
 
@@ -71,6 +73,8 @@ class SquashedGaussianActor(nn.Module):
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, deterministic: bool = False,
                 create_graph: bool = False, generator: torch.Generator | None = None) -> ActorOutput:
         states = self.policy_units(states)
+        if self.architecture.interaction_graph == "thinned":
+            adjacency = thinned_adjacency(checked_adjacency(adjacency, states), states[..., :POSITION_DIM])
         policy = self.mean(states, adjacency, create_graph=create_graph)
         log_std = self.log_std(self.std(states, adjacency, policy.mean))
         scale = self.architecture.action_scale

@@ -33,6 +33,9 @@ ACTION_DIM = POSITION_DIM
 
 POLICY_KINDS = ("phmarl", "mlp", "msa", "gsa")
 POTENTIALS = ("plain", "goal_gated")
+INTERACTION_GRAPHS = ("disk", "thinned")
+GRAPH_KINDS = ("phmarl", "gsa")
+"""The kinds whose mean policy runs on the interaction graph (the MLP and MSA ablations see the whole team)."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,13 @@ class PolicyArchitecture:
     """Deployed, one policy step lasts time_scale * dt_s of the world's time and the velocity the policy
     integrates is sent divided by time_scale: robots trained fast run slower, along the same paths (positions,
     so every length the policy sees, stay exact; 1: the training time)."""
+    interaction_graph: str = field(default="disk", metadata=choices(*INTERACTION_GRAPHS))
+    """Which robots within r_comm make N^i: "disk", all of them (paper Sec. III); "thinned", the link i-j only
+    where no robot within r_comm of both i and j is nearer to i than j is, or nearer to j than i is. The
+    thinned graph is undirected and each of i, j decides it alone from what it hears in round 1 (a witness
+    near both is heard by both), so the protocol is unchanged. It keeps a robot's nearest neighbours (a
+    robot's nearest one always stays) and drops those screened by a nearer robot: the number of neighbours
+    stays near the 0-3 of an n = 4 training as the team grows (README, "why larger teams fail")."""
     log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))
     log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
     trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
@@ -97,6 +107,9 @@ class PolicyArchitecture:
             raise ConfigError(f"log_std_min: {self.log_std_min} must be below log_std_max {self.log_std_max}")
         if self.kind in ("mlp", "msa") and self.n_robots is None:
             raise ConfigError(f"n_robots: required for kind {self.kind!r} (its weights depend on the team size)")
+        if self.interaction_graph != "disk" and self.kind not in GRAPH_KINDS:
+            raise ConfigError(f"interaction_graph: {self.interaction_graph!r} needs a kind that runs on the graph "
+                              f"({', '.join(GRAPH_KINDS)}), not {self.kind!r}")
         if self.kind in ("phmarl", "gsa") and self.n_robots is not None:
             raise ConfigError(f"n_robots: kind {self.kind!r} runs any team size; leave n_robots unset")
 

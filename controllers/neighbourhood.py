@@ -40,6 +40,24 @@ def checked_adjacency(adjacency: torch.Tensor, states: torch.Tensor) -> torch.Te
     return adjacency | torch.eye(n_robots, dtype=torch.bool, device=adjacency.device)
 
 
+def thinned_adjacency(adjacency: torch.Tensor, positions: torch.Tensor) -> torch.Tensor:
+    """The thinned interaction graph (controllers/architecture.py) of a disk graph: (..., n, n) symmetric bool
+    adjacency with self loops and (..., n, 2) positions (any length unit) -> its subgraph, self loops kept.
+
+    Link i-j stays unless a witness l, a neighbour of both, is nearer to i than j is or nearer to j than i is
+    (controllers/numpy_runtime.linked_neighbours decides the same link from one robot's side).
+    """
+    n = positions.shape[-2]
+    eye = torch.eye(n, dtype=torch.bool, device=positions.device)
+    distance = torch.cdist(positions, positions, compute_mode="donot_use_mm_for_euclid_dist")  # exactly symmetric
+    others = adjacency & ~eye
+    common = others.unsqueeze(-2) & others.unsqueeze(-3)  # [i, j, l]: l a neighbour of i and of j
+    to_pair = distance.unsqueeze(-1)  # [i, j, .]: d_ij
+    nearer = (distance.unsqueeze(-2) < to_pair) | (distance.unsqueeze(-3) < to_pair)  # d_il < d_ij or d_jl < d_ij
+    screened = (common & nearer).any(dim=-1)
+    return (adjacency & ~screened) | eye
+
+
 @dataclass
 class Neighbourhoods:
     """Every robot's sequence N^i in K = max |N^i| slots: slot 0 is i itself, then its neighbours.

@@ -13,7 +13,9 @@ per-robot steps of the three-round protocol of paper Sec. IV-B, with dH/dx by it
 3. ``mean_action``: from the round-3 messages dH/dx^j, the IDA-PBC law mu^i
    (Eq. open_loop_intro_controller_ind_distributed), and a^i = s tanh(mu^i).
 
-A neighbour whose message is missing in a round is left out of that round's sums. The state and
+A neighbour whose message is missing in a round is left out of that round's sums. With the architecture's
+``interaction_graph = "thinned"`` a robot first keeps only the neighbours ``linked_neighbours`` links it to
+(the same graph as ``controllers.neighbourhood.thinned_adjacency``). The state and
 token layouts are those of ``controllers/architecture.py`` (tests hold the copies below equal):
 
     x^j = [q^j (2), p^j (2), g^j (2), c^j (n_extra)]     t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j]
@@ -36,6 +38,22 @@ STATE_BASE_DIM = 6
 ACTION_DIM = 2
 TRUNK_NAMES = ("trunk_R", "trunk_J", "trunk_H")
 META_KEY = "__meta__"
+
+
+def linked_neighbours(positions_m: np.ndarray, r_comm_m: float) -> list[int]:
+    """Rows of the neighbours (positions (N, 2) of robot i first, then every robot it heard) that the thinned
+    interaction graph links to i: j stays unless a witness l within r_comm_m of both is nearer to i than j is,
+    or nearer to j than i is (controllers/architecture.py). Every witness of the link is one that i heard, and
+    one that j heard, so both ends decide it alike."""
+    positions = np.asarray(positions_m, dtype=np.float64)
+    distance = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
+    kept = []
+    for j in range(1, len(positions)):
+        d_ij = distance[0, j]
+        witnesses = [l for l in range(1, len(positions)) if l != j and distance[j, l] < r_comm_m]
+        if not any(distance[0, l] < d_ij or distance[j, l] < d_ij for l in witnesses):
+            kept.append(j)
+    return kept
 
 
 class RuntimeWeightsError(ValueError):
@@ -167,6 +185,7 @@ class PolicyRuntime:
         self.length_scale = float(architecture.get("length_scale", 1.0))
         self.time_scale = float(architecture.get("time_scale", 1.0))
         self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
+        self.thinned_graph = architecture.get("interaction_graph", "disk") == "thinned"
         self.state_dim = STATE_BASE_DIM + self.n_extra
         expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_H": PHYSICAL_DIM + int(architecture["u_outputs"])}
         activations = meta.get("trunk_activations", {})

@@ -165,8 +165,12 @@ class RobotRuntime:
     """One robot's policy step and command; see the module docstring. Call the rounds in order, or ``policy_step``."""
 
     def __init__(self, policy: PolicyRuntime, robot: int, control_period_s: float = CONTROL_PERIOD_S,
-                 projection_m: float = DEFAULT_PROJECTION_M, barrier_certificate: bool = False):
-        self.policy, self.robot = policy, int(robot)
+                 projection_m: float = DEFAULT_PROJECTION_M, barrier_certificate: bool = False,
+                 r_comm_m: float | None = None):
+        """``r_comm_m``: the radius the deliveries use, needed by a policy on the thinned interaction graph."""
+        if policy.thinned_graph and r_comm_m is None:
+            raise ValueError("r_comm_m: needed by a policy on the thinned interaction graph, got None")
+        self.policy, self.robot, self.r_comm_m = policy, int(robot), r_comm_m
         self.model = PlanarModel(policy.mass_kg, policy.drag_per_step, policy.dt_s, policy.max_speed_m_s)
         self.period_ticks = policy_period_ticks(policy.dt_s * policy.time_scale, control_period_s)
         self.projection_m, self.barrier_certificate = projection_m, barrier_certificate
@@ -187,7 +191,7 @@ class RobotRuntime:
     def round1(self, poses: np.ndarray, goal_m: np.ndarray) -> Outgoing:
         """Start a step on the tick's poses (n, 3) with this robot's goal: the round-1 message x^i."""
         self._pose = np.asarray(poses[self.robot], float)
-        self._rounds = RobotRounds(self.policy, self.robot)
+        self._rounds = RobotRounds(self.policy, self.robot, self.r_comm_m)
         state = np.concatenate([self._pose[:2], self.model.mass_kg * self.velocity_m_s, np.asarray(goal_m, float),
                                 np.zeros(self.policy.n_extra)])
         return {BROADCAST: self._rounds.round1_message(state)}

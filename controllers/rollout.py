@@ -64,7 +64,7 @@ def rollout(runtime: PolicyRuntime, initial_states: np.ndarray, steps: int, r_co
     for step in range(steps):
         x = states[-1]
         adjacency = adjacency_within(x[:, 0:2], r_comm_m)
-        result = team_rounds(runtime, x, adjacency)
+        result = team_rounds(runtime, x, adjacency, r_comm_m=r_comm_m)
         position, velocity = model.step(x[:, 0:2], x[:, 2:4] / model.mass_kg, result.action)
         following = x.copy()
         following[:, 0:2], following[:, 2:4] = position, velocity * model.mass_kg

@@ -6,7 +6,7 @@ a whole team's rounds in one process, for the policy alone (the open-loop rollou
 tests and benchmarks), with an optional ``deliver`` hook that sees every directed message and may
 drop or replace it. Both use :mod:`controllers.numpy_runtime` and never import torch.
 
-Round 1: i sends x^i; receives x^j from N^i.
+Round 1: i sends x^i; receives x^j from N^i (on the thinned graph, keeps the neighbours it is linked to).
 Round 2: i sends {dH^i/dx^j, Z^R_ij, Z^J_ij} to each j; receives {dH^j/dx^i, Z^R_ji, Z^J_ji}.
 Round 3: i sends dH/dx^i; receives dH/dx^j; computes its action.
 """
@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from controllers.numpy_runtime import PHYSICAL_DIM, NeighbourhoodTerms, PolicyRuntime, PortBlocks, Round2Message
+from controllers.numpy_runtime import (PHYSICAL_DIM, POSITION_DIM, NeighbourhoodTerms, PolicyRuntime, PortBlocks, Round2Message,
+                                      linked_neighbours)
 
 Deliver = Callable[[int, int, int, Any], Any]
 """deliver(round, sender, receiver, payload) -> payload to hand over, or None for a lost message."""
@@ -40,9 +41,13 @@ class RobotRounds:
     out of the round, as if the message were lost) and recorded in ``rejected``; it never raises.
     """
 
-    def __init__(self, runtime: PolicyRuntime, robot_id: int):
+    def __init__(self, runtime: PolicyRuntime, robot_id: int, r_comm_m: float | None = None):
+        if runtime.thinned_graph and r_comm_m is None:
+            raise ValueError("r_comm_m: needed by a policy on the thinned interaction graph (it decides which "
+                             "neighbours it hears are witnesses heard by both ends), got None")
         self.runtime = runtime
         self.robot_id = robot_id
+        self.r_comm_m = r_comm_m
         self.rejected: list[RejectedMessage] = []
         self._state: np.ndarray | None = None
         self._terms: NeighbourhoodTerms | None = None
@@ -89,6 +94,9 @@ class RobotRounds:
         received = self._accepted(1, received, lambda x: self._array_problem(x, (self.runtime.state_dim,), "state"))
         neighbours = sorted(received)
         states = np.array([self._state] + [received[j] for j in neighbours], dtype=np.float64)
+        if self.runtime.thinned_graph:
+            rows = [0] + linked_neighbours(states[:, :POSITION_DIM], self.r_comm_m)
+            states, neighbours = states[rows], [neighbours[row - 1] for row in rows[1:]]
         self._terms = self.runtime.neighbourhood_terms([self.robot_id, *neighbours], states)
         return {j: self._terms.message_to(j) for j in neighbours}
 
@@ -116,11 +124,13 @@ class TeamRoundsResult:
 
 
 def team_rounds(runtime: PolicyRuntime, states: np.ndarray, adjacency: np.ndarray,
-                deliver: Deliver | None = None, robot_ids: Sequence[int] | None = None) -> TeamRoundsResult:
-    """Run the three rounds for a team in-process: ``states`` (n, d), symmetric bool ``adjacency`` (n, n)."""
+                deliver: Deliver | None = None, robot_ids: Sequence[int] | None = None,
+                r_comm_m: float | None = None) -> TeamRoundsResult:
+    """Run the three rounds for a team in-process: ``states`` (n, d), symmetric bool ``adjacency`` (n, n), the
+    disk graph of radius ``r_comm_m`` for a policy on the thinned graph (which needs the radius)."""
     n = len(states)
     ids = list(range(n)) if robot_ids is None else list(robot_ids)
-    robots = [RobotRounds(runtime, robot_id) for robot_id in ids]
+    robots = [RobotRounds(runtime, robot_id, r_comm_m) for robot_id in ids]
     links = [[b for b in range(n) if b != a and adjacency[a, b]] for a in range(n)]
 
     def exchange(round_index: int, outgoing: Callable[[int, int], Any]) -> list[dict[int, Any]]:

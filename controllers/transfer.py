@@ -8,6 +8,8 @@ radius 0.15 m apart, which holds Robotarium robots (radius 0.11 m) 0.08-0.2 m of
 0.25 m apart. ``length_scale`` (``controllers.architecture``) makes the policy measure lengths in
 robot sizes: with 0.15 / 0.11 it sees the Robotarium robots as big as the ones it was trained on.
 The interaction radius scales with it: the navigation policy's 0.45 m becomes 0.45 / length_scale.
+A transfer may also put the policy on another interaction graph (``interaction_graph``, e.g. "thinned"
+for teams larger than the one it was trained with).
 
 ``phmarl transfer`` writes such a checkpoint; training can evaluate one as it goes (``[transfer]``).
 """
@@ -19,7 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from controllers.actor import SquashedGaussianActor
-from controllers.architecture import PolicyArchitecture
+from configuration import ConfigError
+from controllers.architecture import INTERACTION_GRAPHS, PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.robot_runtime import policy_period_ticks
 from world.scenarios import SCENARIOS
@@ -39,38 +42,53 @@ def scenario_dynamics(scenario: str) -> dict[str, Any]:
 
 
 def transferred_architecture(architecture: PolicyArchitecture, scenario: str, length_scale: float,
-                             time_scale: float = 1.0) -> PolicyArchitecture:
+                             time_scale: float = 1.0, interaction_graph: str | None = None) -> PolicyArchitecture:
+    """``architecture`` with ``scenario``'s robot model, the scales, and ``interaction_graph`` (None: the policy's)."""
     dynamics = scenario_dynamics(scenario)
     if dynamics["n_extra"] != architecture.n_extra:
         raise ValueError(f"scenario {scenario!r} has {dynamics['n_extra']} context features per robot, the policy "
                          f"{architecture.n_extra}: its weights cannot run there")
-    return dataclasses.replace(architecture, **dynamics, length_scale=length_scale, time_scale=time_scale)
+    graph = architecture.interaction_graph if interaction_graph is None else interaction_graph
+    if graph not in INTERACTION_GRAPHS:
+        raise ValueError(f"interaction_graph: {graph!r} is not one of {', '.join(INTERACTION_GRAPHS)}")
+    transferred = dataclasses.replace(architecture, **dynamics, length_scale=length_scale, time_scale=time_scale,
+                                      interaction_graph=graph)
+    try:
+        transferred.validate()
+    except ConfigError as error:
+        raise ValueError(str(error)) from None
+    return transferred
 
 
 def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale: float,
-                      time_scale: float = 1.0) -> SquashedGaussianActor:
-    """A copy of ``actor``'s weights with ``scenario``'s robot model and the given length and time scales."""
-    copy = SquashedGaussianActor(transferred_architecture(actor.architecture, scenario, length_scale, time_scale))
+                      time_scale: float = 1.0, interaction_graph: str | None = None) -> SquashedGaussianActor:
+    """A copy of ``actor``'s weights with ``scenario``'s robot model, the given length and time scales, and
+    ``interaction_graph`` (None: the policy's own)."""
+    copy = SquashedGaussianActor(transferred_architecture(actor.architecture, scenario, length_scale, time_scale,
+                                                          interaction_graph))
     copy.load_state_dict(actor.state_dict())
     return copy.to(next(actor.parameters()).dtype)
 
 
 def transfer_record(scenario: str, length_scale: float, r_comm_m: float | None, source: dict[str, Any],
-                    time_scale: float = 1.0) -> dict[str, Any]:
+                    time_scale: float = 1.0, interaction_graph: str = "disk") -> dict[str, Any]:
     """The ``config`` of a transferred checkpoint: what it is for, how it was made, how to deploy it."""
     radius = SCENARIOS[scenario].r_comm_m if r_comm_m is None else r_comm_m
     return {"scenario": scenario, "deployment": {"r_comm_m": radius},
-            "derived_from": {**source, "length_scale": length_scale, "time_scale": time_scale}}
+            "derived_from": {**source, "length_scale": length_scale, "time_scale": time_scale,
+                             "interaction_graph": interaction_graph}}
 
 
 def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_scale: float,
-                                 r_comm_m: float | None = None, time_scale: float = 1.0) -> Path:
+                                 r_comm_m: float | None = None, time_scale: float = 1.0,
+                                 interaction_graph: str | None = None) -> Path:
     """``phmarl transfer``: ``source`` checkpoint -> a checkpoint for ``scenario`` in ``out``."""
     checkpoint = load_checkpoint(source)
-    actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale)
+    actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale, interaction_graph)
     try:
         policy_period_ticks(actor.architecture.dt_s * time_scale)
     except ValueError as error:
         raise ValueError(f"--time-scale: {time_scale} x dt {actor.architecture.dt_s} s: {error}") from None
     origin = {"checkpoint": str(source), "config": checkpoint.config}
-    return save_checkpoint(out, actor, config=transfer_record(scenario, length_scale, r_comm_m, origin, time_scale))
+    return save_checkpoint(out, actor, config=transfer_record(scenario, length_scale, r_comm_m, origin, time_scale,
+                                                              actor.architecture.interaction_graph))

@@ -38,7 +38,7 @@ r = robotarium.Robotarium(number_of_robots=N, show_figure=True, sim_in_real_time
 layer = ImpairmentLayer(profile_from_mapping(CONFIG["profile"], "profile"), int(CONFIG["seed"]), float(CONFIG["r_comm_m"]))
 links = [LinkReceiver(layer, i, keep_decisions=bool(CONFIG.get("log_links"))) for i in range(N)]
 team = TeamRuntime(PolicyRuntime.load(os.path.join(HERE, "weights.npz")), links, control_period_s=CONTROL_PERIOD_S,
-                   certificate=CONFIG.get("certificate", "joint"))
+                   certificate=CONFIG.get("certificate", "joint"), r_comm_m=float(CONFIG["r_comm_m"]))
 travelled, settled_at, min_separation = np.zeros(N), np.full(N, -1), np.inf
 decisions = []
 previous = None

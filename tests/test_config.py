@@ -44,6 +44,11 @@ def test_fixed_size_ablation_needs_its_team_size():
         from_mapping(PolicyArchitecture, {"kind": "mlp"})
 
 
+def test_a_thinned_interaction_graph_is_refused_for_a_policy_that_sees_the_whole_team():
+    with pytest.raises(ConfigError, match=r"^interaction_graph: 'thinned' needs a kind that runs on the graph"):
+        from_mapping(PolicyArchitecture, {"kind": "mlp", "n_robots": 4, "interaction_graph": "thinned"})
+
+
 def test_toml_file_round_trips(tmp_path):
     architecture = PolicyArchitecture(n_extra=2, trunk_J=PolicyArchitecture().trunk_R)
     text = "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in to_mapping(architecture).items() if not isinstance(v, dict))

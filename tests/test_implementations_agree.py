@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from controllers.checkpoint import save_checkpoint
-from controllers.neighbourhood import error_state, neighbourhood_tokens, neighbourhoods
+from controllers.neighbourhood import adjacency_from_positions, error_state, neighbourhood_tokens, neighbourhoods
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.phmarl_policy import split_state
 from controllers.three_rounds import RobotRounds, team_rounds
@@ -153,3 +153,26 @@ def test_a_goal_gated_team_at_rest_on_its_goals_is_an_equilibrium_and_a_plain_on
         output = actor.mean(states, adjacency)
         assert (output.dH_dx.abs().max().item() < 1e-12) == at_rest, potential
         assert (actor(states, adjacency, deterministic=True).policy.mean.abs().max().item() < 1e-12) == at_rest
+
+
+@pytest.mark.parametrize("n_robots,seed", [(5, 0), (9, 1), (16, 2)])
+def test_a_policy_on_the_thinned_graph_agrees_across_implementations(tmp_path, n_robots, seed):
+    """The batched actor thins the disk graph it is given; each robot thins what it heard, with the radius."""
+    actor = random_actor(seed=seed, interaction_graph="thinned")
+    save_checkpoint(tmp_path / "thinned", actor)
+    runtime = PolicyRuntime.load(tmp_path / "thinned" / "weights.npz")
+    states = random_states(n_robots, seed=10 * n_robots + seed + 400, half_width_m=0.6)
+    adjacency = adjacency_from_positions(states[..., :2], 0.75)
+    batched = actor(states, adjacency, deterministic=True)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]), r_comm_m=0.75)
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
+    on_disk = random_actor(seed=seed)(states, adjacency, deterministic=True).policy.mean
+    assert not torch.allclose(on_disk, batched.policy.mean, atol=1e-3), "thinning left every link of this team"
+
+
+def test_a_robot_on_the_thinned_graph_needs_the_radius(tmp_path):
+    save_checkpoint(tmp_path / "thinned", random_actor(interaction_graph="thinned"))
+    runtime = PolicyRuntime.load(tmp_path / "thinned" / "weights.npz")
+    with pytest.raises(ValueError, match="r_comm_m"):
+        RobotRounds(runtime, 0)

@@ -68,6 +68,17 @@ def test_round2_goes_only_to_the_neighbours_a_robot_heard(tmp_path):
     assert set(robot.round2(heard)) == {2}
 
 
+def test_a_robot_on_the_thinned_graph_answers_only_the_neighbours_no_nearer_robot_screens(tmp_path):
+    runtime = runtime_of(tmp_path, interaction_graph="thinned", dt_s=0.099, drag_per_step=0.2475, max_speed_m_s=0.15)
+    poses = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.15, 0.0, 0.0]])
+    team = TeamRuntime(runtime, [Perfect() for _ in range(3)], r_comm_m=0.75)
+    outgoing = [robot.round1(poses, np.zeros(2)) for robot in team.robots]
+    heard = [{j: outgoing[j][BROADCAST] for j in range(3) if j != i} for i in range(3)]
+    assert [set(robot.round2(got)) for robot, got in zip(team.robots, heard)] == [set(), {2}, {1}]
+    with pytest.raises(ValueError, match="r_comm_m"):
+        TeamRuntime(runtime, [Perfect() for _ in range(3)])
+
+
 @pytest.mark.parametrize("certificate", ["joint", "shares"])
 def test_a_team_behind_a_certificate_sends_filtered_commands_and_counts_its_interventions(tmp_path, certificate):
     from controllers.barrier_certificates import filter_commands, filter_each_robot

@@ -55,6 +55,25 @@ def test_the_transfer_command_writes_a_checkpoint(tmp_path, capsys):
     assert load_checkpoint(tmp_path / "moved").architecture.length_scale == 1.36
 
 
+def test_the_transfer_command_puts_a_policy_on_the_thinned_graph_and_records_it(tmp_path, capsys):
+    save_checkpoint(tmp_path / "source", random_actor())
+    code = main(["transfer", str(tmp_path / "source"), "--scenario", "robotarium_navigation_native", "--time-scale", "2.64",
+                 "--r-comm", "0.75", "--interaction-graph", "thinned", "--out", str(tmp_path / "moved")])
+    assert code == 0
+    moved = load_checkpoint(tmp_path / "moved")
+    assert moved.architecture.interaction_graph == "thinned"
+    assert moved.config["derived_from"]["interaction_graph"] == "thinned"
+    source = load_checkpoint(tmp_path / "source").actor.state_dict()
+    assert all(torch.equal(tensor, source[name]) for name, tensor in moved.actor.state_dict().items())
+
+
+def test_transfer_refuses_the_thinned_graph_for_a_policy_that_sees_the_whole_team(tmp_path, capsys):
+    save_checkpoint(tmp_path / "source", random_actor(kind="mlp", n_robots=4))
+    code = main(["transfer", str(tmp_path / "source"), "--scenario", "robotarium_navigation", "--interaction-graph", "thinned",
+                 "--out", str(tmp_path / "moved")])
+    assert code == 2 and "interaction_graph: 'thinned' needs a kind that runs on the graph" in capsys.readouterr().err
+
+
 def test_training_with_a_transfer_table_evaluates_and_keeps_the_deployed_policy(tmp_path):
     data = json.loads(json.dumps(TINY))
     data["scenario"] = {"name": "navigation", "n_robots": 3, "episode_steps": 15}
