@@ -123,6 +123,16 @@ def _learning_part(config: dict) -> dict:
     return {**{k: v for k, v in config.items() if k not in ("run", "transfer")}, "seed": config.get("run", {}).get("seed")}
 
 
+def _recorded_config(path: Path) -> dict:
+    """A run's config.json with the defaults of today's fields filled in (a run recorded before a field existed
+    ran with its default), as ``to_mapping`` writes it; as it is where it no longer reads as a TrainConfig."""
+    recorded = json.loads(path.read_text())
+    try:
+        return json.loads(json.dumps(to_mapping(from_mapping(TrainConfig, recorded))))
+    except ConfigError:
+        return recorded
+
+
 def _format(value) -> str:
     if value is None:
         return ""
@@ -189,7 +199,7 @@ class Trainer:
         recorded = path.parent / "config.json"
         if not recorded.is_file():
             return
-        theirs = json.loads(recorded.read_text()).get("architecture", {})
+        theirs = _recorded_config(recorded).get("architecture", {})
         ours = json.loads(json.dumps(to_mapping(self.config)["architecture"]))
         differing = sorted(k for k in ours.keys() | theirs.keys() if k not in ROBOT_MODEL_FIELDS and ours.get(k) != theirs.get(k))
         if differing:
@@ -200,7 +210,8 @@ class Trainer:
     # ----- run folder ----------------------------------------------------------------------------
     def _refuse_another_run(self) -> None:
         recorded = self.run_dir / "config.json"
-        if recorded.exists() and _learning_part(json.loads(recorded.read_text())) != _learning_part(to_mapping(self.config)):
+        ours = json.loads(json.dumps(to_mapping(self.config)))
+        if recorded.exists() and _learning_part(_recorded_config(recorded)) != _learning_part(ours):
             raise ConfigError(f"{self.run_dir}: holds a run with another configuration (config.json); "
                               f"use a new run folder, or resume with the same [scenario], [sac], [architecture] and run.seed "
                               f"(the rest of [run] may change: threads, evaluation, stopping)")

@@ -22,7 +22,7 @@ def one_robot():
 
 def hold(world, command, ticks):
     for _ in range(ticks):
-        step = world.step(np.array([command]))
+        step = world.step(np.array([command] * world.n_robots))
     return step
 
 
@@ -32,6 +32,16 @@ def test_straight_at_0_1_m_s_for_one_second_moves_0_1_m_and_keeps_heading(one_ro
     travelled = np.hypot(*step.poses[0, :2])
     assert travelled == pytest.approx(0.1, abs=0.01)
     assert step.poses[0, 2] == pytest.approx(0.3, abs=0.01)
+
+
+def test_a_robot_told_to_stand_still_stays_within_5_mm_for_30_s():
+    """The wheels' motors hold against the chassis resting tilted on a caster (it crept 7.6 cm with 10 solver iterations)."""
+    world = PyBulletWorld(3)
+    start = world.reset(np.array([[0.0, 0.0, 0.7], [0.5, 0.5, -2.0], [-0.8, 0.1, 3.0]])).poses
+    step = hold(world, (0.0, 0.0), 30 * ONE_SECOND_TICKS)
+    world.close()
+    assert np.linalg.norm(step.poses[:, :2] - start[:, :2], axis=1).max() < 0.005
+    assert np.abs(step.poses[:, 2] - start[:, 2]).max() < 0.01
 
 
 def test_turning_at_1_rad_s_for_one_second_turns_1_rad(one_robot):

@@ -204,6 +204,23 @@ def test_a_stage_from_a_training_state_refuses_another_architecture_of_the_same_
         Trainer(from_mapping(TrainConfig, data), tmp_path / "stage2", out=open("/dev/null", "w"))
 
 
+def test_a_run_recorded_before_an_architecture_field_existed_continues_as_that_fields_default(tmp_path):
+    """A config.json without architecture.interaction_graph ran on the disk graph: its state seeds a stage, its folder
+    resumes (both were refused as another architecture when the field was added)."""
+    Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
+    recorded = tmp_path / "stage1" / "config.json"
+    older = json.loads(recorded.read_text())
+    del older["architecture"]["interaction_graph"]
+    recorded.write_text(json.dumps(older))
+    Trainer(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")), tmp_path / "stage2",
+            out=open("/dev/null", "w"))
+    Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w"))
+    data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))
+    data["architecture"]["interaction_graph"] = "thinned"
+    with pytest.raises(ConfigError, match=r"architecture.interaction_graph = 'disk' there, 'thinned' here"):
+        Trainer(from_mapping(TrainConfig, data), tmp_path / "stage3", out=open("/dev/null", "w"))
+
+
 def test_a_refused_stage_leaves_its_run_folder_free_for_the_corrected_one(tmp_path):
     Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
     data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))

@@ -23,6 +23,11 @@ from world.gternal import (ARENA_HALF_EXTENT_M, AXLE_LENGTH_M, CONTROL_PERIOD_S,
                            wheel_speeds)
 
 PHYSICS_SUBSTEPS = 8
+SOLVER_ITERATIONS = 50
+"""PyBullet's constraint solver iterations per substep. With its default 10, the wheels' velocity motors did not
+converge against the chassis resting tilted on a caster: a robot told to stand still rolled forward at about
+2.5 mm/s (7.6 cm in 30 s), so robots crept off goals they had reached. 50 leaves 3 mm in 30 s (100: 1.3 mm) at
+1.8 times the physics' cost (benchmarks/pybullet_rest_drift.py)."""
 WHEEL_TORQUE_N_M = 0.5
 CASTER_RADIUS_M = 0.006
 CASTER_CLEARANCE_M = 0.002
@@ -70,7 +75,8 @@ class PyBulletWorld:
         self.n_robots, self.control_period_s = n_robots, control_period_s
         self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self.client.setGravity(0, 0, -9.81)
-        self.client.setPhysicsEngineParameter(fixedTimeStep=control_period_s / PHYSICS_SUBSTEPS, numSolverIterations=10)
+        self.client.setPhysicsEngineParameter(fixedTimeStep=control_period_s / PHYSICS_SUBSTEPS,
+                                               numSolverIterations=SOLVER_ITERATIONS)
         self._urdf_dir = tempfile.TemporaryDirectory(prefix="phmarl-urdf-")
         urdf = Path(self._urdf_dir.name) / "gternal.urdf"
         urdf.write_text(ROBOT_URDF)
