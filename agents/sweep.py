@@ -22,8 +22,9 @@ The study folder (``runs/sweep/<name>/``) holds the study file, ``cells/<cell>.j
 when its file exists: an interrupted sweep resumes without rerunning those), the generated
 profiles of a parameter sweep, ``results.csv`` (one row per run and robot), ``summary.csv`` and
 ``summary.md`` (per checkpoint, profile, certificate and team size: the mean over seeds with a 95% interval,
-Wilson's for the success rate, a proportion of robots pooled over the seeds, and Student's t for the
-other metrics) and plots:
+Wilson's for the success rate, a proportion of robots pooled over the seeds, a percentile bootstrap over
+the runs for the counts (``COUNT_COLUMNS``: mostly zero with a few runs in the thousands, where a t interval
+reaches below zero), and Student's t for the other metrics) and plots:
 ``vs_team_size.png`` (travel distance, travel time, success rate against team size, one line per
 profile, the paper's figures) and, with ``[parameter]``, ``vs_parameter.png``.
 """
@@ -53,7 +54,11 @@ ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance
 TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_errors", "deadline_misses",
                 "travel_distance_mean_m", "time_to_goal_mean_s", "final_distance_mean_m", "barrier_interventions",
                 "barrier_mean_change_m_s")
+COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions")
+"""Team metrics that count events per run."""
 CONFIDENCE = 0.95
+BOOTSTRAP_RESAMPLES = 10000
+BOOTSTRAP_SEED = 0
 
 
 @dataclass(frozen=True)
@@ -252,6 +257,24 @@ def t_interval(values: list[float | None]) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+def bootstrap_interval(values: list[float | None]) -> tuple[float, float, float]:
+    """(mean, low, high): the 95% percentile bootstrap interval of the mean over the runs (BOOTSTRAP_RESAMPLES
+    resamples, a fixed seed, so a summary is reproducible). It lies inside [min, max] of the runs, so a count's
+    never reaches below zero; with few runs it is narrower than it should be, as percentile intervals are."""
+    import numpy as np
+
+    values = [v for v in values if v is not None and not math.isnan(v)]
+    if not values:
+        return float("nan"), float("nan"), float("nan")
+    mean = sum(values) / len(values)
+    if len(values) < 2:
+        return mean, float("nan"), float("nan")
+    runs = np.asarray(values, dtype=float)
+    draws = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(runs), size=(BOOTSTRAP_RESAMPLES, len(runs)))
+    low, high = np.quantile(runs[draws].mean(axis=1), [0.5 - CONFIDENCE / 2, 0.5 + CONFIDENCE / 2])
+    return mean, float(low), float(high)
+
+
 def wilson_interval(successes: float, trials: int) -> tuple[float, float, float]:
     """(proportion, low, high): Wilson's 95% score interval, inside [0, 1] by construction."""
     from scipy.stats import norm
@@ -295,6 +318,8 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
             if column == "success_rate":
                 robots_total = sum(r["robots"] for r in runs)
                 estimate = wilson_interval(sum(r["success_rate"] * r["robots"] for r in runs), robots_total)
+            elif column in COUNT_COLUMNS:
+                estimate = bootstrap_interval([r.get(column) for r in runs])
             else:
                 estimate = t_interval([r.get(column) for r in runs])
             row[column], row[f"{column}_low"], row[f"{column}_high"] = estimate
@@ -350,6 +375,10 @@ def _series_label(row: dict, several_checkpoints: bool, swept: bool = False) -> 
     return f"{label} ({Path(row['checkpoint']).name})" if several_checkpoints else label
 
 
+INTERVAL_NAMES = {"success_rate": "bars: 95% Wilson interval (robots pooled)",
+                  **{key: "bars: 95% bootstrap interval over runs" for key in COUNT_COLUMNS}}
+
+
 def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: Path, title: str) -> None:
     """One panel per PLOT_PANELS metric, one line per series, asymmetric 95% error bars."""
     import matplotlib
@@ -371,8 +400,7 @@ def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: 
                           color=colours[name])
         axis.set_xlabel(x_label)
         axis.set_ylabel(label)
-        axis.set_title("bars: 95% Wilson interval (robots pooled)" if key == "success_rate" else "bars: 95% t interval over runs",
-                       fontsize=8)
+        axis.set_title(INTERVAL_NAMES.get(key, "bars: 95% t interval over runs"), fontsize=8)
     axes[0, 0].set_ylim(-0.02, 1.02)
     axes[0, 0].legend(fontsize=8)
     runs = sorted({r["runs"] for rows in series.values() for r in rows})

@@ -16,20 +16,23 @@ from controllers.three_rounds import team_rounds
 from tests.conftest import random_states
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = {"robotarium_navigation": (0.099, 0.375, 0.28125), "navigation": (0.1, 1.0, 0.45)}
-"""name -> (dt_s, action_scale, deployment r_comm_m)."""
+SHIPPED = {"robotarium_navigation": ("robotarium_navigation", 0.099, 0.375, 0.28125),
+           "navigation": ("navigation", 0.1, 1.0, 0.45),
+           "robotarium_team_thinned": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
+"""name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_team_thinned is the candidate of the
+issue on a policy whose messages matter (README), on the thinned interaction graph."""
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_checkpoint_loads_with_its_scenario_dynamics_and_evaluation(name):
     folder = ROOT / "checkpoints" / name
     checkpoint = load_checkpoint(folder)
-    dt_s, action_scale, _ = SHIPPED[name]
+    scenario, dt_s, action_scale, r_comm_m = SHIPPED[name]
     assert checkpoint.architecture.kind == "phmarl"
     assert checkpoint.architecture.dt_s == pytest.approx(dt_s)
     assert checkpoint.architecture.action_scale == pytest.approx(action_scale)
-    assert checkpoint_scenario(checkpoint.config, folder) == name
-    assert checkpoint.config.get("deployment", {}).get("r_comm_m", 0.45) == pytest.approx(SHIPPED[name][2])
+    assert checkpoint_scenario(checkpoint.config, folder) == scenario
+    assert checkpoint.config.get("deployment", {}).get("r_comm_m", 0.45) == pytest.approx(r_comm_m)
     report = json.loads((folder / "eval.json").read_text())
     assert [r["robots"] for r in report["results"]] == [4, 8, 12, 16]
     assert all(0.0 <= r["success_rate"] <= 1.0 for r in report["results"])
@@ -42,7 +45,8 @@ def test_shipped_policy_runs_the_same_in_torch_and_in_the_robots_numpy_runtime(n
     runtime = PolicyRuntime.load(folder / "weights.npz")
     states = random_states(6, seed=2)
     q = states[0, :, :2].numpy()
-    adjacency = np.linalg.norm(q[:, None] - q[None], axis=-1) < SHIPPED[name][2]
+    r_comm_m = SHIPPED[name][3]
+    adjacency = np.linalg.norm(q[:, None] - q[None], axis=-1) < r_comm_m
     batched = actor(states, torch.from_numpy(adjacency)[None], deterministic=True).mean_action[0].detach().numpy()
-    rounds = team_rounds(runtime, states[0].numpy(), adjacency)
+    rounds = team_rounds(runtime, states[0].numpy(), adjacency, r_comm_m=r_comm_m)
     np.testing.assert_allclose(rounds.action, batched, atol=1e-9)

@@ -151,3 +151,15 @@ def test_success_intervals_are_wilson_intervals_inside_zero_and_one():
     assert mean == 0.5 and high - mean == pytest.approx(12.706 * math.sqrt(0.5) / math.sqrt(2), abs=1e-3)
     mean, low, high = t_interval([2.0, 4.0, 6.0, 8.0] * 12)  # 47 degrees of freedom, a quantile no table held
     assert mean == 5.0 and high - mean == pytest.approx(2.0117 * math.sqrt(240 / 47) / math.sqrt(48), rel=1e-4)
+
+
+def test_count_intervals_stay_inside_the_runs_where_a_t_interval_reaches_below_zero():
+    """Too-close pair-ticks of ten runs, eight of them 0: the t interval's low end is negative, the bootstrap's is not."""
+    from agents.sweep import bootstrap_interval, t_interval
+
+    runs = [0.0] * 8 + [1500.0, 2450.0]
+    assert t_interval(runs)[1] < 0.0
+    mean, low, high = bootstrap_interval(runs)
+    assert mean == pytest.approx(395.0) and 0.0 <= low < mean < high <= max(runs)
+    assert bootstrap_interval(runs) == (mean, low, high), "a summary is reproducible"
+    assert bootstrap_interval([7.0, 7.0, 7.0]) == (7.0, 7.0, 7.0)
