@@ -88,9 +88,9 @@ class PolicyArchitecture:
     """Which robots within r_comm make N^i: "disk", all of them (paper Sec. III); "thinned", the link i-j only
     where no robot within r_comm of both i and j is nearer to i than j is, or nearer to j than i is. The
     thinned graph is undirected and each of i, j decides it alone from what it hears in round 1 (a witness
-    near both is heard by both), so the protocol is unchanged. It keeps a robot's nearest neighbours (a
-    robot's nearest one always stays) and drops those screened by a nearer robot: the number of neighbours
-    stays near the 0-3 of an n = 4 training as the team grows (README, "why larger teams fail")."""
+    near both is heard by both), so the protocol is unchanged. It drops the neighbours screened by a nearer
+    robot (even a robot's nearest one, when a witness is nearer to that neighbour), so the number of
+    neighbours stays near the 0-3 of an n = 4 training as the team grows (README, "third session")."""
     log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))
     log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
     trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))

@@ -51,7 +51,7 @@ import numpy as np
 from controllers.barrier_certificates import (BarrierSettings, QpSolver, filter_commands, filter_robot_command, point_velocities,
                                              solve_cvxopt)
 from controllers.numpy_runtime import PHYSICAL_DIM, PolicyRuntime, Round2Message
-from controllers.three_rounds import RobotRounds
+from controllers.three_rounds import RobotRounds, check_radius
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
 from world.gternal import (ARENA_HALF_EXTENT_M, AXLE_LENGTH_M, CONTROL_PERIOD_S, GOAL_REACHED_M, MAX_LINEAR_SPEED_M_S,
                            MAX_ROBOTS, MAX_WHEEL_RAD_S, ROBOT_RADIUS_M, WHEEL_RADIUS_M)
@@ -168,8 +168,7 @@ class RobotRuntime:
                  projection_m: float = DEFAULT_PROJECTION_M, barrier_certificate: bool = False,
                  r_comm_m: float | None = None):
         """``r_comm_m``: the radius the deliveries use, needed by a policy on the thinned interaction graph."""
-        if policy.thinned_graph and r_comm_m is None:
-            raise ValueError("r_comm_m: needed by a policy on the thinned interaction graph, got None")
+        check_radius(policy, r_comm_m)
         self.policy, self.robot, self.r_comm_m = policy, int(robot), r_comm_m
         self.model = PlanarModel(policy.mass_kg, policy.drag_per_step, policy.dt_s, policy.max_speed_m_s)
         self.period_ticks = policy_period_ticks(policy.dt_s * policy.time_scale, control_period_s)

@@ -34,6 +34,13 @@ class RejectedMessage:
     reason: str
 
 
+def check_radius(runtime: PolicyRuntime, r_comm_m: float | None) -> None:
+    """Refuse a missing radius for a policy on the thinned interaction graph, which needs it."""
+    if runtime.thinned_graph and r_comm_m is None:
+        raise ValueError("r_comm_m: needed by a policy on the thinned interaction graph (it decides which "
+                         "neighbours it hears are witnesses heard by both ends), got None")
+
+
 class RobotRounds:
     """One robot's side of the protocol for one tick; call the methods in order.
 
@@ -42,9 +49,7 @@ class RobotRounds:
     """
 
     def __init__(self, runtime: PolicyRuntime, robot_id: int, r_comm_m: float | None = None):
-        if runtime.thinned_graph and r_comm_m is None:
-            raise ValueError("r_comm_m: needed by a policy on the thinned interaction graph (it decides which "
-                             "neighbours it hears are witnesses heard by both ends), got None")
+        check_radius(runtime, r_comm_m)
         self.runtime = runtime
         self.robot_id = robot_id
         self.r_comm_m = r_comm_m

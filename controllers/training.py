@@ -123,12 +123,17 @@ def _learning_part(config: dict) -> dict:
     return {**{k: v for k, v in config.items() if k not in ("run", "transfer")}, "seed": config.get("run", {}).get("seed")}
 
 
+def _json_mapping(config: TrainConfig) -> dict:
+    """``config`` as its config.json holds it (tuples as lists)."""
+    return json.loads(json.dumps(to_mapping(config)))
+
+
 def _recorded_config(path: Path) -> dict:
     """A run's config.json with the defaults of today's fields filled in (a run recorded before a field existed
     ran with its default), as ``to_mapping`` writes it; as it is where it no longer reads as a TrainConfig."""
     recorded = json.loads(path.read_text())
     try:
-        return json.loads(json.dumps(to_mapping(from_mapping(TrainConfig, recorded))))
+        return _json_mapping(from_mapping(TrainConfig, recorded))
     except ConfigError:
         return recorded
 
@@ -200,7 +205,7 @@ class Trainer:
         if not recorded.is_file():
             return
         theirs = _recorded_config(recorded).get("architecture", {})
-        ours = json.loads(json.dumps(to_mapping(self.config)["architecture"]))
+        ours = _json_mapping(self.config)["architecture"]
         differing = sorted(k for k in ours.keys() | theirs.keys() if k not in ROBOT_MODEL_FIELDS and ours.get(k) != theirs.get(k))
         if differing:
             listed = ", ".join(f"architecture.{k} = {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in differing)
@@ -210,7 +215,7 @@ class Trainer:
     # ----- run folder ----------------------------------------------------------------------------
     def _refuse_another_run(self) -> None:
         recorded = self.run_dir / "config.json"
-        ours = json.loads(json.dumps(to_mapping(self.config)))
+        ours = _json_mapping(self.config)
         if recorded.exists() and _learning_part(_recorded_config(recorded)) != _learning_part(ours):
             raise ConfigError(f"{self.run_dir}: holds a run with another configuration (config.json); "
                               f"use a new run folder, or resume with the same [scenario], [sac], [architecture] and run.seed "

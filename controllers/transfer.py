@@ -21,8 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from controllers.actor import SquashedGaussianActor
-from configuration import ConfigError
-from controllers.architecture import INTERACTION_GRAPHS, PolicyArchitecture
+from configuration import ConfigError, from_mapping, to_mapping
+from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.robot_runtime import policy_period_ticks
 from world.scenarios import SCENARIOS
@@ -49,15 +49,12 @@ def transferred_architecture(architecture: PolicyArchitecture, scenario: str, le
         raise ValueError(f"scenario {scenario!r} has {dynamics['n_extra']} context features per robot, the policy "
                          f"{architecture.n_extra}: its weights cannot run there")
     graph = architecture.interaction_graph if interaction_graph is None else interaction_graph
-    if graph not in INTERACTION_GRAPHS:
-        raise ValueError(f"interaction_graph: {graph!r} is not one of {', '.join(INTERACTION_GRAPHS)}")
     transferred = dataclasses.replace(architecture, **dynamics, length_scale=length_scale, time_scale=time_scale,
                                       interaction_graph=graph)
-    try:
-        transferred.validate()
+    try:  # the fields' ranges and choices and the cross-field rules, as a configured architecture gets them
+        return from_mapping(PolicyArchitecture, to_mapping(transferred), prefix="architecture.")
     except ConfigError as error:
         raise ValueError(str(error)) from None
-    return transferred
 
 
 def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale: float,
