@@ -31,6 +31,13 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
+    return value
+
+
 def _rollout(args: argparse.Namespace) -> int:
     from controllers.rollout_report import report_rollout
 
@@ -74,8 +81,11 @@ def _eval(args: argparse.Namespace) -> int:
 def _transfer(args: argparse.Namespace) -> int:
     from controllers.transfer import write_transferred_checkpoint
 
+    changes = {key: value for key, value in (("interaction_graph", args.interaction_graph),
+                                             ("separation_gain", args.separation_gain),
+                                             ("separation_distance_m", args.separation_distance)) if value is not None}
     folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm,
-                                          args.time_scale, args.interaction_graph)
+                                          args.time_scale, changes)
     print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
     return 0
 
@@ -247,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=_train)
 
     evaluation = _command(commands, "eval", "evaluate a checkpoint at several team sizes",
-                          ["phmarl eval checkpoints/robotarium_navigation --robots 4,8,12,16"])
+                          ["phmarl eval checkpoints/robotarium_separation --robots 4,8,12,16"])
     evaluation.add_argument("checkpoint", type=project_path, help="checkpoint folder")
     evaluation.add_argument("--robots", type=_robot_list, default=[4, 8, 12, 16], help="team sizes, e.g. 4,8,12,16")
     evaluation.add_argument("--episodes", type=_positive_int, default=10, help="episodes per team size")
@@ -272,6 +282,11 @@ def build_parser() -> argparse.ArgumentParser:
     transfer.add_argument("--interaction-graph", choices=INTERACTION_GRAPHS, default=None,
                           help="the neighbours the policy attends to among those within r_comm: disk (all) or thinned "
                                "(those no nearer robot screens; for teams larger than the trained one) (None: the policy's)")
+    transfer.add_argument("--separation-gain", type=_non_negative_float, default=None,
+                          help="k_s of the separation energy in H, J/m^2 (a policy trained with a gentle one may deploy a "
+                               "stiffer one) (None: the policy's)")
+    transfer.add_argument("--separation-distance", type=_positive_float, default=None,
+                          help="d_s of the separation energy, m in the policy's units (None: the policy's)")
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     transfer.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     transfer.set_defaults(handler=_transfer)
@@ -281,7 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "phmarl cosim experiments/cosim_default.toml --robots 16 --profile silent --backend kinematic",
                       "phmarl cosim --no-barrier-certificate --profile perfect"])
     cosim.add_argument("experiment", type=Path, nargs="?", default=None,
-                       help="experiment TOML (None: experiments/cosim_default.toml, the shipped robotarium_navigation "
+                       help="experiment TOML (None: experiments/cosim_default.toml, the shipped robotarium_separation "
                             "policy, 8 robots, paper profile)")
     cosim.add_argument("--robots", type=_positive_int, default=None, help="team size (None: the experiment's)")
     cosim.add_argument("--profile", default=None,
@@ -349,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(handler=_sweep)
 
     export = _command(commands, "export", "write a Robotarium submission package (a flat folder of files, and a zip)",
-                      ["phmarl export checkpoints/robotarium_navigation --robots 8 --impairment paper --out runs/robotarium/pkg8"])
+                      ["phmarl export checkpoints/robotarium_separation --robots 8 --impairment paper --out runs/robotarium/pkg8"])
     export.add_argument("checkpoint", type=project_path, help="checkpoint folder of a pH-MARL policy")
     export.add_argument("--robots", type=_positive_int, required=True, help="team size, 1 to 20")
     export.add_argument("--impairment", default="perfect", help="impairment profile each robot's view goes through")

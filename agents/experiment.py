@@ -1,11 +1,11 @@
 """An experiment file: everything a co-simulation run needs, validated, with the default main job.
 
     run = "cosim"                                   # run name: the bus namespace (A-Z a-z 0-9 _ -)
-    checkpoint = "checkpoints/robotarium_navigation"
+    checkpoint = "checkpoints/robotarium_separation"
     robots = 8
     profile = "paper"                               # impairment profile: built-in name or TOML path
     seed = 0                                        # starts, goals and impairment decisions
-    r_comm_m = 0.28125                              # default: the checkpoint's deployment radius
+    r_comm_m = 0.75                                 # default: the checkpoint's deployment radius
     round_deadline_s = 2.0                          # how long an agent waits for its peers in a round
     barrier_certificate = true                      # each agent filters its own command (decentralised certificate)
     record = true                                   # write run.mcap
@@ -35,7 +35,7 @@ from controllers.robot_runtime import deployment_r_comm_m
 from world.contract import WorldConfig
 from world.ros2_driver import Ros2Config
 
-DEFAULT_CHECKPOINT = "checkpoints/robotarium_navigation"
+DEFAULT_CHECKPOINT = "checkpoints/robotarium_separation"
 
 
 @dataclass(frozen=True)

@@ -73,9 +73,11 @@ class SquashedGaussianActor(nn.Module):
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, deterministic: bool = False,
                 create_graph: bool = False, generator: torch.Generator | None = None) -> ActorOutput:
         states = self.policy_units(states)
+        heard = adjacency
         if self.architecture.interaction_graph == "thinned":
             adjacency = thinned_adjacency(checked_adjacency(adjacency, states), states[..., :POSITION_DIM])
-        policy = self.mean(states, adjacency, create_graph=create_graph)
+        separation = {"heard": heard} if self.architecture.separation_gain > 0.0 else {}
+        policy = self.mean(states, adjacency, create_graph=create_graph, **separation)
         log_std = self.log_std(self.std(states, adjacency, policy.mean))
         scale = self.architecture.action_scale
         if deterministic:

@@ -34,6 +34,10 @@ ACTION_DIM = POSITION_DIM
 POLICY_KINDS = ("phmarl", "mlp", "msa", "gsa")
 POTENTIALS = ("plain", "goal_gated")
 INTERACTION_GRAPHS = ("disk", "thinned")
+INTERCONNECTIONS = ("coupled", "own")
+STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph")
+"""Fields that change how trained weights are used, not what they are: a training stage may change them on purpose
+(``sac.init_architecture_changes``)."""
 GRAPH_KINDS = ("phmarl", "gsa")
 """The kinds whose mean policy runs on the interaction graph (the MLP and MSA ablations see the whole team)."""
 
@@ -91,6 +95,21 @@ class PolicyArchitecture:
     near both is heard by both), so the protocol is unchanged. It drops the neighbours screened by a nearer
     robot (even a robot's nearest one, when a witness is nearer to that neighbour), so the number of
     neighbours stays near the 0-3 of an n = 4 training as the team grows (README, "third session")."""
+    interconnection: str = field(default="coupled", metadata=choices(*INTERCONNECTIONS))
+    """Which J_ij enter robot i's law: "coupled", every j in N^i (Eq. Jestimate, the paper); "own", J_ii alone
+    (J_ij = 0 for j != i; R keeps its coupling). Why "own": the attention trunk's rows come out nearly alike
+    (its sigmoid queries and keys start near 1/2, so its weights start uniform: J_ij = J_ii to 1e-4 at
+    initialisation, and the shipped coupled policies keep them within about 2 %, median), so the force on i sees
+    the sum of dH/dq^j over N^i, in which every term of H that depends on relative positions alone cancels: such
+    a policy cannot be turned away from another robot by its H (README, "Fourth session")."""
+    separation_gain: float = field(default=0.0, metadata=bounds(0.0, 1e6))
+    """k_s of the separation energy added to H_theta, H_sep = k_s sum over the pairs within r_comm of
+    max(0, d_s - |q^i - q^j|)^2 (policy units, J per m^2): a known repulsion that the law turns into force
+    through J_ii. Each robot computes its own part of dH_sep/dq^i from the round-1 states of every robot it
+    heard (the disk graph, also where the interaction graph is thinned), so it needs no message of its own.
+    0: none, the paper's H."""
+    separation_distance_m: float = field(default=0.25, metadata=bounds(1e-6, 10.0))
+    """d_s of ``separation_gain``, in policy units (metres times ``length_scale``)."""
     log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))
     log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
     trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
@@ -110,6 +129,9 @@ class PolicyArchitecture:
         if self.interaction_graph != "disk" and self.kind not in GRAPH_KINDS:
             raise ConfigError(f"interaction_graph: {self.interaction_graph!r} needs a kind that runs on the graph "
                               f"({', '.join(GRAPH_KINDS)}), not {self.kind!r}")
+        if self.kind != "phmarl" and (self.interconnection != "coupled" or self.separation_gain > 0.0):
+            raise ConfigError(f"interconnection, separation_gain: port-Hamiltonian terms of kind 'phmarl', "
+                              f"not of {self.kind!r}; leave them at their defaults")
         if self.kind in ("phmarl", "gsa") and self.n_robots is not None:
             raise ConfigError(f"n_robots: kind {self.kind!r} runs any team size; leave n_robots unset")
 

@@ -13,6 +13,10 @@ per-robot steps of the three-round protocol of paper Sec. IV-B, with dH/dx by it
 3. ``mean_action``: from the round-3 messages dH/dx^j, the IDA-PBC law mu^i
    (Eq. open_loop_intro_controller_ind_distributed), and a^i = s tanh(mu^i).
 
+With ``separation_gain`` k_s > 0 the robot adds its own part of the separation energy's gradient,
+-2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it heard in round 1, to
+dH/dx^i (``separation_gradient``); with ``interconnection = "own"`` only [J]_ii enters mu^i.
+
 A neighbour whose message is missing in a round is left out of that round's sums. With the architecture's
 ``interaction_graph = "thinned"`` a robot first keeps only the neighbours ``linked_neighbours`` links it to
 (the same graph as ``controllers.neighbourhood.thinned_adjacency``). The state and
@@ -54,6 +58,17 @@ def linked_neighbours(positions_m: np.ndarray, r_comm_m: float) -> list[int]:
         if not any(distance[0, l] < d_ij or distance[j, l] < d_ij for l in witnesses):
             kept.append(j)
     return kept
+
+
+def separation_gradient(positions: np.ndarray, gain: float, distance_m: float) -> np.ndarray:
+    """dH_sep/dx^i (4,) for positions (N, 2) in policy units, robot i first, then every robot it heard:
+    H_sep = gain sum over pairs of max(0, distance_m - |q^i - q^j|)^2 (controllers/architecture.py)."""
+    offsets = positions[0] - positions[1:]
+    distances = np.linalg.norm(offsets, axis=1)
+    shortfall = np.clip(distance_m - distances, 0.0, None)
+    gradient = np.zeros(PHYSICAL_DIM)
+    gradient[:POSITION_DIM] = ((-2.0 * gain * shortfall / np.maximum(distances, 1e-9))[:, None] * offsets).sum(axis=0)
+    return gradient
 
 
 class RuntimeWeightsError(ValueError):
@@ -139,6 +154,7 @@ class NeighbourhoodTerms:
     z_j: np.ndarray  # (N, 4, 4): Z^J_ij
     hamiltonian: float  # H^i
     dH_dx: np.ndarray  # (N, 4): dH^i/dx^j for (q^j, p^j)
+    separation_dH_dx: np.ndarray | None = None  # (4,): i's part of dH_sep/dx^i, from every robot it heard
 
     def message_to(self, neighbour: int) -> "Round2Message":
         """What robot i sends to neighbour j in round 2: {dH^i/dx^j, Z^R_ij, Z^J_ij}."""
@@ -186,6 +202,9 @@ class PolicyRuntime:
         self.time_scale = float(architecture.get("time_scale", 1.0))
         self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
         self.thinned_graph = architecture.get("interaction_graph", "disk") == "thinned"
+        self.own_interconnection = architecture.get("interconnection", "coupled") == "own"
+        self.separation_gain = float(architecture.get("separation_gain", 0.0))
+        self.separation_distance_m = float(architecture.get("separation_distance_m", 0.25))
         self.state_dim = STATE_BASE_DIM + self.n_extra
         expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_H": PHYSICAL_DIM + int(architecture["u_outputs"])}
         activations = meta.get("trunk_activations", {})
@@ -247,11 +266,20 @@ class PolicyRuntime:
         return np.concatenate([q - q[0], states[:, POSITION_DIM:PHYSICAL_DIM], states[:, PHYSICAL_DIM:STATE_BASE_DIM] - q,
                                states[:, STATE_BASE_DIM:]], axis=1)
 
-    def neighbourhood_terms(self, ids: Sequence[int], states: np.ndarray) -> NeighbourhoodTerms:
-        """Round 1 of robot ``ids[0]``: ``states`` (N, d) are the round-1 messages of ``ids``, itself first."""
+    def neighbourhood_terms(self, ids: Sequence[int], states: np.ndarray,
+                            heard_positions_m: np.ndarray | None = None) -> NeighbourhoodTerms:
+        """Round 1 of robot ``ids[0]``: ``states`` (N, d) are the round-1 messages of ``ids``, itself first.
+
+        ``heard_positions_m`` (M, 2), i's own first: every robot it heard, which the separation energy sums
+        over where the interaction graph is thinner than the disk; None: the positions in ``states``.
+        """
         states = np.asarray(states, dtype=np.float64)
         if states.ndim != 2 or states.shape != (len(ids), self.state_dim):
             raise ValueError(f"states must have shape ({len(ids)}, {self.state_dim}), got {states.shape}")
+        separation = None
+        if self.separation_gain > 0.0:
+            heard = states[:, :POSITION_DIM] if heard_positions_m is None else np.asarray(heard_positions_m, dtype=np.float64)
+            separation = separation_gradient(heard * self.length_scale, self.separation_gain, self.separation_distance_m)
         states = self.policy_units(states)
         tokens = self.tokens(states)
         z_r, _ = self.trunks["trunk_R"].forward(tokens)
@@ -277,7 +305,7 @@ class PolicyRuntime:
         dH_dx[0, :POSITION_DIM] -= d_tokens[:, :POSITION_DIM].sum(axis=0)  # t^{ij} holds q^j - q^i
         dH_dx[:, POSITION_DIM:] = d_tokens[:, POSITION_DIM:PHYSICAL_DIM] + d_error[:, POSITION_DIM:]
         return NeighbourhoodTerms(ids=tuple(ids), z_r=z_r, z_j=z_j.reshape(-1, PHYSICAL_DIM, PHYSICAL_DIM),
-                                  hamiltonian=hamiltonian, dH_dx=dH_dx)
+                                  hamiltonian=hamiltonian, dH_dx=dH_dx, separation_dH_dx=separation)
 
     def port_blocks(self, terms: NeighbourhoodTerms, received: Mapping[int, Round2Message]) -> PortBlocks:
         """Round 2 of robot i = ``terms.ids[0]``: ``received[j]`` from each neighbour j (i's own is computed here)."""
@@ -286,6 +314,8 @@ class PolicyRuntime:
         ids = tuple(terms.ids[row] for row in rows)
         incoming = [terms.message_to(own)] + [received[j] for j in ids[1:]]
         dH_dx = np.sum([m.dH_dx for m in incoming], axis=0)
+        if terms.separation_dH_dx is not None:
+            dH_dx = dH_dx + terms.separation_dH_dx
         z_r_pair = terms.z_r[rows] + np.array([m.z_r for m in incoming])  # Z^R_ij + Z^R_ji
         z_r_pair[0] = 0.0
         r_diag = np.zeros((len(ids), PHYSICAL_DIM))
@@ -293,6 +323,8 @@ class PolicyRuntime:
         r_diag[0] = terms.z_r[0] + z_r_pair[1:].sum(axis=0)
         r_blocks = r_diag[:, :, None] * np.eye(PHYSICAL_DIM)
         j_blocks = terms.z_j[rows] - np.array([m.z_j for m in incoming]).transpose(0, 2, 1)
+        if self.own_interconnection:
+            j_blocks[1:] = 0.0
         return PortBlocks(ids=ids, dH_dx=dH_dx, j_blocks=j_blocks, r_blocks=r_blocks)
 
     def mean_action(self, own_state: np.ndarray, blocks: PortBlocks, received: Mapping[int, np.ndarray]) -> np.ndarray:

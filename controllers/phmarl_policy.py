@@ -19,7 +19,11 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   > 0, so the quadratic form is PSD) and the other 21 are Z^U (swish, bounded below), whence
   H^i >= -0.2785 * 21 |N^i|. With ``architecture.potential = "goal_gated"`` neighbour j's Z^U outputs are
   weighted by |e^j|^2 / (1 + |e^j|^2): the goals are then an equilibrium by construction.
-- dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by autograd here.
+- dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by autograd here, plus, with
+  ``architecture.separation_gain`` k_s > 0, robot i's part of the separation energy's gradient
+  dH_sep/dq^i = -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it
+  hears (the disk graph): :func:`separation_gradient`.
+- With ``architecture.interconnection = "own"``, J_ij = 0 for j != i (J_ii stays).
 - mu^i = F^+ ( sum_j (J_ij - R_ij) dH/dx^j - (J^i - R^i) dH^i_open/dx^i )
   (Eq. open_loop_intro_controller_ind_distributed) with the damped double integrator of
   :mod:`controllers.dynamics`: F^+ = [0, I], and the cancelled open-loop term is -b p^i / m.
@@ -35,7 +39,7 @@ from torch.nn import functional as F
 
 from controllers.architecture import PolicyArchitecture
 from controllers.attention import AttentionTrunk
-from controllers.dynamics import PHYSICAL_DIM, DampedDoubleIntegrator
+from controllers.dynamics import PHYSICAL_DIM, POSITION_DIM, DampedDoubleIntegrator
 from controllers.neighbourhood import (P, Neighbourhoods, checked_adjacency, error_state, gather_reverse, gather_robots,
                                        neighbourhood_tokens, neighbourhoods)
 
@@ -62,6 +66,17 @@ class PortTerms:
     z_j: torch.Tensor  # (B, n, K, 4, 4): Z^J_ij
     hamiltonians: torch.Tensor  # (B, n): H^i
     hoods: Neighbourhoods
+
+
+def separation_gradient(positions: torch.Tensor, heard: torch.Tensor, gain: float, distance_m: float) -> torch.Tensor:
+    """dH_sep/dx^i (..., n, 4) of H_sep = gain sum_{i<j heard} max(0, distance_m - |q^i - q^j|)^2, for positions
+    (..., n, 2) in policy units and the symmetric bool graph ``heard`` (..., n, n) (its diagonal is ignored)."""
+    offsets = positions.unsqueeze(-2) - positions.unsqueeze(-3)  # [i, j] = q^i - q^j
+    distances = torch.linalg.vector_norm(offsets, dim=-1)
+    eye = torch.eye(positions.shape[-2], dtype=torch.bool, device=positions.device)
+    shortfall = (distance_m - distances).clamp_min(0.0) * (heard & ~eye).to(positions.dtype)
+    push = (-2.0 * gain * shortfall / distances.clamp_min(1e-9)).unsqueeze(-1) * offsets
+    return torch.cat([push.sum(dim=-2), torch.zeros_like(positions)], dim=-1)
 
 
 def split_state(states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -119,29 +134,38 @@ class PHMARLPolicy(nn.Module):
         pair = (terms.z_r + gather_reverse(terms.z_r, terms.hoods)) * terms.hoods.others.unsqueeze(-1).to(terms.z_r.dtype)
         return terms.z_r[:, :, 0], pair
 
-    @staticmethod
-    def interconnection_blocks(terms: PortTerms) -> torch.Tensor:
-        """J_ij = Z^J_ij - (Z^J_ji)^T per slot, zero in padding, (B, n, K, 4, 4): Eq. Jestimate."""
-        valid = terms.hoods.valid.to(terms.z_j.dtype)[..., None, None]
+    def interconnection_blocks(self, terms: PortTerms) -> torch.Tensor:
+        """J_ij = Z^J_ij - (Z^J_ji)^T per slot, zero in padding (and for j != i with ``interconnection = "own"``),
+        (B, n, K, 4, 4): Eq. Jestimate."""
+        valid = terms.hoods.valid
+        if self.architecture.interconnection == "own":
+            valid = valid & ~terms.hoods.others  # slot 0, i itself
+        valid = valid.to(terms.z_j.dtype)[..., None, None]
         return (terms.z_j - gather_reverse(terms.z_j, terms.hoods).transpose(-1, -2)) * valid
 
-    @classmethod
-    def closed_loop_flow(cls, terms: PortTerms, dH_dx: torch.Tensor) -> torch.Tensor:
+    def closed_loop_flow(self, terms: PortTerms, dH_dx: torch.Tensor) -> torch.Tensor:
         """sum_j (J_ij - R_ij) dH/dx^j for every robot i, without assembling the dense matrices."""
-        own, pair = cls.dissipation_weights(terms)
+        own, pair = self.dissipation_weights(terms)
         neighbour_gradients = gather_robots(dH_dx, terms.hoods.index)
         r_flow = own * dH_dx + (pair * (dH_dx.unsqueeze(-2) - neighbour_gradients)).sum(dim=-2)
-        j_flow = (cls.interconnection_blocks(terms) @ neighbour_gradients.unsqueeze(-1)).squeeze(-1).sum(dim=-2)
+        j_flow = (self.interconnection_blocks(terms) @ neighbour_gradients.unsqueeze(-1)).squeeze(-1).sum(dim=-2)
         return j_flow - r_flow
 
-    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False) -> PolicyOutput:
+    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False,
+                heard: torch.Tensor | None = None) -> PolicyOutput:
         """states (B, n, 6 + n_extra), adjacency (B, n, n) -> mean action mu (B, n, 2) and port terms.
 
         ``create_graph=True`` keeps dH/dx differentiable in the weights (training); False is inference.
+        ``heard`` (B, n, n): the disk graph the separation energy sums over where ``adjacency`` is a thinned
+        one; None: ``adjacency``.
         """
         hoods = neighbourhoods(checked_adjacency(adjacency, states))
         physical, context = split_state(states)
         terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph)
+        a = self.architecture
+        if a.separation_gain > 0.0:
+            heard = adjacency if heard is None else checked_adjacency(heard, states)
+            dH_dx = dH_dx + separation_gradient(physical[..., :POSITION_DIM], heard, a.separation_gain, a.separation_distance_m)
         flow = self.closed_loop_flow(terms, dH_dx)
         mean = flow[..., P] - self.model.open_loop_force(physical[..., P])
         return PolicyOutput(mean=mean, dH_dx=dH_dx, hamiltonians=terms.hamiltonians)

@@ -200,17 +200,19 @@ class Trainer:
 
     def _check_stage_architecture(self, path: Path) -> None:
         """Refuse a training state whose run (its config.json) had another architecture: a choice such as
-        ``potential`` changes the policy without changing a weight's shape, so loading alone would not notice."""
+        ``potential`` changes the policy without changing a weight's shape, so loading alone would not notice.
+        The fields named in ``sac.init_architecture_changes`` may differ."""
         recorded = path.parent / "config.json"
         if not recorded.is_file():
             return
         theirs = _recorded_config(recorded).get("architecture", {})
         ours = _json_mapping(self.config)["architecture"]
-        differing = sorted(k for k in ours.keys() | theirs.keys() if k not in ROBOT_MODEL_FIELDS and ours.get(k) != theirs.get(k))
+        allowed = set(ROBOT_MODEL_FIELDS) | set(self.config.sac.init_architecture_changes)
+        differing = sorted(k for k in ours.keys() | theirs.keys() if k not in allowed and ours.get(k) != theirs.get(k))
         if differing:
             listed = ", ".join(f"architecture.{k} = {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in differing)
             raise ConfigError(f"sac.init_training_state: {path} was trained with another architecture ({listed}); "
-                              f"give this stage the same [architecture]")
+                              f"give this stage the same [architecture], or name a deliberate change in sac.init_architecture_changes")
 
     # ----- run folder ----------------------------------------------------------------------------
     def _refuse_another_run(self) -> None:
@@ -279,7 +281,7 @@ class Trainer:
             source = {"training": to_mapping(self.config), "step": self.step, "updates": self.sac.updates,
                       "wall_minutes": wall_s / 60}
             self._save_policy("transfer_best", evaluation, actor,
-                              transfer_record(transfer.scenario, transfer.length_scale, transfer.r_comm_m, source))
+                              transfer_record(transfer.scenario, transfer.r_comm_m, source, actor.architecture))
         goal = "" if evaluation.success_rate is None else f", success {evaluation.success_rate:.3f}"
         self.bar.write(f"transfer eval on {transfer.scenario} (length scale {transfer.length_scale}): "
                        f"R-bar {evaluation.rbar_mean:.2f}{goal}, collisions {evaluation.collisions:.2f}")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from controllers.architecture import PolicyArchitecture
+from controllers.architecture import STAGE_CHANGEABLE_FIELDS, PolicyArchitecture
 from configuration import ConfigError, bounds, choices
 
 SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team",
@@ -62,6 +62,9 @@ class SACConfig:
     init_training_state: str = ""
     """A ``training_state.pt`` of an earlier stage to start actor, critics, temperature and optimisers from
     (not its replay buffer or counters); empty: none."""
+    init_architecture_changes: tuple[str, ...] = field(default=(), metadata=choices(*STAGE_CHANGEABLE_FIELDS))
+    """[architecture] fields this stage changes on purpose from ``init_training_state``'s run (how trained weights
+    are used: ``controllers.architecture.STAGE_CHANGEABLE_FIELDS``); any other difference is refused."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
     """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
 

@@ -8,8 +8,9 @@ radius 0.15 m apart, which holds Robotarium robots (radius 0.11 m) 0.08-0.2 m of
 0.25 m apart. ``length_scale`` (``controllers.architecture``) makes the policy measure lengths in
 robot sizes: with 0.15 / 0.11 it sees the Robotarium robots as big as the ones it was trained on.
 The interaction radius scales with it: the navigation policy's 0.45 m becomes 0.45 / length_scale.
-A transfer may also put the policy on another interaction graph (``interaction_graph``, e.g. "thinned"
-for teams larger than the one it was trained with).
+A transfer may also change how the weights are used (``controllers.architecture.STAGE_CHANGEABLE_FIELDS``):
+another interaction graph (``interaction_graph``, e.g. "thinned" for teams larger than the one it was trained
+with), or a stiffer separation energy (``separation_gain``: README, "Fourth session").
 
 ``phmarl transfer`` writes such a checkpoint; training can evaluate one as it goes (``[transfer]``).
 """
@@ -17,12 +18,13 @@ for teams larger than the one it was trained with).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from controllers.actor import SquashedGaussianActor
 from configuration import ConfigError, from_mapping, to_mapping
-from controllers.architecture import PolicyArchitecture
+from controllers.architecture import STAGE_CHANGEABLE_FIELDS, PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.robot_runtime import policy_period_ticks
 from world.scenarios import SCENARIOS
@@ -42,15 +44,18 @@ def scenario_dynamics(scenario: str) -> dict[str, Any]:
 
 
 def transferred_architecture(architecture: PolicyArchitecture, scenario: str, length_scale: float,
-                             time_scale: float = 1.0, interaction_graph: str | None = None) -> PolicyArchitecture:
-    """``architecture`` with ``scenario``'s robot model, the scales, and ``interaction_graph`` (None: the policy's)."""
+                             time_scale: float = 1.0, changes: Mapping[str, Any] | None = None) -> PolicyArchitecture:
+    """``architecture`` with ``scenario``'s robot model, the scales, and ``changes`` to the fields of
+    STAGE_CHANGEABLE_FIELDS (the others stay the policy's)."""
     dynamics = scenario_dynamics(scenario)
     if dynamics["n_extra"] != architecture.n_extra:
         raise ValueError(f"scenario {scenario!r} has {dynamics['n_extra']} context features per robot, the policy "
                          f"{architecture.n_extra}: its weights cannot run there")
-    graph = architecture.interaction_graph if interaction_graph is None else interaction_graph
+    changes = dict(changes or {})
+    if unknown := sorted(set(changes) - set(STAGE_CHANGEABLE_FIELDS)):
+        raise ValueError(f"{', '.join(unknown)}: a transfer changes only {', '.join(STAGE_CHANGEABLE_FIELDS)}")
     transferred = dataclasses.replace(architecture, **dynamics, length_scale=length_scale, time_scale=time_scale,
-                                      interaction_graph=graph)
+                                      **changes)
     try:  # the fields' ranges and choices and the cross-field rules, as a configured architecture gets them
         return from_mapping(PolicyArchitecture, to_mapping(transferred), prefix="architecture.")
     except ConfigError as error:
@@ -58,34 +63,33 @@ def transferred_architecture(architecture: PolicyArchitecture, scenario: str, le
 
 
 def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale: float,
-                      time_scale: float = 1.0, interaction_graph: str | None = None) -> SquashedGaussianActor:
+                      time_scale: float = 1.0, changes: Mapping[str, Any] | None = None) -> SquashedGaussianActor:
     """A copy of ``actor``'s weights with ``scenario``'s robot model, the given length and time scales, and
-    ``interaction_graph`` (None: the policy's own)."""
+    ``changes`` (see :func:`transferred_architecture`)."""
     copy = SquashedGaussianActor(transferred_architecture(actor.architecture, scenario, length_scale, time_scale,
-                                                          interaction_graph))
+                                                          changes))
     copy.load_state_dict(actor.state_dict())
     return copy.to(next(actor.parameters()).dtype)
 
 
-def transfer_record(scenario: str, length_scale: float, r_comm_m: float | None, source: dict[str, Any],
-                    time_scale: float = 1.0, interaction_graph: str = "disk") -> dict[str, Any]:
-    """The ``config`` of a transferred checkpoint: what it is for, how it was made, how to deploy it."""
+def transfer_record(scenario: str, r_comm_m: float | None, source: dict[str, Any],
+                    architecture: PolicyArchitecture) -> dict[str, Any]:
+    """The ``config`` of a transferred checkpoint: what it is for, how it was made (the scales and the
+    STAGE_CHANGEABLE_FIELDS of the ``architecture`` it runs with), how to deploy it."""
     radius = SCENARIOS[scenario].r_comm_m if r_comm_m is None else r_comm_m
-    return {"scenario": scenario, "deployment": {"r_comm_m": radius},
-            "derived_from": {**source, "length_scale": length_scale, "time_scale": time_scale,
-                             "interaction_graph": interaction_graph}}
+    use = {key: getattr(architecture, key) for key in ("length_scale", "time_scale", *STAGE_CHANGEABLE_FIELDS)}
+    return {"scenario": scenario, "deployment": {"r_comm_m": radius}, "derived_from": {**source, **use}}
 
 
 def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_scale: float,
                                  r_comm_m: float | None = None, time_scale: float = 1.0,
-                                 interaction_graph: str | None = None) -> Path:
+                                 changes: Mapping[str, Any] | None = None) -> Path:
     """``phmarl transfer``: ``source`` checkpoint -> a checkpoint for ``scenario`` in ``out``."""
     checkpoint = load_checkpoint(source)
-    actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale, interaction_graph)
+    actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale, changes)
     try:
         policy_period_ticks(actor.architecture.dt_s * time_scale)
     except ValueError as error:
         raise ValueError(f"--time-scale: {time_scale} x dt {actor.architecture.dt_s} s: {error}") from None
     origin = {"checkpoint": str(source), "config": checkpoint.config}
-    return save_checkpoint(out, actor, config=transfer_record(scenario, length_scale, r_comm_m, origin, time_scale,
-                                                              actor.architecture.interaction_graph))
+    return save_checkpoint(out, actor, config=transfer_record(scenario, r_comm_m, origin, actor.architecture))

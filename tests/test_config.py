@@ -44,6 +44,12 @@ def test_fixed_size_ablation_needs_its_team_size():
         from_mapping(PolicyArchitecture, {"kind": "mlp"})
 
 
+@pytest.mark.parametrize("field", [{"interconnection": "own"}, {"separation_gain": 10.0}])
+def test_port_hamiltonian_choices_are_refused_for_the_ablations(field):
+    with pytest.raises(ConfigError, match=r"^interconnection, separation_gain: port-Hamiltonian terms of kind 'phmarl'"):
+        from_mapping(PolicyArchitecture, {"kind": "gsa", **field})
+
+
 def test_a_thinned_interaction_graph_is_refused_for_a_policy_that_sees_the_whole_team():
     with pytest.raises(ConfigError, match=r"^interaction_graph: 'thinned' needs a kind that runs on the graph"):
         from_mapping(PolicyArchitecture, {"kind": "mlp", "n_robots": 4, "interaction_graph": "thinned"})

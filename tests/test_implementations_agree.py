@@ -176,3 +176,59 @@ def test_a_robot_on_the_thinned_graph_needs_the_radius(tmp_path):
     runtime = PolicyRuntime.load(tmp_path / "thinned" / "weights.npz")
     with pytest.raises(ValueError, match="r_comm_m"):
         RobotRounds(runtime, 0)
+
+
+SEPARATED = {"interconnection": "own", "separation_gain": 30.0, "separation_distance_m": 0.4}
+
+
+@pytest.mark.parametrize("graph", ["disk", "thinned"])
+@pytest.mark.parametrize("n_robots,seed", [(5, 0), (9, 1), (16, 2)])
+def test_a_policy_with_its_own_interconnection_and_a_separation_energy_agrees_across_implementations(tmp_path, graph,
+                                                                                                   n_robots, seed):
+    """The separation sums over every robot heard (the disk graph) also where the learned terms are thinned."""
+    actor = random_actor(seed=seed, interaction_graph=graph, **SEPARATED)
+    save_checkpoint(tmp_path / "separated", actor)
+    runtime = PolicyRuntime.load(tmp_path / "separated" / "weights.npz")
+    states = random_states(n_robots, seed=10 * n_robots + seed + 500, half_width_m=0.6)
+    adjacency = adjacency_from_positions(states[..., :2], 0.75)
+    batched = actor(states, adjacency, deterministic=True)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]), r_comm_m=0.75)
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
+    for changed in ({"separation_gain": 0.0}, {"interconnection": "coupled"}):
+        other = random_actor(seed=seed, interaction_graph=graph, **{**SEPARATED, **changed})
+        assert not torch.allclose(other(states, adjacency, deterministic=True).policy.mean, batched.policy.mean,
+                                  atol=1e-3), f"{changed} changed nothing for this team"
+
+
+def test_the_separation_gradient_is_the_derivative_of_the_separation_energy():
+    from controllers.numpy_runtime import separation_gradient
+    rng = np.random.default_rng(3)
+    positions = rng.uniform(-0.3, 0.3, size=(6, 2))
+    gain, distance_m = 7.0, 0.35
+
+    def energy(own):
+        d = np.linalg.norm(own - positions[1:], axis=1)
+        return gain * (np.clip(distance_m - d, 0.0, None) ** 2).sum()
+
+    step = 1e-6
+    numeric = [(energy(positions[0] + step * e) - energy(positions[0] - step * e)) / (2 * step) for e in np.eye(2)]
+    gradient = separation_gradient(positions, gain, distance_m)
+    np.testing.assert_allclose(gradient[:2], numeric, rtol=1e-6, atol=1e-8)
+    assert np.all(gradient[2:] == 0.0) and np.abs(gradient[:2]).max() > 0.1
+
+
+def test_a_robot_with_its_own_interconnection_ignores_its_neighbours_round3_gradients(tmp_path):
+    """J_ij = 0 for j != i: the round-3 messages reach mu^i only through R, which acts on dH/dp; a change in a
+    neighbour's dH/dq moves nothing."""
+    states = to_numpy(random_states(4, seed=8)[0])
+    complete = np.ones((4, 4), dtype=bool) & ~np.eye(4, dtype=bool)
+
+    def shifted(round_seen, sender, receiver, payload):
+        return payload + np.array([5.0, -3.0, 0.0, 0.0]) if (round_seen, sender, receiver) == (3, 2, 0) else payload
+
+    for interconnection, ignored in (("own", True), ("coupled", False)):
+        save_checkpoint(tmp_path / interconnection, random_actor(seed=1, **{**SEPARATED, "interconnection": interconnection}))
+        runtime = PolicyRuntime.load(tmp_path / interconnection / "weights.npz")
+        plain, moved = team_rounds(runtime, states, complete), team_rounds(runtime, states, complete, deliver=shifted)
+        assert np.allclose(moved.mean[0], plain.mean[0], rtol=0, atol=1e-12) == ignored, interconnection

@@ -18,9 +18,11 @@ from tests.conftest import random_states
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = {"robotarium_navigation": ("robotarium_navigation", 0.099, 0.375, 0.28125),
            "navigation": ("navigation", 0.1, 1.0, 0.45),
-           "robotarium_team_thinned": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
-"""name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_team_thinned is the candidate of the
-issue on a policy whose messages matter (README), on the thinned interaction graph."""
+           "robotarium_team_thinned": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
+           "robotarium_separation": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
+"""name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_separation is the default (README): its
+own interconnection and a separation energy, on the thinned interaction graph; robotarium_team_thinned the
+coupled candidate before it."""
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -50,3 +52,26 @@ def test_shipped_policy_runs_the_same_in_torch_and_in_the_robots_numpy_runtime(n
     batched = actor(states, torch.from_numpy(adjacency)[None], deterministic=True).mean_action[0].detach().numpy()
     rounds = team_rounds(runtime, states[0].numpy(), adjacency, r_comm_m=r_comm_m)
     np.testing.assert_allclose(rounds.action, batched, atol=1e-9)
+
+
+def interconnection_spread(runtime: PolicyRuntime, layouts: int = 20, seed: int = 0) -> float:
+    """Median of |J_ij - J_ii| / |J_ii| over the neighbours of robot 0 in random 4-robot layouts (all in range)."""
+    rng = np.random.default_rng(seed)
+    spread = []
+    for _ in range(layouts):
+        states = np.concatenate([rng.uniform(-0.5, 0.5, (4, 2)), rng.normal(0, 0.2, (4, 2)), rng.uniform(-1.4, 1.4, (4, 2))], axis=1)
+        terms = [runtime.neighbourhood_terms([i, *(j for j in range(4) if j != i)],
+                                             np.concatenate([states[i:i + 1], np.delete(states, i, axis=0)])) for i in range(4)]
+        own = terms[0].z_j[0] - terms[0].z_j[0].T
+        for row, j in enumerate(terms[0].ids[1:], start=1):
+            pair = terms[0].z_j[row] - terms[j].z_j[terms[j].ids.index(0)].T
+            spread.append(np.linalg.norm(pair - own) / np.linalg.norm(own))
+    return float(np.median(spread))
+
+
+@pytest.mark.parametrize("name", ["navigation", "robotarium_navigation", "robotarium_team_thinned"])
+def test_a_shipped_coupled_policy_gives_its_neighbours_nearly_its_own_interconnection(name):
+    """The finding behind architecture.interconnection = "own": J_ij = J_ii to a few per cent, so the force on i
+    follows the neighbourhood's summed dH/dq^j, blind to the relative positions in H (README, "Fourth session")."""
+    assert load_checkpoint(ROOT / "checkpoints" / name).architecture.interconnection == "coupled"
+    assert interconnection_spread(PolicyRuntime.load(ROOT / "checkpoints" / name / "weights.npz")) < 0.05

@@ -221,6 +221,24 @@ def test_a_run_recorded_before_an_architecture_field_existed_continues_as_that_f
         Trainer(from_mapping(TrainConfig, data), tmp_path / "stage3", out=open("/dev/null", "w"))
 
 
+def test_a_stage_may_change_the_architecture_fields_it_names_and_no_others(tmp_path):
+    Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
+    data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))
+    data["architecture"].update(interconnection="own", separation_gain=50.0)
+    data["sac"]["init_architecture_changes"] = ["interconnection", "separation_gain"]
+    stage2 = Trainer(from_mapping(TrainConfig, data), tmp_path / "stage2", out=open("/dev/null", "w"))
+    assert stage2.architecture.separation_gain == 50.0
+    assert torch.equal(stage2.actor.state_dict()["mean.trunk_J.A.0"],
+                       Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).actor.state_dict()["mean.trunk_J.A.0"])
+    data["architecture"]["potential"] = "goal_gated"
+    with pytest.raises(ConfigError, match=r"architecture.potential = 'plain' there, 'goal_gated' here"):
+        Trainer(from_mapping(TrainConfig, data), tmp_path / "stage3", out=open("/dev/null", "w"))
+    data["architecture"]["potential"] = "plain"
+    data["sac"]["init_architecture_changes"] = ["potential"]
+    with pytest.raises(ConfigError, match=r"sac.init_architecture_changes\[0\]"):
+        from_mapping(TrainConfig, data)
+
+
 def test_a_refused_stage_leaves_its_run_folder_free_for_the_corrected_one(tmp_path):
     Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
     data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))

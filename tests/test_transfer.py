@@ -12,6 +12,7 @@ from agents.cli import main
 from configuration import from_mapping
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.eval_report import checkpoint_scenario
+from controllers.numpy_runtime import PolicyRuntime
 from controllers.training import Trainer
 from controllers.training_config import TrainConfig
 from controllers.transfer import scenario_dynamics, transferred_actor, write_transferred_checkpoint
@@ -97,3 +98,22 @@ def test_a_malformed_transfer_table_names_the_key(key, value):
 
     with pytest.raises(ConfigError, match=f"transfer.{key}"):
         from_mapping(TrainConfig, {"transfer": {key: value}})
+
+
+def test_the_transfer_command_stiffens_a_separation_energy_and_records_it(tmp_path):
+    save_checkpoint(tmp_path / "source", random_actor(interconnection="own", separation_gain=100.0, separation_distance_m=0.3))
+    code = main(["transfer", str(tmp_path / "source"), "--scenario", "robotarium_navigation_native", "--time-scale", "2.64",
+                 "--r-comm", "0.75", "--separation-gain", "1000", "--out", str(tmp_path / "moved")])
+    assert code == 0
+    moved = load_checkpoint(tmp_path / "moved")
+    assert (moved.architecture.separation_gain, moved.architecture.separation_distance_m) == (1000.0, 0.3)
+    assert moved.config["derived_from"]["separation_gain"] == 1000.0
+    assert moved.config["derived_from"]["interconnection"] == "own"
+    runtime = PolicyRuntime.load(tmp_path / "moved" / "weights.npz")
+    assert runtime.separation_gain == 1000.0 and runtime.own_interconnection
+
+
+def test_a_transfer_changes_only_how_the_weights_are_used(tmp_path):
+    from controllers.transfer import transferred_architecture
+    with pytest.raises(ValueError, match="potential: a transfer changes only interconnection"):
+        transferred_architecture(random_actor().architecture, "robotarium_navigation_native", 1.0, changes={"potential": "plain"})
