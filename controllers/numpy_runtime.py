@@ -152,7 +152,7 @@ class NeighbourhoodTerms:
     ids: tuple[int, ...]
     z_r: np.ndarray  # (N, 4): diagonal of Z^R_ij
     z_j: np.ndarray  # (N, 4, 4): Z^J_ij
-    hamiltonian: float  # H^i
+    hamiltonian: float  # H^i, the learned terms (the separation energy enters dH/dx^i only)
     dH_dx: np.ndarray  # (N, 4): dH^i/dx^j for (q^j, p^j)
     separation_dH_dx: np.ndarray | None = None  # (4,): i's part of dH_sep/dx^i, from every robot it heard
 

@@ -55,7 +55,7 @@ class PolicyOutput:
     dH_dx: torch.Tensor | None = None
     """dH_theta/dx^i with respect to (q^i, p^i), (..., n, 4)."""
     hamiltonians: torch.Tensor | None = None
-    """H^i_theta per robot, (..., n)."""
+    """H^i_theta per robot, (..., n): the learned terms (the separation energy is in dH_dx, not here)."""
 
 
 @dataclass
