@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from controllers.architecture import STAGE_CHANGEABLE_FIELDS, PolicyArchitecture
 from configuration import ConfigError, bounds, choices
 
+# world.scenarios.SCENARIOS' names, kept here so that reading a config does not import VMAS (a test holds them equal)
 SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team",
                   "robotarium_navigation_team_no_contact", "robotarium_navigation_team_keep_apart", "reverse_transport",
                   "sampling", "food_collection", "grassland", "adversarial")

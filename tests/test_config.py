@@ -69,3 +69,10 @@ def test_invalid_toml_names_the_file(tmp_path):
     path.write_text("kind = \n")
     with pytest.raises(ConfigError, match="broken.toml: not valid TOML"):
         load_toml(PolicyArchitecture, path)
+
+
+def test_every_registered_scenario_can_be_configured_for_training_and_no_other():
+    """training_config keeps its own list (so that reading a config does not import VMAS); it must not drift."""
+    from controllers.training_config import SCENARIO_NAMES
+    from world.scenarios import SCENARIOS
+    assert sorted(SCENARIO_NAMES) == sorted(SCENARIOS)
