@@ -155,18 +155,25 @@ def test_a_goal_gated_team_at_rest_on_its_goals_is_an_equilibrium_and_a_plain_on
         assert (actor(states, adjacency, deterministic=True).policy.mean.abs().max().item() < 1e-12) == at_rest
 
 
+def assert_agreement_on_a_disk_team(tmp_path, actor, n_robots: int, states_seed: int, r_comm_m: float = 0.75):
+    """The batched actor and a team's three rounds (through a saved checkpoint) on random states in a 1.2 m square and
+    their disk graph of ``r_comm_m``: equal mean actions and dH/dx. Returns (states, adjacency, batched output)."""
+    save_checkpoint(tmp_path / "agreement", actor)
+    runtime = PolicyRuntime.load(tmp_path / "agreement" / "weights.npz")
+    states = random_states(n_robots, seed=states_seed, half_width_m=0.6)
+    adjacency = adjacency_from_positions(states[..., :2], r_comm_m)
+    batched = actor(states, adjacency, deterministic=True)
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]), r_comm_m=r_comm_m)
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
+    return states, adjacency, batched
+
+
 @pytest.mark.parametrize("n_robots,seed", [(5, 0), (9, 1), (16, 2)])
 def test_a_policy_on_the_thinned_graph_agrees_across_implementations(tmp_path, n_robots, seed):
     """The batched actor thins the disk graph it is given; each robot thins what it heard, with the radius."""
-    actor = random_actor(seed=seed, interaction_graph="thinned")
-    save_checkpoint(tmp_path / "thinned", actor)
-    runtime = PolicyRuntime.load(tmp_path / "thinned" / "weights.npz")
-    states = random_states(n_robots, seed=10 * n_robots + seed + 400, half_width_m=0.6)
-    adjacency = adjacency_from_positions(states[..., :2], 0.75)
-    batched = actor(states, adjacency, deterministic=True)
-    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]), r_comm_m=0.75)
-    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
-    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
+    states, adjacency, batched = assert_agreement_on_a_disk_team(tmp_path, random_actor(seed=seed, interaction_graph="thinned"),
+                                                                 n_robots, states_seed=10 * n_robots + seed + 400)
     on_disk = random_actor(seed=seed)(states, adjacency, deterministic=True).policy.mean
     assert not torch.allclose(on_disk, batched.policy.mean, atol=1e-3), "thinning left every link of this team"
 
@@ -186,15 +193,8 @@ SEPARATED = {"interconnection": "own", "separation_gain": 30.0, "separation_dist
 def test_a_policy_with_its_own_interconnection_and_a_separation_energy_agrees_across_implementations(tmp_path, graph,
                                                                                                    n_robots, seed):
     """The separation sums over every robot heard (the disk graph) also where the learned terms are thinned."""
-    actor = random_actor(seed=seed, interaction_graph=graph, **SEPARATED)
-    save_checkpoint(tmp_path / "separated", actor)
-    runtime = PolicyRuntime.load(tmp_path / "separated" / "weights.npz")
-    states = random_states(n_robots, seed=10 * n_robots + seed + 500, half_width_m=0.6)
-    adjacency = adjacency_from_positions(states[..., :2], 0.75)
-    batched = actor(states, adjacency, deterministic=True)
-    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]), r_comm_m=0.75)
-    np.testing.assert_allclose(rounds.mean, to_numpy(batched.policy.mean[0]), rtol=0, atol=TOLERANCE)
-    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.policy.dH_dx[0]), rtol=0, atol=TOLERANCE)
+    states, adjacency, batched = assert_agreement_on_a_disk_team(
+        tmp_path, random_actor(seed=seed, interaction_graph=graph, **SEPARATED), n_robots, states_seed=10 * n_robots + seed + 500)
     for changed in ({"separation_gain": 0.0}, {"interconnection": "coupled"}):
         other = random_actor(seed=seed, interaction_graph=graph, **{**SEPARATED, **changed})
         assert not torch.allclose(other(states, adjacency, deterministic=True).policy.mean, batched.policy.mean,
