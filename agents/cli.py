@@ -249,9 +249,10 @@ def build_parser() -> argparse.ArgumentParser:
     rollout.set_defaults(handler=_rollout)
 
     train = _command(commands, "train", "train a policy with SAC from a TOML config (resumes an interrupted run)",
-                     ["phmarl train experiments/train/navigation.toml              # VMAS navigation, minutes",
-                      "phmarl train experiments/train/navigation_for_robotarium.toml  # the shipped policy's recipe",
-                      "tensorboard --logdir runs/train                               # its curves"])
+                     ["phmarl train experiments/train/navigation.toml               # VMAS navigation, minutes",
+                      "phmarl train experiments/train/robotarium_separation.toml     # the default policy's recipe, 20 min",
+                      "phmarl train experiments/train/navigation_for_robotarium.toml  # the length-scaled policy's",
+                      "tensorboard --logdir runs/train                                # its curves"])
     train.add_argument("config", type=Path, help="training config (experiments/train/*.toml)")
     train.add_argument("--run-dir", type=Path, default=None, help="run folder (None: runs/train/<config name>)")
     train.set_defaults(handler=_train)

@@ -19,10 +19,12 @@ ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = {"robotarium_navigation": ("robotarium_navigation", 0.099, 0.375, 0.28125),
            "navigation": ("navigation", 0.1, 1.0, 0.45),
            "robotarium_team_thinned": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
-           "robotarium_separation": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
+           "robotarium_separation": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
+           "robotarium_separation_staged": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
 """name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_separation is the default (README): its
-own interconnection and a separation energy, on the thinned interaction graph; robotarium_team_thinned the
-coupled candidate before it."""
+own interconnection and a separation energy, on the thinned interaction graph, trained in one stage from scratch;
+robotarium_separation_staged the same law trained in three stages; robotarium_team_thinned the coupled candidate
+before them."""
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -75,3 +77,17 @@ def test_a_shipped_coupled_policy_gives_its_neighbours_nearly_its_own_interconne
     follows the neighbourhood's summed dH/dq^j, blind to the relative positions in H (README, "Fourth session")."""
     assert load_checkpoint(ROOT / "checkpoints" / name).architecture.interconnection == "coupled"
     assert interconnection_spread(PolicyRuntime.load(ROOT / "checkpoints" / name / "weights.npz")) < 0.05
+
+
+def test_the_default_policy_is_trained_from_scratch_and_deployed_with_a_stiffer_separation_than_it_trained_with():
+    """README, "Fifth session": one stage from scratch (no training state, no checkpoint to start from), its own
+    interconnection, and the separation gain raised from the trained 100 to 1000 J/m^2 at transfer."""
+    checkpoint = load_checkpoint(ROOT / "checkpoints" / "robotarium_separation")
+    trained = checkpoint.config["derived_from"]["config"]["train"]
+    assert trained["sac"]["init_training_state"] == "" and trained["sac"]["init_checkpoint"] == ""
+    assert trained["scenario"]["name"] == "robotarium_navigation_team_no_contact"
+    assert trained["architecture"]["separation_gain"] == pytest.approx(100.0)
+    deployed = checkpoint.architecture
+    assert (deployed.interconnection, deployed.interaction_graph) == ("own", "thinned")
+    assert deployed.separation_gain == pytest.approx(1000.0)
+    assert deployed.time_scale == pytest.approx(2.64)
