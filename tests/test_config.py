@@ -1,10 +1,14 @@
 """Config files are validated on load: unknown keys, wrong types and out-of-range values name the key."""
 
+from pathlib import Path
+
 import pytest
 
 from controllers.architecture import PolicyArchitecture
 from configuration import ConfigError, from_mapping, to_mapping
-from configuration.toml_files import load_toml
+from configuration.toml_files import load_toml, parse_toml
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_defaults_follow_appendix_a():
@@ -76,3 +80,12 @@ def test_every_registered_scenario_can_be_configured_for_training_and_no_other()
     from controllers.training_config import SCENARIO_NAMES
     from world.scenarios import SCENARIOS
     assert sorted(SCENARIO_NAMES) == sorted(SCENARIOS)
+
+
+@pytest.mark.parametrize("recipe", sorted(p.name for p in (ROOT / "experiments" / "train").glob("*.toml")))
+def test_every_shipped_training_recipe_is_a_valid_config(recipe):
+    """A recipe the README points to must load as phmarl train reads it: no unknown key, no value out of range."""
+    from controllers.training_config import SCENARIO_NAMES, TrainConfig
+    path = ROOT / "experiments" / "train" / recipe
+    config = from_mapping(TrainConfig, parse_toml(path.read_text(), path))
+    assert config.scenario.name in SCENARIO_NAMES and config.sac.total_steps > 0
