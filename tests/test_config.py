@@ -6,7 +6,7 @@ import pytest
 
 from controllers.architecture import PolicyArchitecture
 from configuration import ConfigError, from_mapping, to_mapping
-from configuration.toml_files import load_toml, parse_toml
+from configuration.toml_files import load_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -86,6 +86,5 @@ def test_every_registered_scenario_can_be_configured_for_training_and_no_other()
 def test_every_shipped_training_recipe_is_a_valid_config(recipe):
     """A recipe the README points to must load as phmarl train reads it: no unknown key, no value out of range."""
     from controllers.training_config import SCENARIO_NAMES, TrainConfig
-    path = ROOT / "experiments" / "train" / recipe
-    config = from_mapping(TrainConfig, parse_toml(path.read_text(), path))
+    config = load_toml(TrainConfig, ROOT / "experiments" / "train" / recipe)
     assert config.scenario.name in SCENARIO_NAMES and config.sac.total_steps > 0
