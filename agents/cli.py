@@ -159,13 +159,16 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"phmarl replay: warning: the recording is incomplete: it holds {metrics['recorded_ticks']} ticks"
               + (f" of {expected}" if expected is not None else "") + "; the figures below cover only those",
               file=sys.stderr)
+    if metrics["refused"]:
+        print(f"phmarl replay: warning: the recording holds samples no live receiver would admit, left out of the figures: "
+              + ", ".join(f"{count} {reason}" for reason, count in sorted(metrics["refused"].items())), file=sys.stderr)
     if args.json:
         print(json.dumps(metrics))
     else:
         print(f"{args.recording}: {metrics['robots']} robots, {metrics['ticks']} ticks, success rate "
               f"{metrics['success_rate']:.2f}, collisions {metrics['collisions']}, boundary errors "
               f"{metrics['boundary_errors']}; plot {metrics['plot']}")
-    return 1 if metrics["incomplete"] else 0
+    return 1 if metrics["incomplete"] or metrics["refused"] else 0
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -3,7 +3,8 @@
 The launcher opens the run's Zenoh router (a Python session in router mode on a free loopback port),
 starts the recorder, one agent process per robot and the world server, and shows the world's
 progress. It stops everything when the world finishes, when the world fails, or on Ctrl-C (SIGTERM
-to every process, SIGKILL to what is still there after STOP_GRACE_S). An agent that dies is reported
+to every process, SIGKILL to what is still there after STOP_GRACE_S; the recorder last, with the time
+to write what it holds). An agent that dies is reported
 and its robot stopped by the world; the others go on. The run folder (``runs/cosim/<run>-<time>``):
 ``experiment.json`` (every value) and the experiment file as given, ``run.mcap``, ``metrics.json``,
 ``trajectories.png``, ``world.npz`` and ``logs/`` (each process's output).
@@ -35,6 +36,7 @@ from bus.impairment.profile_files import load_profile
 from bus.inbox import Inbox
 from bus.keys import RunKeys
 from bus.liveliness import WorldPresence
+from bus.recorder import DRAIN_S
 from bus.recording import read_recording
 from bus.results import ResultCollector
 from bus.session import free_tcp_endpoint, open_session, router_config, uses_tls
@@ -43,6 +45,8 @@ from configuration.progress import Progress
 from configuration.toml_files import parse_toml
 
 STOP_GRACE_S = 3.0
+RECORDER_GRACE_S = DRAIN_S + 10.0
+"""The recorder writes what is queued for up to DRAIN_S after SIGTERM, then finishes its file's index."""
 
 
 def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfig, str | None]:
@@ -157,11 +161,19 @@ class Launcher:
         return process
 
     def _stop_all(self) -> None:
-        for process in self.processes:
+        """SIGTERM to every member, SIGKILL to one still there after STOP_GRACE_S; the recorder last, once the others
+        are gone (their last samples are in its queue), with RECORDER_GRACE_S to write them and finish its file."""
+        members = [p for p in self.processes if p.name != "recorder"]
+        self._stop(members, STOP_GRACE_S)
+        self._stop([p for p in self.processes if p.name == "recorder"], RECORDER_GRACE_S)
+
+    @staticmethod
+    def _stop(processes: list[Process], grace_s: float) -> None:
+        for process in processes:
             if process.popen.poll() is None:
                 process.popen.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + STOP_GRACE_S
-        for process in self.processes:
+        deadline = time.monotonic() + grace_s
+        for process in processes:
             try:
                 process.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
@@ -322,9 +334,10 @@ class Launcher:
             recorded_ticks = len(recording.ticks(codec.run_id(config.run))["tick"])  # one per tick index
             metrics["recording"] = {"samples": len(recording.samples), "truncated": recording.truncated,
                                     "ticks": recorded_ticks, "recorder": recorder_counts(self.run_dir / "logs" / "recorder.log")}
-            if metrics["recording"]["recorder"].get("overflow"):
-                self.problems.append(f"the recorder could not keep up: {metrics['recording']['recorder']['overflow']} "
-                                     f"samples dropped")
+            counts = metrics["recording"]["recorder"]
+            if counts.get("overflow") or counts.get("unwritten"):
+                self.problems.append(f"the recorder could not keep up: {counts.get('overflow', 0)} samples dropped, "
+                                     f"{counts.get('unwritten', 0)} left unwritten at the end")
             if recording.truncated or recorded_ticks < report["ticks"] + 1:
                 self.problems.append(f"the recording is incomplete: {recorded_ticks} of {report['ticks'] + 1} ticks"
                                      + (", its file cut short" if recording.truncated else ""))
@@ -377,24 +390,24 @@ def run_cosim(path: Path | None, overrides: dict, out: TextIO = sys.stderr, runs
 
 
 def replay(mcap_path: Path, run: str | None = None, control_period_s: float = 0.033) -> dict:
-    """Metrics and the trajectory plot from a recording alone (written next to it)."""
-    recording = read_recording(mcap_path)
-    if run is None:
-        experiment = Path(mcap_path).with_name("experiment.json")
-        run = json.loads(experiment.read_text())["run"] if experiment.is_file() else None
+    """Metrics and the trajectory plot from a recording alone (written next to it), computed from the samples a live
+    receiver would have admitted; ``refused`` counts the others by reason (a recorder before bus/record_admission.py
+    kept them, or the file was edited)."""
+    experiment = Path(mcap_path).with_name("experiment.json")
+    settings = json.loads(experiment.read_text()) if experiment.is_file() else {}
+    run = run or settings.get("run")
     if run is None:
         raise ValueError("--run: the recording's run name is needed (no experiment.json beside it)")
+    recording, refused = read_recording(mcap_path).admitted(run, settings.get("robots") if settings.get("run") == run else None)
     ticks = recording.ticks(codec.run_id(run))
     if len(ticks["tick"]) == 0:
         raise ValueError(f"{mcap_path}: no tick of run {run!r} in it (another run's recording, or an empty one)")
     metrics = metrics_from_recording(recording, run, control_period_s)
-    experiment = Path(mcap_path).with_name("experiment.json")
-    expected = None
-    if experiment.is_file():
-        expected = json.loads(experiment.read_text()).get("world", {}).get("ticks")
+    expected = settings.get("world", {}).get("ticks")
     held = len(ticks["tick"])
     metrics["recorded_ticks"], metrics["expected_ticks"] = held, None if expected is None else expected + 1
     metrics["incomplete"] = bool(recording.truncated or (expected is not None and held < expected + 1))
+    metrics["refused"] = refused
     decisions = recording.link_decisions(codec.run_id(run))
     last = decisions[decisions["tick"] == decisions["tick"].max()] if len(decisions) else None
     plot_path = Path(mcap_path).with_name("replay_trajectories.png")
@@ -402,6 +415,3 @@ def replay(mcap_path: Path, run: str | None = None, control_period_s: float = 0.
     plot_trajectories(ticks["poses"][order], ticks["goals"][-1], plot_path, f"replay of {Path(mcap_path).name}", last)
     metrics["plot"] = str(plot_path)
     return metrics
-
-
-

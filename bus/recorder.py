@@ -15,11 +15,16 @@ does not decode, or names a tick far from the newest one, is logged at the newes
 
 Chunks are zstd-compressed and small (32 KiB), and the writer flushes at least once a second, so a
 recorder killed with SIGKILL leaves a file whose chunks up to the last second are readable
-(:func:`bus.recording.read_recording` recovers them). SIGINT/SIGTERM finish the file with its index.
-Every sample is recorded raw; only what bus/admission.py admits is decoded (an oversized, spoofed or
-malformed sample is counted in ``not_decoded`` by reason, never fatal). At most QUEUE_SAMPLES wait
-to be written; a flood beyond is dropped and counted (``overflow``). The counts are the recorder's
-last line of output (the launcher reads them from its log).
+(:func:`bus.recording.read_recording` recovers them). SIGINT/SIGTERM finish the file with its index,
+after writing what is still queued (for at most DRAIN_S; the rest is counted as ``unwritten``).
+
+Only what the run's receivers would admit is recorded (bus/record_admission.py), and it is judged as it
+arrives, on the bus's thread: a refused sample (oversized, spoofed, outside the tick window, a repeat...)
+never waits in the queue. It is counted in ``not_decoded`` by reason, and a bounded sample of them per
+sender goes to the quarantine channels ``/quarantine/<key>`` (encoding ``phmarl-quarantine-v1``, the bytes
+as they came), which replay does not read. At most QUEUE_BYTES wait to be written; a flood beyond is
+dropped and counted (``overflow``). The counts are the recorder's last line of output (the launcher
+reads them from its log).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import json
 import queue
 import signal
 import sys
+import threading
 import time
 from collections import Counter
 from pathlib import Path
@@ -37,16 +43,18 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 
 from bus import codec
-from bus.admission import Admission
 from bus.decoded import SCHEMAS, decoded_messages
 from bus.foxglove import SCENE_ENCODING, SCENE_SCHEMA_NAME, file_descriptor_set, links_scene, robots_scene
 from bus.keys import RunKeys
 from bus.liveliness import WorldPresence
+from bus.record_admission import RecordAdmission, Verdict
 from bus.results import publish_result
 from bus.ros2_messages import parse_mirror_key, schema_text
 from bus.session import client_config, open_session
 
 RAW_ENCODING = "phmarl-bus-v1"
+QUARANTINE_ENCODING = "phmarl-quarantine-v1"
+QUARANTINE_TOPIC = "/quarantine/"
 CHUNK_BYTES = 32 * 1024
 FLUSH_EVERY_S = 1.0
 TICK_WINDOW = 10_000
@@ -71,11 +79,14 @@ class McapRecording:
         self.schemas: dict[str, int] = {}
         self.last_positions = None
         self.newest_tick = 0
-        self.samples = self.undecodable = 0
-        self.admission = Admission(run, robots, tick_s=tick_s)
-        self.not_decoded: Counter[str] = Counter()
-        """Samples recorded raw only, by the reason bus/admission.py refused them (oversized, spoofed, ...)."""
+        self.samples = self.quarantined = 0
+        self.admission = RecordAdmission(run, robots, tick_s)
         self.last_flush = time.monotonic()
+
+    @property
+    def not_decoded(self) -> Counter[str]:
+        """Samples not recorded, by the reason they were refused (oversized, spoofed, outside_window, duplicate, ...)."""
+        return self.admission.refused
 
     def _log_time_ns(self, tick: int | None) -> int:
         """Simulated time of ``tick`` (None or far from the newest tick: the newest tick's)."""
@@ -106,25 +117,35 @@ class McapRecording:
             channel = self.channels[topic] = self.writer.register_channel(topic, "cdr", self.schemas[type_name])
         return channel
 
-    def write(self, key: str, payload: bytes, time_ns: int) -> None:
-        """One sample of ``key`` received at wall time ``time_ns``."""
-        ros2 = parse_mirror_key(self.run, key)
-        if ros2 is not None:  # a ROS 2 robot's traffic, as the ROS 2 driver sent and received it
+    def judge(self, key: str, payload: bytes) -> Verdict | None:
+        """What becomes of a sample of ``key``: None for a ROS 2 robot's mirrored traffic (recorded as it is), else
+        the verdict of bus/record_admission.py. Callable from the bus's thread while another thread writes."""
+        if parse_mirror_key(self.run, key) is not None:
+            return None
+        return self.admission.judge(key, payload)
+
+    def write(self, key: str, payload: bytes, time_ns: int, verdict: Verdict | None = ...) -> None:
+        """One sample of ``key`` received at wall time ``time_ns``, with its ``judge`` verdict (judged here if not given)."""
+        if verdict is ...:
+            verdict = self.judge(key, payload)
+        if verdict is None:  # a ROS 2 robot's traffic, as the ROS 2 driver sent and received it
+            ros2 = parse_mirror_key(self.run, key)
             self.writer.add_message(self._ros2_channel(*ros2), log_time=self._log_time_ns(None), data=payload,
                                     publish_time=time_ns, sequence=self.ros2_samples)
             self.ros2_samples += 1
             return
-        message, reason = self.admission.judge(key, payload)
-        if reason is not None:  # raw only, at the newest tick's time: its decoded form would be a claim the run did not make
-            self.not_decoded[reason] += 1
-            self.undecodable += message is None
-            message = None
+        message = verdict.message
+        if message is None:
+            if verdict.quarantined:
+                self.writer.add_message(self._channel(QUARANTINE_TOPIC + key, QUARANTINE_ENCODING),
+                                        log_time=self._log_time_ns(None), data=payload, publish_time=time_ns,
+                                        sequence=self.quarantined)
+                self.quarantined += 1
+            return
         log_time = self._log_time_ns(getattr(message, "tick", None))
         self.writer.add_message(self._channel(key, RAW_ENCODING), log_time=log_time, data=payload, publish_time=time_ns,
                                 sequence=self.samples)
         self.samples += 1
-        if message is None:
-            return
         for topic, schema_name, content in decoded_messages(message, self.tick_s):
             self.writer.add_message(self._channel(topic, "json", schema_name), log_time=log_time, publish_time=time_ns,
                                     data=json.dumps(content).encode())
@@ -155,8 +176,39 @@ def _quietly(undeclare) -> None:
         pass
 
 
-QUEUE_SAMPLES = 200_000
-"""Samples waiting to be written at most; beyond, a sample is dropped and counted (``overflow``)."""
+QUEUE_BYTES = 64 * 1024 * 1024
+"""Bytes of samples waiting to be written at most; beyond, a sample is dropped and counted (``overflow``)."""
+DRAIN_S = 20.0
+"""After SIGINT/SIGTERM, what is queued is written for at most this long, then the file is finished."""
+
+
+class WriteQueue:
+    """Samples with their verdicts, from the bus's thread to the writer, bounded in bytes."""
+
+    def __init__(self, max_bytes: int):
+        self.items: queue.SimpleQueue = queue.SimpleQueue()
+        self.max_bytes, self.bytes, self.overflow = max_bytes, 0, 0
+        self.lock = threading.Lock()
+
+    def put(self, item: tuple, size: int) -> None:
+        with self.lock:
+            if self.bytes + size > self.max_bytes:
+                self.overflow += 1
+                return
+            self.bytes += size
+        self.items.put((item, size))
+
+    def get(self, timeout_s: float) -> tuple | None:
+        try:
+            item, size = self.items.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+        with self.lock:
+            self.bytes -= size
+        return item
+
+    def __len__(self) -> int:
+        return self.items.qsize()
 
 
 def record(run: str, endpoint: str, out: Path, seconds: float | None = None, ready_file: Path | None = None,
@@ -165,14 +217,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     ``until_world_ends``: also stop once the world's liveliness token, seen, is gone (a recorder on a host of
     its own, which no launcher stops). The counts also go to the run's owner (bus/results.py)."""
     keys = RunKeys(run)
-    inbox: queue.Queue = queue.Queue(maxsize=QUEUE_SAMPLES)
-    overflow = {"samples": 0}
-
-    def enqueue(sample) -> None:
-        try:
-            inbox.put_nowait((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
-        except queue.Full:
-            overflow["samples"] += 1
+    inbox = WriteQueue(QUEUE_BYTES)
     stop = {"now": False}
 
     def on_signal(signum, frame):
@@ -183,6 +228,13 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     recording = McapRecording(out, run, tick_s, robots=robots)
+
+    def enqueue(sample) -> None:  # on the bus's thread: judged here, so that what is refused never waits
+        key, payload = str(sample.key_expr), sample.payload.to_bytes()
+        verdict = recording.judge(key, payload)
+        if verdict is None or verdict.message is not None or verdict.quarantined:
+            inbox.put((key, payload, time.time_ns(), verdict), len(payload))
+
     started = time.monotonic()
     parent = os.getppid()
     with open_session(client_config(endpoint)) as session:
@@ -199,22 +251,26 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                 if until_world_ends and world.gone:
                     time.sleep(FLUSH_EVERY_S)  # the world's last samples are still on their way
                     break
-                try:
-                    key, payload, time_ns = inbox.get(timeout=0.1)
-                except queue.Empty:
+                item = inbox.get(timeout_s=0.1)
+                if item is None:
                     if time.monotonic() - recording.last_flush >= FLUSH_EVERY_S:
                         recording.flush()
                     continue
-                recording.write(key, payload, time_ns)
+                recording.write(*item)
             _quietly(subscriber.undeclare)
-            while not inbox.empty():
-                recording.write(*inbox.get_nowait())
+            draining_until = time.monotonic() + DRAIN_S
+            while len(inbox) and time.monotonic() < draining_until:
+                item = inbox.get(timeout_s=0.0)
+                if item is not None:
+                    recording.write(*item)
+            unwritten = len(inbox)
         finally:
             recording.close()  # first: whatever the bus does now (its router may be gone), the file is finished
             _quietly(world.close)
             _quietly(token.undeclare)
-        counts = {"samples": recording.samples, "ros2_samples": recording.ros2_samples, "undecodable": recording.undecodable,
-                  "not_decoded": dict(recording.not_decoded), "overflow": overflow["samples"], "file": str(Path(out).resolve())}
+        counts = {"samples": recording.samples, "ros2_samples": recording.ros2_samples,
+                  "not_decoded": dict(recording.not_decoded), "quarantined": recording.quarantined,
+                  "overflow": inbox.overflow, "unwritten": unwritten, "file": str(Path(out).resolve())}
         _quietly(lambda: publish_result(session, run, "recorder", json.dumps(counts).encode()))
     return counts
 

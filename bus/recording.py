@@ -13,6 +13,7 @@ import numpy as np
 from mcap.reader import NonSeekingReader
 
 from bus import codec
+from bus.record_admission import RecordAdmission
 from bus.recorder import RAW_ENCODING
 
 
@@ -52,6 +53,13 @@ class Recording:
         return {"tick": np.array([t.tick for t in ticks]), "time_s": np.array([t.time_s for t in ticks]),
                 "poses": np.array([t.poses for t in ticks]), "goals": np.array([t.goals for t in ticks]),
                 "alive": np.array([t.alive for t in ticks])}
+
+    def admitted(self, run: str, robots: int | None) -> tuple["Recording", dict[str, int]]:
+        """The samples a live receiver of ``run`` would have admitted, in file order (bus/record_admission.py, as the
+        recorder judges them), and the count of the others by reason: what replay computes from."""
+        gate = RecordAdmission(run, robots, tick_s=None)
+        kept = [sample for sample in self.samples if gate.judge(sample[1], sample[2]).message is not None]
+        return Recording(kept, self.decoded_messages, self.truncated), dict(gate.refused)
 
     def link_decisions(self, expected_run: int | None = None) -> np.ndarray:
         """Every reported link decision, with its tick: fields tick, sender, receiver, round, fate, delay, age."""

@@ -158,9 +158,35 @@ def test_oversized_and_future_round_messages_are_dropped_and_memory_stays_bounde
     assert all(a["inbox_drops"].get("oversized", 0) > 0 and a["inbox_drops"].get("outside_window", 0) > 0 for a in others)
     assert all(a["max_rss_mb"] < 150 for a in metrics["agents"])
     assert intruder.error is None
+    refused = metrics["recording"]["recorder"]["not_decoded"]
+    assert refused.get("oversized", 0) > 0 and refused.get("outside_window", 0) > 0, refused
+    size, twin_size = (Path(m["run_dir"], "run.mcap").stat().st_size for m in (metrics, baseline))
+    assert size < 2 * twin_size, (size, twin_size)
 
 
-def test_huge_link_reports_are_recorded_raw_and_the_recorder_keeps_up(tmp_path, baseline):
+def test_the_recorder_keeps_what_a_receiver_would_refuse_out_of_the_record(tmp_path, baseline):
+    keys, rid = RunKeys("hostile"), codec.run_id("hostile")
+    everyone_close = np.zeros((4, 3))
+    everyone_close[:, 0] = 0.01 * np.arange(4)
+    forged = [codec.encode(codec.WorldTick(rid, tick, tick * 0.033, everyone_close, np.zeros((4, 2)), np.zeros((4, 2)),
+                                           np.ones(4, dtype=bool))) for tick in range(TICKS + 1)]
+
+    def poison(session, stop):  # robot 1 puts world ticks on its own round key: no receiver takes them
+        return publish_each(session, keys.robot_round(1, 1), forged, stop, repeat_s=0.05)
+
+    with Intruder("hostile", poison):
+        metrics = run(tmp_path, "hostile")
+    assert_unchanged(metrics, baseline)
+    assert metrics["recording"]["recorder"]["not_decoded"].get("spoofed", 0) > 0
+    recording = read_recording(Path(metrics["run_dir"]) / "run.mcap")
+    assert not any(isinstance(codec.decode(payload), codec.WorldTick) for _, key, payload in recording.samples
+                   if key != keys.world_tick)
+    replayed = cli("replay", str(Path(metrics["run_dir"]) / "run.mcap"), "--json")
+    assert replayed.returncode == 0, replayed.stderr
+    assert json.loads(replayed.stdout)["success_rate"] == metrics["success_rate"]
+
+
+def test_huge_link_reports_are_refused_by_the_recorder_and_it_keeps_up(tmp_path, baseline):
     keys, rid = RunKeys("hostile"), codec.run_id("hostile")
     decisions = np.zeros(65535, dtype=codec.LINK_DECISION)
     decisions["round"] = 1
