@@ -1,20 +1,31 @@
-"""Training throughput on this machine (issue: train pH-MARL on two CPU cores).
+"""Training throughput on this machine, the path before the compiled one beside it (issue: training several times faster).
 
-Prints, with the machine it ran on, for each architecture on robotarium_navigation with n robots:
-- env steps/s: batched VMAS steps of all environments with policy actions (transitions/s beside it);
-- SAC updates/s and the time of one update split into critic (its target included), actor and
-  temperature (with the target-network update), median over the repeats;
-for the appendix batch (1024) and the shipped recipe's batch (256).
+Prints, with the machine it ran on, for each architecture on robotarium_navigation with n robots, and for
+each path:
+- ``before``: the trainer before the written reverse pass: dH/dx by torch.autograd with create_graph (a
+  double backward in the actor's update), eager, K = max |N^i| slots;
+- ``eager``: the written reverse pass of dH/dx (controllers/phmarl_policy.py), eager;
+- ``compiled``: the same, on padded neighbourhoods (K = n), through torch.compile (``run.compile``);
+- ``new``: compiled, with one actor pass per update (``sac.shared_next_state_pass``): the trainer's default;
+the env steps/s of collection (every environment stepped with the policy's sampled actions), SAC updates/s
+and the time of one update split into critic (its target included), actor and temperature (with the
+target-network update; with the shared pass the actor's forward is in the critic's part), medians over the
+repeats, the paths' updates interleaved on the same batches, for the appendix batch (1024, 96 envs) and the shipped
+recipes' batch (256, 32 envs). The compiled path also prints its warm-up (compilation) time and how many
+graphs were compiled after warm-up, over every path's updates, while the neighbourhoods changed with
+every batch (should be 0).
 REFERENCE.md section 1: the authors' update costs 0.60 s with the pH-MARL actor and 18.9 ms with the MLP
 actor on this kind of machine (batch 1024, n = 4, 2 threads).
 
 Usage: python benchmarks/train_throughput.py [--threads 2] [--robots 4] [--repeats 20] [--actors phmarl mlp msa gsa]
+       [--paths before eager compiled new]
 Run it on an idle machine: a second torch process on the two cores slows both several times over.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -33,6 +44,12 @@ from controllers.training_config import SACConfig, ScenarioConfig, TrainConfig  
 from controllers.team_env import TeamEnv  # noqa: E402
 
 SCENARIO = "robotarium_navigation"
+PATHS = {"before": ({"compiled": False, "gradient_method": "autograd"}, {"shared_next_state_pass": False}),
+         "eager": ({"compiled": False, "gradient_method": "explicit"}, {"shared_next_state_pass": False}),
+         "compiled": ({"compiled": True, "gradient_method": "explicit"}, {"shared_next_state_pass": False}),
+         "new": ({"compiled": True, "gradient_method": "explicit"}, {"shared_next_state_pass": True})}
+"""path -> (how SoftActorCritic runs, the SAC config's fields): "before" is the trainer before this issue, "new" its
+default now; "eager" and "compiled" are the steps between (the written dH/dx alone, then compiled, with two passes)."""
 
 
 def fill(buffer: ReplayBuffer, env: TeamEnv, steps: int) -> None:
@@ -45,14 +62,20 @@ def fill(buffer: ReplayBuffer, env: TeamEnv, steps: int) -> None:
         batch = result.next_start
 
 
-def env_steps_per_s(actor: SquashedGaussianActor, env: TeamEnv, steps: int) -> float:
+def env_steps_per_s(sac: SoftActorCritic, env: TeamEnv, steps: int) -> float:
     batch = env.reset()
-    started = time.perf_counter()
-    for _ in range(steps):
-        with torch.no_grad():
-            actions = actor(batch.states, batch.adjacency).action
-        batch = env.step(actions).next_start
+    with torch.no_grad():
+        batch = env.step(sac.sample(batch.states, batch.adjacency).action).next_start  # warm-up (compiles)
+        started = time.perf_counter()
+        for _ in range(steps):
+            batch = env.step(sac.sample(batch.states, batch.adjacency).action).next_start
     return steps / (time.perf_counter() - started)
+
+
+def compiled_graphs() -> int:
+    from torch._dynamo.utils import counters
+
+    return int(counters["stats"]["unique_graphs"])
 
 
 def main() -> None:
@@ -61,37 +84,54 @@ def main() -> None:
     parser.add_argument("--robots", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--actors", nargs="+", default=["phmarl", "mlp", "msa", "gsa"], choices=["phmarl", "mlp", "msa", "gsa"])
+    parser.add_argument("--paths", nargs="+", default=list(PATHS), choices=list(PATHS))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"machine: {describe_machine()}; torch {torch.__version__} with {torch.get_num_threads()} threads")
     print(f"scenario {SCENARIO}, n = {args.robots}; medians over {args.repeats} updates")
-    print(f"{'actor':>7} {'envs':>5} {'batch':>6} {'env steps/s':>12} {'updates/s':>10} {'critic ms':>10} {'actor ms':>9} {'temp ms':>8}")
+    print(f"{'actor':>7} {'path':>9} {'envs':>5} {'batch':>6} {'env steps/s':>12} {'updates/s':>10} {'critic ms':>10} "
+          f"{'actor ms':>9} {'temp ms':>8} {'warm-up s':>10} {'recompiles':>10}")
     for kind in args.actors:
         for num_envs, batch_size in ((96, 1024), (32, 256)):
             config = TrainConfig(scenario=ScenarioConfig(name=SCENARIO, n_robots=args.robots),
                                  sac=SACConfig(num_envs=num_envs, batch_size=batch_size))
             architecture = policy_architecture(config)
-            if kind in ("mlp", "msa"):
-                architecture = architecture.__class__(**{**architecture.__dict__, "kind": kind, "n_robots": args.robots})
-            else:
-                architecture = architecture.__class__(**{**architecture.__dict__, "kind": kind})
-            torch.manual_seed(0)
-            actor = SquashedGaussianActor(architecture)
-            sac = SoftActorCritic(actor, args.robots, config.sac)
+            extra = {"n_robots": args.robots} if kind in ("mlp", "msa") else {}
+            architecture = architecture.__class__(**{**architecture.__dict__, "kind": kind, **extra})
             env = TeamEnv(SCENARIO, args.robots, num_envs, seed=0)
             buffer = ReplayBuffer(100_000, args.robots, architecture.token_dim)
             fill(buffer, env, max(2, 2 * batch_size // num_envs))
-            steps_per_s = env_steps_per_s(actor, env, 50)
-            for _ in range(3):
-                sac.update(buffer.sample(batch_size))
-            runs = [sac.update(buffer.sample(batch_size)) for _ in range(args.repeats)]
-            critic = statistics.median(r.critic_s for r in runs)
-            actor_s = statistics.median(r.actor_s for r in runs)
-            temperature = statistics.median(r.temperature_s for r in runs)
-            per_update = critic + actor_s + temperature
-            print(f"{kind:>7} {num_envs:>5} {batch_size:>6} {steps_per_s:>12.0f} {1 / per_update:>10.1f} "
-                  f"{1000 * critic:>10.1f} {1000 * actor_s:>9.1f} {1000 * temperature:>8.2f}", flush=True)
-    print("(transitions/s = env steps/s x envs)")
+            learners = {}
+            for path in args.paths:
+                if kind != "phmarl" and path == "eager":
+                    continue  # only pH-MARL has a dH/dx to compute two ways
+                how, sac_fields = PATHS[path]
+                torch.manual_seed(0)
+                actor = SquashedGaussianActor(architecture)
+                sac = SoftActorCritic(actor, args.robots, dataclasses.replace(config.sac, **sac_fields), **how)
+                graphs_before = compiled_graphs()
+                started = time.perf_counter()
+                steps_per_s = env_steps_per_s(sac, env, 50)
+                for _ in range(2):
+                    sac.update(buffer.sample(batch_size))
+                warm_up = (time.perf_counter() - started, compiled_graphs() - graphs_before)
+                learners[path] = (sac, steps_per_s, warm_up, [])
+            graphs_warm = compiled_graphs()
+            for _ in range(args.repeats):  # interleaved, so that the machine's drift hits every path alike
+                batch = buffer.sample(batch_size)
+                for sac, _, _, runs in learners.values():
+                    runs.append(sac.update(batch))
+            recompiles = compiled_graphs() - graphs_warm
+            for path, (sac, steps_per_s, (warm_up_s, graphs), runs) in learners.items():
+                critic = statistics.median(r.critic_s for r in runs)
+                actor_s = statistics.median(r.actor_s for r in runs)
+                temperature = statistics.median(r.temperature_s for r in runs)
+                per_update = statistics.median(r.critic_s + r.actor_s + r.temperature_s for r in runs)
+                warm = f"{warm_up_s:.0f} ({graphs} graphs)" if PATHS[path][0]["compiled"] else "-"
+                print(f"{kind:>7} {path:>9} {num_envs:>5} {batch_size:>6} {steps_per_s:>12.0f} {1 / per_update:>10.1f} "
+                      f"{1000 * critic:>10.1f} {1000 * actor_s:>9.1f} {1000 * temperature:>8.2f} {warm:>10} "
+                      f"{recompiles if PATHS[path][0]['compiled'] else '-':>10}", flush=True)
+    print("(transitions/s = env steps/s x envs; 'before' is the trainer before the written dH/dx, for the A/B)")
 
 
 if __name__ == "__main__":

@@ -16,12 +16,12 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from controllers.architecture import STATE_BASE_DIM, PolicyArchitecture
+from controllers.architecture import ACTION_DIM, GRAPH_KINDS, STATE_BASE_DIM, PolicyArchitecture
 from controllers.dynamics import POSITION_DIM
 from controllers.gsa_policy import GSAPolicy
 from controllers.mlp_policy import MLPPolicy, MLPStdNetwork
 from controllers.msa_policy import MSAPolicy, MSAStdNetwork
-from controllers.neighbourhood import checked_adjacency, thinned_adjacency
+from controllers.neighbourhood import Neighbourhoods, checked_adjacency, neighbourhoods, thinned_adjacency
 from controllers.phmarl_policy import PHMARLPolicy, PolicyOutput
 from controllers.std_network import AttentionStdNetwork
 
@@ -32,6 +32,20 @@ ARCHITECTURES: dict[str, tuple[type[nn.Module], type[nn.Module]]] = {
     "msa": (MSAPolicy, MSAStdNetwork),
 }
 """kind -> (mean policy, standard-deviation network); both take (states, adjacency, ...)."""
+
+
+@dataclass
+class ActorInput:
+    """A batch as the networks take it (:meth:`SquashedGaussianActor.prepare`): checked, in policy units, with its graphs."""
+
+    states: torch.Tensor
+    """(B, n, d) in policy units."""
+    adjacency: torch.Tensor
+    """(B, n, n) the interaction graph, checked, self loops included (thinned where the architecture says so)."""
+    heard: torch.Tensor
+    """(B, n, n) the disk graph as given, checked: what the separation energy sums over."""
+    hoods: Neighbourhoods | None
+    """The slot layout of ``adjacency`` for the kinds that run on the graph; None for the others."""
 
 
 @dataclass
@@ -70,23 +84,41 @@ class SquashedGaussianActor(nn.Module):
         lo, hi = self.architecture.log_std_min, self.architecture.log_std_max
         return lo + 0.5 * (hi - lo) * (torch.tanh(raw) + 1.0)
 
-    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, deterministic: bool = False,
-                create_graph: bool = False, generator: torch.Generator | None = None) -> ActorOutput:
+    def prepare(self, states: torch.Tensor, adjacency: torch.Tensor, padded: bool = False) -> ActorInput:
+        """Check the batch and lay out its graph. ``padded``: K = n slots (controllers/neighbourhood.py), so that every
+        batch of a team has the same shapes."""
         states = self.policy_units(states)
-        heard = adjacency
+        heard = adjacency = checked_adjacency(adjacency, states)
         if self.architecture.interaction_graph == "thinned":
-            adjacency = thinned_adjacency(checked_adjacency(adjacency, states), states[..., :POSITION_DIM])
-        separation = {"heard": heard} if self.architecture.separation_gain > 0.0 else {}
-        policy = self.mean(states, adjacency, create_graph=create_graph, **separation)
-        log_std = self.log_std(self.std(states, adjacency, policy.mean))
+            adjacency = thinned_adjacency(adjacency, states[..., :POSITION_DIM])
+        hoods = neighbourhoods(adjacency, padded) if self.architecture.kind in GRAPH_KINDS else None
+        return ActorInput(states, adjacency, heard, hoods)
+
+    def act(self, batch: ActorInput, noise: torch.Tensor | None, create_graph: bool = False,
+            method: str = "explicit") -> ActorOutput:
+        """The squashed Gaussian on a prepared batch; ``noise`` xi (B, n, 2), None for the mean action.
+        ``method``: how pH-MARL computes dH/dx (controllers/phmarl_policy.GRADIENT_METHODS)."""
+        states, adjacency = batch.states, batch.adjacency
+        graph = {} if batch.hoods is None else {"hoods": batch.hoods}
+        options = dict(graph)
+        if self.architecture.kind == "phmarl":
+            options.update(method=method, **({"heard": batch.heard} if self.architecture.separation_gain > 0.0 else {}))
+        policy = self.mean(states, adjacency, create_graph=create_graph, **options)
+        log_std = self.log_std(self.std(states, adjacency, policy.mean, **graph))
         scale = self.architecture.action_scale
-        if deterministic:
-            pre_tanh = policy.mean
-        else:
-            noise = torch.randn(policy.mean.shape, dtype=policy.mean.dtype, device=policy.mean.device, generator=generator)
-            pre_tanh = policy.mean + log_std.exp() * noise
+        pre_tanh = policy.mean if noise is None else policy.mean + log_std.exp() * noise
         gaussian = -0.5 * ((pre_tanh - policy.mean) / log_std.exp()).square() - log_std - 0.5 * math.log(2 * math.pi)
         log_prob = (gaussian - tanh_log_jacobian(pre_tanh) - math.log(scale)).sum(dim=(-1, -2))
         mean_action = scale * torch.tanh(policy.mean)
         return ActorOutput(action=scale * torch.tanh(pre_tanh), log_prob=log_prob, mean_action=mean_action,
                            log_std=log_std, policy=policy)
+
+    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, deterministic: bool = False,
+                create_graph: bool = False, generator: torch.Generator | None = None,
+                method: str = "explicit") -> ActorOutput:
+        batch = self.prepare(states, adjacency)
+        noise = None
+        if not deterministic:
+            shape = (*batch.states.shape[:-1], ACTION_DIM)
+            noise = torch.randn(shape, dtype=batch.states.dtype, device=batch.states.device, generator=generator)
+        return self.act(batch, noise, create_graph, method)

@@ -11,18 +11,57 @@ slots, and a boolean mask says which hold a neighbour; a padding slot is *absent
   token except through the masked attention weights.
 
 Hence moving a robot that is in nobody's neighbourhood changes nobody else's output, bit for bit.
+
+The trunk also has its reverse pass written out (:meth:`AttentionTrunk.input_gradient`): the gradient of
+a weighted sum of its outputs with respect to its input tokens, from the forward pass's tape. dH/dx is
+such a gradient (Eq. partial_partial), and as a plain function of the weights it trains by one ordinary
+backward pass, with no double backward: the graph is then of fixed shape and compiles (controllers/sac.py).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
 OUTPUT_ACTIVATIONS = ("swish", "softplus", "identity")
+
+
+def silu_derivative(z: torch.Tensor) -> torch.Tensor:
+    """d/dz z sigmoid(z) = sigmoid(z) (1 + z (1 - sigmoid(z)))."""
+    sigmoid = torch.sigmoid(z)
+    return sigmoid * (1.0 + z * (1.0 - sigmoid))
+
+
+def output_activation_derivative(name: str, z: torch.Tensor) -> torch.Tensor:
+    """psi'(z) of :func:`output_activation`."""
+    if name == "swish":
+        return silu_derivative(z)
+    if name == "softplus":
+        return torch.sigmoid(z)
+    return torch.ones_like(z)
+
+
+@dataclass
+class LayerTape:
+    """What one layer's reverse pass needs from its forward pass."""
+
+    qkv_weight: torch.Tensor  # [A; B; C], (3 r, h)
+    qkv: torch.Tensor  # sigmoid(A x), sigmoid(B x), sigmoid(C x) side by side, (..., N, 3 r)
+    weights: torch.Tensor  # the attention weights, (..., N, N)
+    attended: torch.Tensor  # weights @ beta(V), (..., N, r)
+    pre_activation: torch.Tensor  # D chi(attended), (..., N, d)
+
+
+@dataclass
+class TrunkTape:
+    layers: list[LayerTape]
+    keep: torch.Tensor  # (..., N, 1)
+    scale: torch.Tensor  # 1 / sqrt|N|, (..., 1, 1)
 
 
 def output_activation(name: str, z: torch.Tensor) -> torch.Tensor:
@@ -65,19 +104,54 @@ class AttentionTrunk(nn.Module):
     def out_dim(self) -> int:
         return self.D[-1].shape[0]
 
+    @staticmethod
+    def _product(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """a @ b over the last two dimensions (N x r by r x N, N <= n slots: tiny). Compiled, as a broadcast product
+        and sum, which the compiler fuses with its neighbours (1.4x faster updates than batched matmuls, A/B)."""
+        if torch.compiler.is_compiling():
+            return (a.unsqueeze(-1) * b.unsqueeze(-3)).sum(dim=-2)
+        return a @ b
+
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """tokens (..., N, h_1) and mask (..., N) bool -> outputs (..., N, d_W), zero where masked."""
+        return self.forward_taped(tokens, mask)[0]
+
+    def forward_taped(self, tokens: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, TrunkTape]:
+        """:meth:`forward`, with the tape that :meth:`input_gradient` reads."""
         keep = mask.to(tokens.dtype).unsqueeze(-1)
         scale = torch.rsqrt(keep.sum(dim=-2, keepdim=True).clamp_min(1.0))  # 1 / sqrt(|N^i|)
         keep_key = keep.transpose(-1, -2)
         x = tokens * keep
         layers = len(self.A)
+        tape = []
         for w in range(layers):
             r = self.A[w].shape[0]
-            qkv = torch.sigmoid(F.linear(x, torch.cat([self.A[w], self.B[w], self.C[w]])))
+            qkv_weight = torch.cat([self.A[w], self.B[w], self.C[w]])
+            qkv = torch.sigmoid(F.linear(x, qkv_weight))
             q, k, v = qkv[..., :r], qkv[..., r:2 * r], qkv[..., 2 * r:]
-            exponentials = torch.exp((q @ k.transpose(-1, -2)) * scale) * keep_key
+            exponentials = torch.exp(self._product(q, k.transpose(-1, -2)) * scale) * keep_key
             weights = exponentials / exponentials.sum(dim=-1, keepdim=True)
-            z = F.linear(F.silu(weights @ v), self.D[w])
+            attended = self._product(weights, v)
+            z = F.linear(F.silu(attended), self.D[w])
             x = (F.silu(z) if w < layers - 1 else output_activation(self.out_activation, z)) * keep
-        return x
+            tape.append(LayerTape(qkv_weight, qkv, weights, attended, z))
+        return x, TrunkTape(tape, keep, scale)
+
+    def input_gradient(self, tape: TrunkTape, d_outputs: torch.Tensor) -> torch.Tensor:
+        """d(sum d_outputs * outputs)/d tokens (..., N, h_1), the reverse pass of :meth:`forward` written out (its
+        chain rule layer by layer: psi, D, chi, the masked softmax, beta, [A; B; C]). Differentiable in the weights."""
+        grad = d_outputs
+        layers = len(tape.layers)
+        for w in reversed(range(layers)):
+            layer = tape.layers[w]
+            activation = "swish" if w < layers - 1 else self.out_activation
+            d_z = grad * tape.keep * output_activation_derivative(activation, layer.pre_activation)
+            d_attended = F.linear(d_z, self.D[w].t()) * silu_derivative(layer.attended)
+            r = self.A[w].shape[0]
+            q, k, v = layer.qkv[..., :r], layer.qkv[..., r:2 * r], layer.qkv[..., 2 * r:]
+            d_weights = self._product(d_attended, v.transpose(-1, -2))
+            d_v = self._product(layer.weights.transpose(-1, -2), d_attended)
+            d_logits = layer.weights * (d_weights - (d_weights * layer.weights).sum(dim=-1, keepdim=True)) * tape.scale
+            d_qkv = torch.cat([self._product(d_logits, k), self._product(d_logits.transpose(-1, -2), q), d_v], dim=-1)
+            grad = F.linear(d_qkv * layer.qkv * (1.0 - layer.qkv), layer.qkv_weight.t()) * tape.keep
+        return grad

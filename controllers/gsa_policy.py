@@ -12,7 +12,7 @@ from torch import nn
 
 from controllers.architecture import ACTION_DIM, PolicyArchitecture
 from controllers.attention import AttentionTrunk
-from controllers.neighbourhood import checked_adjacency, neighbourhood_tokens, neighbourhoods
+from controllers.neighbourhood import Neighbourhoods, checked_adjacency, neighbourhood_tokens, neighbourhoods
 from controllers.phmarl_policy import PolicyOutput, split_state
 from controllers.std_network import own_token
 
@@ -23,7 +23,9 @@ class GSAPolicy(nn.Module):
         sizes = architecture.trunk_R
         self.trunk = AttentionTrunk(architecture.token_dim, sizes.r, (*sizes.d_hidden, ACTION_DIM), "identity")
 
-    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False) -> PolicyOutput:
-        hoods = neighbourhoods(checked_adjacency(adjacency, states))
+    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False,
+                hoods: Neighbourhoods | None = None) -> PolicyOutput:
+        if hoods is None:
+            hoods = neighbourhoods(checked_adjacency(adjacency, states))
         tokens = neighbourhood_tokens(*split_state(states), hoods)
         return PolicyOutput(mean=own_token(self.trunk(tokens, hoods.valid)))

@@ -79,12 +79,16 @@ class Neighbourhoods:
         return others
 
 
-def neighbourhoods(adjacency: torch.Tensor) -> Neighbourhoods:
-    """(B, n, n) symmetric bool adjacency with self loops -> the slot layout of :class:`Neighbourhoods`."""
+def neighbourhoods(adjacency: torch.Tensor, padded: bool = False) -> Neighbourhoods:
+    """(B, n, n) symmetric bool adjacency with self loops -> the slot layout of :class:`Neighbourhoods`.
+
+    K = max |N^i| of this batch, or with ``padded`` K = n: every batch of a team then has the same shapes (a
+    compiled graph never sees a new one), and the extra slots are padding, as absent as any other.
+    """
     n = adjacency.shape[-1]
     eye = torch.eye(n, dtype=torch.int8, device=adjacency.device)
     score = adjacency.to(torch.int8) * 2 + eye  # self 3, neighbour 2, others 0
-    slots = int(adjacency.sum(dim=-1).max())
+    slots = n if padded else int(adjacency.sum(dim=-1).max())
     index = torch.sort(score, dim=-1, descending=True, stable=True).indices[..., :slots]
     valid = torch.gather(adjacency, -1, index)
     slot_of = torch.zeros(adjacency.shape, dtype=torch.long, device=adjacency.device)
@@ -99,6 +103,15 @@ def gather_robots(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     flat = values.flatten(2)
     gathered = flat.gather(1, index.reshape(batch, n * slots, 1).expand(-1, -1, flat.shape[-1]))
     return gathered.reshape(batch, n, slots, *values.shape[2:])
+
+
+def scatter_robots(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """values (B, n, K, f) per slot -> (B, n, f): for each robot j, the sum over every slot that holds j (the
+    reverse of :func:`gather_robots`, whose gradient it is)."""
+    batch, n, slots = index.shape
+    flat = values.reshape(batch, n * slots, values.shape[-1])
+    where = index.reshape(batch, n * slots, 1).expand(-1, -1, values.shape[-1])
+    return values.new_zeros(batch, n, values.shape[-1]).scatter_add(1, where, flat)
 
 
 def gather_reverse(values: torch.Tensor, hoods: Neighbourhoods) -> torch.Tensor:

@@ -19,7 +19,9 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   > 0, so the quadratic form is PSD) and the other 21 are Z^U (swish, bounded below), whence
   H^i >= -0.2785 * 21 |N^i|. With ``architecture.potential = "goal_gated"`` neighbour j's Z^U outputs are
   weighted by |e^j|^2 / (1 + |e^j|^2): the goals are then an equilibrium by construction.
-- dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by autograd here, plus, with
+- dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by the written reverse pass of
+  :func:`hamiltonian_and_gradient` (the H trunk's :meth:`~controllers.attention.AttentionTrunk.input_gradient`,
+  then the tokens' and error states' chain rule back to (q, p)), plus, with
   ``architecture.separation_gain`` k_s > 0, robot i's part of the separation energy's gradient
   dH_sep/dq^i = -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it
   hears (the disk graph): :func:`separation_gradient`.
@@ -38,10 +40,10 @@ from torch import nn
 from torch.nn import functional as F
 
 from controllers.architecture import PolicyArchitecture
-from controllers.attention import AttentionTrunk
+from controllers.attention import AttentionTrunk, silu_derivative
 from controllers.dynamics import PHYSICAL_DIM, POSITION_DIM, DampedDoubleIntegrator
-from controllers.neighbourhood import (P, Neighbourhoods, checked_adjacency, error_state, gather_reverse, gather_robots,
-                                       neighbourhood_tokens, neighbourhoods)
+from controllers.neighbourhood import (P, Q, Neighbourhoods, checked_adjacency, error_state, gather_reverse, gather_robots,
+                                       neighbourhood_tokens, neighbourhoods, scatter_robots)
 
 SWISH_MINIMUM = -0.2784645427610738
 """min_x x sigmoid(x): the lower bound of every U output, hence of H^i per output and neighbour."""
@@ -79,6 +81,12 @@ def separation_gradient(positions: torch.Tensor, heard: torch.Tensor, gain: floa
     return torch.cat([push.sum(dim=-2), torch.zeros_like(positions)], dim=-1)
 
 
+GRADIENT_METHODS = ("explicit", "autograd")
+"""How dH/dx is computed: "explicit", the written reverse pass (trains by one ordinary backward pass); "autograd",
+torch.autograd.grad with create_graph (a double backward in training): the path before the written one, kept for
+the throughput benchmark's A/B and the tests that hold the two equal."""
+
+
 def split_state(states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """x^j -> (physical (q, p), context (g, c)); see :mod:`controllers.architecture`."""
     return states[..., :PHYSICAL_DIM], states[..., PHYSICAL_DIM:]
@@ -102,25 +110,54 @@ class PHMARLPolicy(nn.Module):
 
         ``differentiable_blocks=False`` computes Z^R and Z^J without recording their graph (inference).
         """
+        return self._port_terms(physical, context, hoods, differentiable_blocks)[0]
+
+    def _port_terms(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
+                    differentiable_blocks: bool, with_gradient: bool = False) -> tuple[PortTerms, torch.Tensor | None]:
+        """Port terms, and with ``with_gradient`` dH_theta/dx by the written reverse pass (else None)."""
         tokens = neighbourhood_tokens(physical, context, hoods)
         with torch.set_grad_enabled(torch.is_grad_enabled() and differentiable_blocks):
             z_r = self.trunk_R(tokens, hoods.valid)
             z_j = self.trunk_J(tokens, hoods.valid).unflatten(-1, (PHYSICAL_DIM, PHYSICAL_DIM))
-        z_h = self.trunk_H(tokens, hoods.valid)
+        z_h, tape = self.trunk_H.forward_taped(tokens, hoods.valid)
         keep = hoods.valid.to(z_h.dtype).unsqueeze(-1)
-        z_m = F.softplus(z_h[..., :PHYSICAL_DIM]) * keep
-        z_u = F.silu(z_h[..., PHYSICAL_DIM:]) * keep
+        raw_m, raw_u = z_h[..., :PHYSICAL_DIM], z_h[..., PHYSICAL_DIM:]
+        z_m = F.softplus(raw_m) * keep
+        z_u = F.silu(raw_u) * keep
         error = gather_robots(error_state(physical, context), hoods.index)  # e^j in every slot
+        squared_error = error.square()
         potentials = z_u.sum(dim=-1)
+        gate = d_gate = None  # the goal gate g(e^j) and dg/d|e^j|^2
         if self.architecture.potential == "goal_gated":
-            squared_norm = error.square().sum(dim=-1)
-            potentials = potentials * squared_norm / (1.0 + squared_norm)
-        hamiltonians = (z_m * error.square()).sum(dim=(-1, -2)) + potentials.sum(dim=-1)
-        return PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
+            squared_norm = squared_error.sum(dim=-1)
+            gate, d_gate = squared_norm / (1.0 + squared_norm), (1.0 + squared_norm).reciprocal().square()
+        gated = potentials if gate is None else potentials * gate
+        hamiltonians = (z_m * squared_error).sum(dim=(-1, -2)) + gated.sum(dim=-1)
+        terms = PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
+        if not with_gradient:
+            return terms, None
+        # Reverse pass of H_theta = sum_i H^i: into the trunk's outputs, through the trunk to the tokens, then with
+        # the error states' own terms back to each robot's (q, p) (Eq. partial_partial: every slot holding j adds).
+        potential_weight = keep if gate is None else gate.unsqueeze(-1) * keep
+        d_z_h = torch.cat([squared_error * torch.sigmoid(raw_m) * keep, potential_weight * silu_derivative(raw_u)], dim=-1)
+        d_tokens = self.trunk_H.input_gradient(tape, d_z_h)
+        d_error = 2.0 * z_m * error if gate is None else 2.0 * (z_m + (potentials * d_gate).unsqueeze(-1)) * error
+        # t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j] and e^j = [q^j - g^j, p^j]
+        d_relative, d_momentum, d_goal = d_tokens[..., Q], d_tokens[..., P], d_tokens[..., PHYSICAL_DIM:PHYSICAL_DIM + 2]
+        per_slot = torch.cat([d_relative - d_goal + d_error[..., Q], d_momentum + d_error[..., P]], dim=-1)
+        own = d_relative.sum(dim=-2)
+        dH_dx = scatter_robots(per_slot, hoods.index) - torch.cat([own, torch.zeros_like(own)], dim=-1)
+        return terms, dH_dx
 
     def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
-                             create_graph: bool) -> tuple[PortTerms, torch.Tensor]:
-        """Port terms and dH_theta/dx (Eq. partial_partial) for H_theta = sum_i H^i (Eq. individual_Hi)."""
+                             create_graph: bool, method: str = "explicit") -> tuple[PortTerms, torch.Tensor]:
+        """Port terms and dH_theta/dx (Eq. partial_partial) for H_theta = sum_i H^i (Eq. individual_Hi), by
+        ``method`` (:data:`GRADIENT_METHODS`); ``create_graph``: dH/dx differentiable in the weights (training)."""
+        if method == "explicit":
+            with torch.set_grad_enabled(torch.is_grad_enabled() and create_graph):
+                return self._port_terms(physical, context, hoods, differentiable_blocks=create_graph, with_gradient=True)
+        if method != "autograd":
+            raise ValueError(f"method: {method!r} is not one of {GRADIENT_METHODS}")
         with torch.enable_grad():
             if not physical.requires_grad:
                 physical = physical.detach().requires_grad_(True)
@@ -152,19 +189,22 @@ class PHMARLPolicy(nn.Module):
         return j_flow - r_flow
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False,
-                heard: torch.Tensor | None = None) -> PolicyOutput:
+                heard: torch.Tensor | None = None, hoods: Neighbourhoods | None = None,
+                method: str = "explicit") -> PolicyOutput:
         """states (B, n, 6 + n_extra), adjacency (B, n, n) -> mean action mu (B, n, 2) and port terms.
 
         ``create_graph=True`` keeps dH/dx differentiable in the weights (training); False is inference.
         ``heard`` (B, n, n): the disk graph the separation energy sums over where ``adjacency`` is a thinned
-        one; None: ``adjacency``.
+        one; None: ``adjacency``. ``hoods``: the neighbourhoods of ``adjacency``, when the caller has them (checked
+        and laid out already, e.g. padded). ``method``: how dH/dx is computed (:data:`GRADIENT_METHODS`).
         """
-        hoods = neighbourhoods(checked_adjacency(adjacency, states))
+        if hoods is None:
+            hoods = neighbourhoods(checked_adjacency(adjacency, states))
         physical, context = split_state(states)
-        terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph)
+        terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph, method)
         a = self.architecture
         if a.separation_gain > 0.0:
-            heard = adjacency if heard is None else checked_adjacency(heard, states)
+            heard = adjacency if heard is None else heard
             dH_dx = dH_dx + separation_gradient(physical[..., :POSITION_DIM], heard, a.separation_gain, a.separation_distance_m)
         flow = self.closed_loop_flow(terms, dH_dx)
         mean = flow[..., P] - self.model.open_loop_force(physical[..., P])

@@ -7,11 +7,21 @@ One update, in the order the math happens:
    bootstraps like any other: truncation is not terminal.
 2. actor: loss mean (alpha log pi(a~ | s) - min_k Q_k(s, a~)), a~ ~ pi(s) reparameterised; for pH-MARL the
    action goes through dH/dx, so the actor's forward keeps that gradient's graph (create_graph).
+   With ``shared_next_state_pass`` (the default) the states of this loss are the batch's next states s',
+   which are replay states like s, and a~ is the a' of step 1 drawn with its graph: one actor pass serves
+   both steps, where the textbook update makes two (one without gradients for the target).
 3. temperature: loss -log alpha (log pi(a~ | s) + H_target), H_target = -n 2 x target_entropy_per_action
    sign-adjusted (SAC's -dim(a)); after each Adam step log alpha is projected onto
    [log alpha_min, log alpha_max]. Projection keeps the gradient alive at the bounds, so alpha can
    leave a bound again (the authors' clamp of alpha itself froze it there for good).
 4. targets: theta' <- (1 - rho) theta' + rho theta.
+
+The actor runs through ``SquashedGaussianActor.act``; with ``compiled`` that function is compiled by
+``torch.compile`` on padded neighbourhoods (K = n slots, so every batch has the same shapes): one graph
+for the target's pass without gradients, one for the actor's with them, one for collection's batch; none
+sees a new shape, so nothing recompiles after the first update. pH-MARL's dH/dx is the written reverse pass
+(controllers/phmarl_policy.py), which is what makes the actor's graph an ordinary one; ``gradient_method``
+"autograd" is the double-backward path before it, kept for the A/B of benchmarks/train_throughput.py.
 
 With ``critic_warmup_updates`` > 0 the first updates train the critic (and temperature) only: for a
 policy started from a checkpoint, so that a fresh critic does not steer it before it has learned.
@@ -28,7 +38,8 @@ from dataclasses import dataclass
 
 import torch
 
-from controllers.actor import SquashedGaussianActor
+from controllers.actor import ActorOutput, SquashedGaussianActor
+from controllers.architecture import ACTION_DIM
 from controllers.critic import TwinCritic
 from controllers.replay_buffer import Transitions
 from controllers.training_config import SACConfig
@@ -48,9 +59,13 @@ class UpdateStats:
 
 
 class SoftActorCritic:
-    def __init__(self, actor: SquashedGaussianActor, n_robots: int, config: SACConfig):
+    def __init__(self, actor: SquashedGaussianActor, n_robots: int, config: SACConfig, compiled: bool = False,
+                 gradient_method: str = "explicit"):
         self.config = config
         self.actor = actor
+        self.gradient_method = gradient_method
+        self.padded = compiled  # fixed shapes are what a compiled graph needs; eager, K = max |N^i| costs less
+        self._act = torch.compile(actor.act, dynamic=False) if compiled else actor.act
         architecture = actor.architecture
         self.critic = TwinCritic(n_robots, architecture.token_dim, 2, config.critic_hidden)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
@@ -66,9 +81,17 @@ class SoftActorCritic:
     def alpha(self) -> float:
         return float(self.log_alpha.detach().exp())
 
-    def critic_target(self, batch: Transitions, alpha: float) -> torch.Tensor:
+    def sample(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False):
+        """a ~ pi(. | s) of the actor (controllers/actor.ActorOutput), on padded neighbourhoods, compiled when so."""
+        prepared = self.actor.prepare(states, adjacency, padded=self.padded)
+        noise = torch.randn((*prepared.states.shape[:-1], ACTION_DIM), dtype=prepared.states.dtype, device=prepared.states.device)
+        return self._act(prepared, noise, create_graph, self.gradient_method)
+
+    def critic_target(self, batch: Transitions, alpha: float, following=None) -> torch.Tensor:
+        """y of step 1; ``following``: a' ~ pi(s') already drawn (the shared pass), else drawn here."""
         with torch.no_grad():
-            following = self.actor(batch.next_states, batch.next_adjacency)
+            if following is None:
+                following = self.sample(batch.next_states, batch.next_adjacency)
             q_next = self.target_critic(batch.next_states, following.action).min(dim=0).values
             soft_value = q_next - alpha * following.log_prob
             continuing = (~batch.terminated).to(soft_value.dtype)
@@ -76,8 +99,17 @@ class SoftActorCritic:
 
     def update(self, batch: Transitions) -> UpdateStats:
         alpha = self.alpha
+        warming_up = self.updates < self.config.critic_warmup_updates
         started = time.perf_counter()
-        target = self.critic_target(batch, alpha)
+        shared = None
+        if self.config.shared_next_state_pass:  # one actor pass on s': the target's a' and the actor's a~ (steps 1, 2)
+            with torch.set_grad_enabled(not warming_up):
+                shared = self.sample(batch.next_states, batch.next_adjacency, create_graph=not warming_up)
+            detached = ActorOutput(shared.action.detach(), shared.log_prob.detach(), shared.mean_action, shared.log_std,
+                                   shared.policy)
+            target = self.critic_target(batch, alpha, detached)
+        else:
+            target = self.critic_target(batch, alpha)
         q = self.critic(batch.states, batch.actions)
         critic_loss = (q - target).square().mean(dim=-1).sum()
         self.critic_optimizer.zero_grad(set_to_none=True)
@@ -86,10 +118,12 @@ class SoftActorCritic:
         critic_done = time.perf_counter()
 
         self.critic.requires_grad_(False)
-        warming_up = self.updates < self.config.critic_warmup_updates
         with torch.set_grad_enabled(not warming_up):
-            sampled = self.actor(batch.states, batch.adjacency, create_graph=not warming_up)
-            q_sampled = self.critic(batch.states, sampled.action).min(dim=0).values
+            if shared is None:
+                sampled, states = self.sample(batch.states, batch.adjacency, create_graph=not warming_up), batch.states
+            else:
+                sampled, states = shared, batch.next_states
+            q_sampled = self.critic(states, sampled.action).min(dim=0).values
             actor_loss = (alpha * sampled.log_prob - q_sampled).mean()
         if not warming_up:
             self.actor_optimizer.zero_grad(set_to_none=True)

@@ -13,7 +13,7 @@ from torch import nn
 
 from controllers.architecture import ACTION_DIM, PolicyArchitecture
 from controllers.attention import AttentionTrunk
-from controllers.neighbourhood import checked_adjacency, neighbourhood_tokens, neighbourhoods
+from controllers.neighbourhood import Neighbourhoods, checked_adjacency, neighbourhood_tokens, neighbourhoods
 from controllers.phmarl_policy import split_state
 
 
@@ -30,8 +30,11 @@ class AttentionStdNetwork(nn.Module):
         sizes = architecture.trunk_std
         self.trunk = AttentionTrunk(architecture.token_dim + ACTION_DIM, sizes.r, (*sizes.d_hidden, ACTION_DIM), "identity")
 
-    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
-        hoods = neighbourhoods(checked_adjacency(adjacency, states))
+    def forward(self, states: torch.Tensor, adjacency: torch.Tensor, mean: torch.Tensor,
+                hoods: Neighbourhoods | None = None) -> torch.Tensor:
+        """``hoods``: the neighbourhoods of ``adjacency`` when the caller has them (controllers/actor.py)."""
+        if hoods is None:
+            hoods = neighbourhoods(checked_adjacency(adjacency, states))
         tokens = neighbourhood_tokens(*split_state(states), hoods)
         own_mean = mean.unsqueeze(-2).expand(*tokens.shape[:-1], ACTION_DIM)
         return own_token(self.trunk(torch.cat([tokens, own_mean], dim=-1), hoods.valid))

@@ -156,7 +156,7 @@ class Trainer:
         self.actor = SquashedGaussianActor(self.architecture)
         if config.sac.init_checkpoint:
             self._initialise_actor(Path(config.sac.init_checkpoint))
-        self.sac = SoftActorCritic(self.actor, n, config.sac)
+        self.sac = SoftActorCritic(self.actor, n, config.sac, compiled=config.run.compile)
         if config.sac.init_training_state:
             self._initialise_learners(Path(config.sac.init_training_state))
         self._write_config(config_text)  # only once the stage's start is accepted: a refused one leaves no record
@@ -324,7 +324,7 @@ class Trainer:
                 actions = (torch.rand(sac_config.num_envs, self.config.scenario.n_robots, 2) * 2 - 1) * scale
             else:
                 with torch.no_grad():
-                    actions = self.actor(batch.states, batch.adjacency).action
+                    actions = self.sac.sample(batch.states, batch.adjacency).action
             result = self.env.step(actions)
             self.buffer.add(Transitions(batch.states, batch.adjacency, actions, result.rewards, result.states,
                                         result.adjacency, result.terminated, result.truncated))

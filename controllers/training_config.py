@@ -66,6 +66,10 @@ class SACConfig:
     init_architecture_changes: tuple[str, ...] = field(default=(), metadata=choices(*STAGE_CHANGEABLE_FIELDS))
     """[architecture] fields this stage changes on purpose from ``init_training_state``'s run (how trained weights
     are used: ``controllers.architecture.STAGE_CHANGEABLE_FIELDS``); any other difference is refused."""
+    shared_next_state_pass: bool = True
+    """One actor pass per update on the next states s': its sample a' ~ pi(s') makes the critic's target and, with
+    its graph, the actor's loss, whose states are then s' (replay states, as s are) instead of s. False: the
+    textbook two passes, s' without gradients for the target and s with them for the actor (controllers/sac.py)."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
     """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
 
@@ -87,6 +91,10 @@ class RunConfig:
     seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
     threads: int = field(default=2, metadata=bounds(1, 256))
     """torch intra-op threads of the trainer (the machine has 2 cores)."""
+    compile: bool = True
+    """Run the actor's update and collection through torch.compile, on padded neighbourhoods (controllers/sac.py):
+    about a minute of compilation at the start (less with the compiler's cache warm), then faster updates and
+    collection (benchmarks/train_throughput.py). False: eager, for short runs and tests."""
     eval_interval: int = field(default=10_000, metadata=bounds(1, None))
     """Batched steps between evaluations (Appendix B: 1e4)."""
     eval_episodes: int = field(default=10, metadata=bounds(1, 10_000))

@@ -16,7 +16,7 @@ from controllers.training import Trainer
 from controllers.training_config import SCENARIO_NAMES, TrainConfig
 
 TINY = {"sac": {"num_envs": 4, "total_steps": 40, "random_steps": 10, "batch_size": 32, "critic_hidden": [32]},
-        "run": {"threads": 1, "eval_interval": 20, "eval_episodes": 2, "eval_episode_steps": 15, "checkpoint_interval": 10, "log_interval_s": 0.0}}
+        "run": {"threads": 1, "compile": False, "eval_interval": 20, "eval_episodes": 2, "eval_episode_steps": 15, "checkpoint_interval": 10, "log_interval_s": 0.0}}
 
 
 def tiny_config(scenario: str = "robotarium_navigation", kind: str = "phmarl", **sac) -> TrainConfig:
@@ -101,7 +101,7 @@ def test_train_and_eval_commands_write_the_run_and_the_json(tmp_path, capsys):
     config = tmp_path / "tiny.toml"
     config.write_text('[scenario]\nname = "navigation"\nn_robots = 3\nepisode_steps = 15\n'
                       '[sac]\nnum_envs = 4\ntotal_steps = 20\nrandom_steps = 10\nbatch_size = 32\ncritic_hidden = [32]\n'
-                      '[run]\nthreads = 1\neval_interval = 20\neval_episodes = 2\nlog_interval_s = 0.0\n')
+                      '[run]\nthreads = 1\ncompile = false\neval_interval = 20\neval_episodes = 2\nlog_interval_s = 0.0\n')
     assert main(["train", str(config), "--run-dir", str(tmp_path / "run")]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["steps"] == 20
@@ -145,7 +145,7 @@ def test_sigterm_stops_training_with_its_state_saved(tmp_path):
     config = tmp_path / "long.toml"
     config.write_text('[scenario]\nname = "navigation"\nn_robots = 3\nepisode_steps = 15\n'
                       '[sac]\nnum_envs = 4\ntotal_steps = 100000\nrandom_steps = 10\nbatch_size = 32\ncritic_hidden = [32]\n'
-                      '[run]\nthreads = 1\neval_interval = 100000\ncheckpoint_interval = 100000\nlog_interval_s = 0.0\n')
+                      '[run]\nthreads = 1\ncompile = false\neval_interval = 100000\ncheckpoint_interval = 100000\nlog_interval_s = 0.0\n')
     process = subprocess.Popen([sys.executable, "-m", "agents.cli", "train", str(config), "--run-dir", str(tmp_path / "run")],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = tmp_path / "run" / "train_log.csv"

@@ -1,0 +1,139 @@
+"""The trainer's fast path gives the old path's answer: the written dH/dx, padded neighbourhoods, the compiled actor and
+the shared next-state pass (issue: training several times faster). Float64 where the issue asks for 1e-5."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from controllers.actor import SquashedGaussianActor
+from controllers.architecture import PolicyArchitecture
+from controllers.neighbourhood import adjacency_from_positions
+from controllers.replay_buffer import Transitions
+from controllers.sac import SoftActorCritic
+from controllers.training_config import SACConfig
+from tests.conftest import random_actor, random_graph, random_states
+
+VARIANTS = {"paper": {}, "goal_gated": {"potential": "goal_gated"},
+            "own_with_separation": {"interconnection": "own", "separation_gain": 50.0, "separation_distance_m": 0.6},
+            "thinned": {"interaction_graph": "thinned"}}
+
+
+def actor_gradients(actor: SquashedGaussianActor, states: torch.Tensor, adjacency: torch.Tensor, method: str) -> list:
+    """d(actor loss stand-in)/d(weights): a loss that reads the action, its log-probability and dH/dx."""
+    batch = actor.prepare(states, adjacency)
+    noise = torch.randn((*states.shape[:-1], 2), generator=torch.Generator().manual_seed(5), dtype=states.dtype)
+    out = actor.act(batch, noise, create_graph=True, method=method)
+    loss = (out.action.sin().sum() + 0.1 * out.log_prob.sum() + out.policy.dH_dx.square().sum())
+    return torch.autograd.grad(loss, list(actor.parameters()))
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_written_hamiltonian_gradient_equals_autograds(float64, variant):
+    actor = random_actor(**VARIANTS[variant])
+    states, adjacency = random_states(7, batch=5, seed=3), random_graph(7, batch=5, seed=4, isolated=(6,))
+    explicit = actor.mean(states, adjacency, method="explicit")
+    reference = actor.mean(states, adjacency, method="autograd")
+    torch.testing.assert_close(explicit.dH_dx, reference.dH_dx, rtol=0, atol=1e-10)
+    torch.testing.assert_close(explicit.mean, reference.mean, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_actor_weight_gradients_of_the_written_pass_equal_the_double_backward(float64, variant):
+    actor = random_actor(**VARIANTS[variant])
+    states, adjacency = random_states(6, batch=4, seed=8), random_graph(6, batch=4, seed=9)
+    for new, old in zip(actor_gradients(actor, states, adjacency, "explicit"),
+                        actor_gradients(actor, states, adjacency, "autograd"), strict=True):
+        torch.testing.assert_close(new, old, rtol=0, atol=1e-5 * max(1.0, float(old.abs().max())))
+
+
+def test_padded_neighbourhoods_leave_every_output_unchanged(float64):
+    actor = random_actor(potential="goal_gated")
+    states, adjacency = random_states(6, batch=4, seed=1), random_graph(6, batch=4, seed=2, edge_probability=0.2)
+    noise = torch.randn(4, 6, 2, dtype=torch.float64)
+    tight, padded = actor.prepare(states, adjacency), actor.prepare(states, adjacency, padded=True)
+    assert tight.hoods.index.shape[-1] < padded.hoods.index.shape[-1] == 6
+    a, b = actor.act(tight, noise), actor.act(padded, noise)
+    torch.testing.assert_close(a.action, b.action, rtol=0, atol=1e-12)
+    torch.testing.assert_close(a.log_prob, b.log_prob, rtol=0, atol=1e-12)
+
+
+def team_batch(count: int, seed: int, spread: float = 1.0) -> Transitions:
+    """Transitions of 4 robots in the Robotarium arena (times ``spread``) with the disk graph of r_comm 0.75 m."""
+    generator = torch.Generator().manual_seed(seed)
+
+    def states() -> torch.Tensor:
+        q = (torch.rand(count, 4, 2, generator=generator) * 2 - 1) * torch.tensor([1.6, 1.0]) * spread
+        return torch.cat([q, 0.3 * torch.randn(count, 4, 2, generator=generator),
+                          (torch.rand(count, 4, 2, generator=generator) * 2 - 1)], dim=-1)
+
+    now, following = states(), states()
+    return Transitions(now, adjacency_from_positions(now[..., :2], 0.75), torch.rand(count, 4, 2, generator=generator) * 2 - 1,
+                       torch.randn(count, 4, generator=generator), following,
+                       adjacency_from_positions(following[..., :2], 0.75), torch.zeros(count, dtype=torch.bool),
+                       torch.zeros(count, dtype=torch.bool))
+
+
+@pytest.fixture(scope="module")
+def compiled_sac() -> SoftActorCritic:
+    torch.manual_seed(0)
+    return SoftActorCritic(SquashedGaussianActor(PolicyArchitecture()), 4, SACConfig(critic_hidden=(32, 32)), compiled=True)
+
+
+def test_the_compiled_actor_samples_what_the_eager_one_does(compiled_sac):
+    batch = team_batch(64, seed=1)
+    torch.manual_seed(3)
+    compiled = compiled_sac.sample(batch.states, batch.adjacency, create_graph=True)
+    compiled_gradients = torch.autograd.grad(compiled.action.sum() + compiled.log_prob.sum(), list(compiled_sac.actor.parameters()))
+    torch.manual_seed(3)
+    eager = compiled_sac.actor(batch.states, batch.adjacency, create_graph=True)
+    eager_gradients = torch.autograd.grad(eager.action.sum() + eager.log_prob.sum(), list(compiled_sac.actor.parameters()))
+    torch.testing.assert_close(compiled.action, eager.action, rtol=0, atol=1e-5)
+    torch.testing.assert_close(compiled.log_prob, eager.log_prob, rtol=1e-5, atol=1e-4)
+    for new, old in zip(compiled_gradients, eager_gradients, strict=True):
+        torch.testing.assert_close(new, old, rtol=1e-4, atol=1e-4 * max(1.0, float(old.abs().max())))
+
+
+def test_nothing_recompiles_after_warm_up_while_neighbourhoods_change(compiled_sac):
+    from torch._dynamo.utils import counters
+
+    compiled_sac.update(team_batch(64, seed=10))  # warm-up: the update's graph
+    with torch.no_grad():
+        compiled_sac.sample(team_batch(16, seed=11).states, team_batch(16, seed=11).adjacency)  # and collection's
+    graphs = counters["stats"]["unique_graphs"]
+    largest_neighbourhoods = set()
+    for seed, spread in zip(range(12, 20), (1.0, 30.0, 0.3, 1.0, 30.0, 0.3, 1.0, 30.0)):  # apart, packed, between
+        batch, collected = team_batch(64, seed=seed, spread=spread), team_batch(16, seed=seed, spread=spread)
+        largest_neighbourhoods |= {int(batch.adjacency.sum(dim=-1).max()), int(collected.adjacency.sum(dim=-1).max())}
+        stats = compiled_sac.update(batch)
+        with torch.no_grad():
+            compiled_sac.sample(collected.states, collected.adjacency)
+    assert {1, 4} <= largest_neighbourhoods, largest_neighbourhoods  # K would have changed without the padding
+    assert counters["stats"]["unique_graphs"] == graphs
+    assert torch.isfinite(torch.tensor(stats.critic_loss))
+
+
+def test_the_shared_next_state_pass_runs_the_actor_once_per_update():
+    torch.manual_seed(0)
+    passes = {}
+    for shared in (True, False):
+        sac = SoftActorCritic(SquashedGaussianActor(PolicyArchitecture()), 4,
+                              SACConfig(critic_hidden=(32, 32), shared_next_state_pass=shared))
+        calls = []
+        act = sac._act
+        sac._act = lambda *args, calls=calls, act=act: calls.append(args[0].states.shape) or act(*args)
+        stats = sac.update(team_batch(32, seed=2))
+        assert all(map(torch.isfinite, torch.tensor([stats.critic_loss, stats.actor_loss])))
+        passes[shared] = len(calls)
+    assert passes == {True: 1, False: 2}
+
+
+def test_the_shared_pass_trains_the_actor_on_the_next_states():
+    torch.manual_seed(0)
+    sac = SoftActorCritic(SquashedGaussianActor(PolicyArchitecture()), 4, SACConfig(critic_hidden=(32, 32)))
+    batch = team_batch(32, seed=4)
+    seen = []
+    act = sac._act
+    sac._act = lambda prepared, *rest: seen.append(prepared.states) or act(prepared, *rest)
+    sac.update(batch)
+    assert len(seen) == 1 and torch.equal(seen[0], batch.next_states)
