@@ -57,7 +57,9 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         previous = torch.zeros(episodes, n_robots, n_robots, dtype=torch.bool)
         for _ in range(env.episode_steps):
             with torch.no_grad():
-                action = actor(states.to(_dtype(actor)), adjacency, deterministic=True).action
+                weights = next(actor.parameters())
+                action = actor(states.to(device=weights.device, dtype=weights.dtype), adjacency.to(weights.device),
+                               deterministic=True).action.cpu()
             step = env.step(action)
             returns += step.rewards.sum(dim=-1)
             contacts += (step.overlapping & ~previous).sum(dim=(-1, -2)).to(contacts.dtype) / 2
@@ -72,8 +74,4 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         success_rate=None if reached is None else float(reached.float().mean()),
         team_success_rate=None if reached is None else float(reached.all(dim=-1).float().mean()),
         collisions=float(contacts.mean()), final_distance_mean_m=None if distances is None else float(distances.mean()))
-
-
-def _dtype(module: torch.nn.Module) -> torch.dtype:
-    return next(module.parameters()).dtype
 

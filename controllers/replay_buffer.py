@@ -28,27 +28,33 @@ class Transitions:
 
 
 class ReplayBuffer:
-    def __init__(self, capacity: int, n_robots: int, state_dim: int, action_dim: int = 2):
+    def __init__(self, capacity: int, n_robots: int, state_dim: int, action_dim: int = 2,
+                 device: torch.device | str = "cpu"):
+        """``device``: where the transitions are kept and sampled (the learner's); added ones are moved there."""
         self.capacity, self.size, self.cursor = capacity, 0, 0
+        self.device = torch.device(device)
         n = n_robots
+        on = {"device": self.device}
         self.storage = Transitions(
-            states=torch.zeros(capacity, n, state_dim), adjacency=torch.zeros(capacity, n, n, dtype=torch.bool),
-            actions=torch.zeros(capacity, n, action_dim), rewards=torch.zeros(capacity, n),
-            next_states=torch.zeros(capacity, n, state_dim), next_adjacency=torch.zeros(capacity, n, n, dtype=torch.bool),
-            terminated=torch.zeros(capacity, dtype=torch.bool), truncated=torch.zeros(capacity, dtype=torch.bool))
+            states=torch.zeros(capacity, n, state_dim, **on), adjacency=torch.zeros(capacity, n, n, dtype=torch.bool, **on),
+            actions=torch.zeros(capacity, n, action_dim, **on), rewards=torch.zeros(capacity, n, **on),
+            next_states=torch.zeros(capacity, n, state_dim, **on),
+            next_adjacency=torch.zeros(capacity, n, n, dtype=torch.bool, **on),
+            terminated=torch.zeros(capacity, dtype=torch.bool, **on), truncated=torch.zeros(capacity, dtype=torch.bool, **on))
 
     def add(self, batch: Transitions) -> None:
         count = len(batch)
-        where = (self.cursor + torch.arange(count)) % self.capacity
+        where = (self.cursor + torch.arange(count, device=self.device)) % self.capacity
         for column in fields(Transitions):
-            getattr(self.storage, column.name)[where] = getattr(batch, column.name).to(getattr(self.storage, column.name).dtype)
+            stored = getattr(self.storage, column.name)
+            stored[where] = getattr(batch, column.name).to(device=self.device, dtype=stored.dtype)
         self.cursor = (self.cursor + count) % self.capacity
         self.size = min(self.size + count, self.capacity)
 
     def sample(self, batch_size: int, generator: torch.Generator | None = None) -> Transitions:
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
-        index = torch.randint(self.size, (batch_size,), generator=generator)
+        index = torch.randint(self.size, (batch_size,), generator=generator).to(self.device)
         return Transitions(**{c.name: getattr(self.storage, c.name)[index] for c in fields(Transitions)})
 
     def state_dict(self) -> dict:
@@ -61,4 +67,4 @@ class ReplayBuffer:
             raise ValueError(f"replay_size: the saved buffer holds {state['capacity']} transitions, the config {self.capacity}")
         self.size, self.cursor = state["size"], state["cursor"]
         for name, tensor in state["filled"].items():
-            getattr(self.storage, name)[: self.size] = tensor
+            getattr(self.storage, name)[: self.size] = tensor.to(self.device)

@@ -67,9 +67,10 @@ class SoftActorCritic:
         self.padded = compiled  # fixed shapes are what a compiled graph needs; eager, K = max |N^i| costs less
         self._act = torch.compile(actor.act, dynamic=False) if compiled else actor.act
         architecture = actor.architecture
-        self.critic = TwinCritic(n_robots, architecture.token_dim, 2, config.critic_hidden)
+        device = next(actor.parameters()).device  # the learner's: critics and temperature go where the actor is
+        self.critic = TwinCritic(n_robots, architecture.token_dim, 2, config.critic_hidden).to(device)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.log_alpha = torch.tensor(math.log(config.alpha_initial), requires_grad=True)
+        self.log_alpha = torch.tensor(math.log(config.alpha_initial), device=device, requires_grad=True)
         self.target_entropy = config.target_entropy_per_action * n_robots * 2
         self.actor_optimizer = torch.optim.Adam(actor.parameters(), lr=config.actor_lr_value)
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
@@ -159,7 +160,7 @@ class SoftActorCritic:
         self.critic.load_state_dict(state["critic"])
         self.target_critic.load_state_dict(state["target_critic"])
         with torch.no_grad():
-            self.log_alpha.copy_(state["log_alpha"])
+            self.log_alpha.copy_(state["log_alpha"].to(self.log_alpha.device))
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])

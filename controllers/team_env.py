@@ -78,7 +78,7 @@ class TeamEnv:
     def step(self, actions: torch.Tensor) -> TeamStep:
         if actions.shape != (self.num_envs, self.n_robots, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, {self.n_robots}, 2), got {tuple(actions.shape)}")
-        _, rewards, terminated, _ = self.env.step(list(actions.detach().to(torch.float32).unbind(dim=1)))
+        _, rewards, terminated, _ = self.env.step(list(actions.detach().to(device="cpu", dtype=torch.float32).unbind(dim=1)))
         self.elapsed += 1
         reached = self.observe()
         truncated = (self.elapsed >= self.episode_steps) & ~terminated

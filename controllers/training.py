@@ -74,6 +74,13 @@ def policy_architecture(config: TrainConfig) -> PolicyArchitecture:
     return dataclasses.replace(config.architecture, **scenario_values)
 
 
+def learner_device(name: str) -> torch.device:
+    """``run.device`` as a torch device; "cuda" where none is available is an error that names the key."""
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"run.device: 'cuda', but torch {torch.__version__} sees no CUDA device here; use 'cpu'")
+    return torch.device(name)
+
+
 @dataclass
 class TrainingResult:
     run_dir: Path
@@ -151,16 +158,17 @@ class Trainer:
         self._refuse_another_run()
         torch.set_num_threads(config.run.threads)
         torch.manual_seed(config.run.seed)
+        self.device = learner_device(config.run.device)
         self.architecture = policy_architecture(config)
         n = config.scenario.n_robots
-        self.actor = SquashedGaussianActor(self.architecture)
+        self.actor = SquashedGaussianActor(self.architecture).to(self.device)
         if config.sac.init_checkpoint:
             self._initialise_actor(Path(config.sac.init_checkpoint))
         self.sac = SoftActorCritic(self.actor, n, config.sac, compiled=config.run.compile)
         if config.sac.init_training_state:
             self._initialise_learners(Path(config.sac.init_training_state))
         self._write_config(config_text)  # only once the stage's start is accepted: a refused one leaves no record
-        self.buffer = ReplayBuffer(config.sac.replay_size, n, self.architecture.token_dim)
+        self.buffer = ReplayBuffer(config.sac.replay_size, n, self.architecture.token_dim, device=self.device)
         self.train_log = _CsvLog(self.run_dir / "train_log.csv", TRAIN_LOG_COLUMNS)
         self.eval_log = _CsvLog(self.run_dir / "eval_log.csv", EVAL_LOG_COLUMNS)
         self.transfer_log = (_CsvLog(self.run_dir / "transfer_eval_log.csv", TRANSFER_EVAL_LOG_COLUMNS)
@@ -186,7 +194,7 @@ class Trainer:
         if not path.is_file():
             raise ConfigError(f"sac.init_training_state: {path} is not a file")
         self._check_stage_architecture(path)
-        state = torch.load(path, weights_only=False)["sac"]
+        state = torch.load(path, weights_only=False, map_location=self.device)["sac"]
         try:
             self.sac.load_state_dict({**state, "updates": 0})
         except (RuntimeError, KeyError, ValueError) as error:
@@ -232,7 +240,7 @@ class Trainer:
         path = self.run_dir / TRAINING_STATE_FILE
         if not path.exists():
             return
-        state = torch.load(path, weights_only=False)
+        state = torch.load(path, weights_only=False, map_location=self.device)
         self.sac.load_state_dict(state["sac"])
         self.buffer.load_state_dict(state["buffer"])
         self.step, self.wall_s_before, self.best = state["step"], state["wall_s"], state["best"]
@@ -324,7 +332,7 @@ class Trainer:
                 actions = (torch.rand(sac_config.num_envs, self.config.scenario.n_robots, 2) * 2 - 1) * scale
             else:
                 with torch.no_grad():
-                    actions = self.sac.sample(batch.states, batch.adjacency).action
+                    actions = self.sac.sample(batch.states.to(self.device), batch.adjacency.to(self.device)).action.cpu()
             result = self.env.step(actions)
             self.buffer.add(Transitions(batch.states, batch.adjacency, actions, result.rewards, result.states,
                                         result.adjacency, result.terminated, result.truncated))

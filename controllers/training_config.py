@@ -95,6 +95,10 @@ class RunConfig:
     """Run the actor's update and collection through torch.compile, on padded neighbourhoods (controllers/sac.py):
     about a minute of compilation at the start (less with the compiler's cache warm), then faster updates and
     collection (benchmarks/train_throughput.py). False: eager, for short runs and tests."""
+    device: str = field(default="cpu", metadata=choices("cpu", "cuda"))
+    """Where the learner runs: the actor, the critics and the replay buffer ("cuda": the first GPU). The environments
+    and evaluation stay on the CPU (VMAS's CPU throughput is what this machine has); states go to the device to act
+    and actions come back. A checkpoint is the same numpy file either way."""
     eval_interval: int = field(default=10_000, metadata=bounds(1, None))
     """Batched steps between evaluations (Appendix B: 1e4)."""
     eval_episodes: int = field(default=10, metadata=bounds(1, 10_000))

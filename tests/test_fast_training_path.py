@@ -137,3 +137,42 @@ def test_the_shared_pass_trains_the_actor_on_the_next_states():
     sac._act = lambda prepared, *rest: seen.append(prepared.states) or act(prepared, *rest)
     sac.update(batch)
     assert len(seen) == 1 and torch.equal(seen[0], batch.next_states)
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA device")
+def test_a_cuda_learner_where_there_is_no_gpu_is_an_error_naming_the_key(tmp_path):
+    from configuration import ConfigError, from_mapping
+    from controllers.training import Trainer
+    from controllers.training_config import TrainConfig
+    from tests.test_training_run import TINY
+
+    config = from_mapping(TrainConfig, {**TINY, "run": {**TINY["run"], "device": "cuda"}})
+    with pytest.raises(ConfigError, match=r"run\.device: 'cuda'"):
+        Trainer(config, tmp_path, out=open("/dev/null", "w"))
+
+
+def test_a_device_outside_the_choices_is_refused_by_the_config():
+    from configuration import ConfigError, from_mapping
+    from controllers.training_config import TrainConfig
+
+    with pytest.raises(ConfigError, match="device"):
+        from_mapping(TrainConfig, {"run": {"device": "tpu"}})
+
+
+def test_weights_trained_on_the_compiled_path_run_identically_in_the_numpy_runtime(compiled_sac, tmp_path):
+    import numpy as np
+
+    from controllers.checkpoint import save_checkpoint
+    from controllers.numpy_runtime import PolicyRuntime
+    from controllers.three_rounds import team_rounds
+
+    for seed in range(3):
+        compiled_sac.update(team_batch(64, seed=100 + seed))
+    save_checkpoint(tmp_path / "trained", compiled_sac.actor)
+    runtime = PolicyRuntime.load(tmp_path / "trained" / "weights.npz")
+    batch = team_batch(1, seed=7)
+    with torch.no_grad():
+        batched = compiled_sac.actor(batch.states, batch.adjacency, deterministic=True)
+    rounds = team_rounds(runtime, batch.states[0].double().numpy(), batch.adjacency[0].numpy())
+    np.testing.assert_allclose(rounds.action, batched.mean_action[0].double().numpy(), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(rounds.dH_dx, batched.policy.dH_dx[0].double().numpy(), rtol=0, atol=1e-4)
