@@ -2,9 +2,8 @@
 
 Prints, with the machine it ran on, for each architecture on robotarium_navigation with n robots, and for
 each path:
-- ``before``: the trainer before the written reverse pass: dH/dx by torch.autograd with create_graph (a
-  double backward in the actor's update), eager, K = max |N^i| slots;
-- ``eager``: the written reverse pass of dH/dx (controllers/phmarl_policy.py), eager;
+- ``eager``: the written reverse pass of dH/dx (controllers/phmarl_policy.py), eager, K = max |N^i| slots,
+  two actor passes per update;
 - ``compiled``: the same, on padded neighbourhoods (K = n), through torch.compile (``run.compile``);
 - ``new``: compiled, with one actor pass per update (``sac.shared_next_state_pass``): the trainer's default;
 the env steps/s of collection (every environment stepped with the policy's sampled actions), SAC updates/s
@@ -17,8 +16,12 @@ every batch (should be 0).
 REFERENCE.md section 1: the authors' update costs 0.60 s with the pH-MARL actor and 18.9 ms with the MLP
 actor on this kind of machine (batch 1024, n = 4, 2 threads).
 
+The trainer before the written dH/dx (autograd's double backward, eager) was measured beside these paths in
+one run, then deleted (README, "Training speed"); to measure it again, run this file's version of commit
+9e988d9 (which still has that path, as ``before``) from a worktree of that commit.
+
 Usage: python benchmarks/train_throughput.py [--threads 2] [--robots 4] [--repeats 20] [--actors phmarl mlp msa gsa]
-       [--paths before eager compiled new]
+       [--paths eager compiled new]
 Run it on an idle machine: a second torch process on the two cores slows both several times over.
 """
 
@@ -44,12 +47,11 @@ from controllers.training_config import SACConfig, ScenarioConfig, TrainConfig  
 from controllers.team_env import TeamEnv  # noqa: E402
 
 SCENARIO = "robotarium_navigation"
-PATHS = {"before": ({"compiled": False, "gradient_method": "autograd"}, {"shared_next_state_pass": False}),
-         "eager": ({"compiled": False, "gradient_method": "explicit"}, {"shared_next_state_pass": False}),
-         "compiled": ({"compiled": True, "gradient_method": "explicit"}, {"shared_next_state_pass": False}),
-         "new": ({"compiled": True, "gradient_method": "explicit"}, {"shared_next_state_pass": True})}
-"""path -> (how SoftActorCritic runs, the SAC config's fields): "before" is the trainer before this issue, "new" its
-default now; "eager" and "compiled" are the steps between (the written dH/dx alone, then compiled, with two passes)."""
+PATHS = {"eager": ({"compiled": False}, {"shared_next_state_pass": False}),
+         "compiled": ({"compiled": True}, {"shared_next_state_pass": False}),
+         "new": ({"compiled": True}, {"shared_next_state_pass": True})}
+"""path -> (how SoftActorCritic runs, the SAC config's fields): "new" is the trainer's default; "eager" and "compiled"
+are the steps towards it (the written dH/dx alone, then compiled, with two passes)."""
 
 
 def fill(buffer: ReplayBuffer, env: TeamEnv, steps: int) -> None:
@@ -103,8 +105,6 @@ def main() -> None:
             fill(buffer, env, max(2, 2 * batch_size // num_envs))
             learners = {}
             for path in args.paths:
-                if kind != "phmarl" and path == "eager":
-                    continue  # only pH-MARL has a dH/dx to compute two ways
                 how, sac_fields = PATHS[path]
                 torch.manual_seed(0)
                 actor = SquashedGaussianActor(architecture)
@@ -131,7 +131,7 @@ def main() -> None:
                 print(f"{kind:>7} {path:>9} {num_envs:>5} {batch_size:>6} {steps_per_s:>12.0f} {1 / per_update:>10.1f} "
                       f"{1000 * critic:>10.1f} {1000 * actor_s:>9.1f} {1000 * temperature:>8.2f} {warm:>10} "
                       f"{recompiles if PATHS[path][0]['compiled'] else '-':>10}", flush=True)
-    print("(transitions/s = env steps/s x envs; 'before' is the trainer before the written dH/dx, for the A/B)")
+    print("(transitions/s = env steps/s x envs)")
 
 
 if __name__ == "__main__":

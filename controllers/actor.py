@@ -94,16 +94,12 @@ class SquashedGaussianActor(nn.Module):
         hoods = neighbourhoods(adjacency, padded) if self.architecture.kind in GRAPH_KINDS else None
         return ActorInput(states, adjacency, heard, hoods)
 
-    def act(self, batch: ActorInput, noise: torch.Tensor | None, create_graph: bool = False,
-            method: str = "explicit") -> ActorOutput:
-        """The squashed Gaussian on a prepared batch; ``noise`` xi (B, n, 2), None for the mean action.
-        ``method``: how pH-MARL computes dH/dx (controllers/phmarl_policy.GRADIENT_METHODS)."""
+    def act(self, batch: ActorInput, noise: torch.Tensor | None, create_graph: bool = False) -> ActorOutput:
+        """The squashed Gaussian on a prepared batch; ``noise`` xi (B, n, 2), None for the mean action."""
         states, adjacency = batch.states, batch.adjacency
         graph = {} if batch.hoods is None else {"hoods": batch.hoods}
-        options = dict(graph)
-        if self.architecture.kind == "phmarl":
-            options.update(method=method, **({"heard": batch.heard} if self.architecture.separation_gain > 0.0 else {}))
-        policy = self.mean(states, adjacency, create_graph=create_graph, **options)
+        separation = {"heard": batch.heard} if self.architecture.separation_gain > 0.0 else {}
+        policy = self.mean(states, adjacency, create_graph=create_graph, **graph, **separation)
         log_std = self.log_std(self.std(states, adjacency, policy.mean, **graph))
         scale = self.architecture.action_scale
         pre_tanh = policy.mean if noise is None else policy.mean + log_std.exp() * noise
@@ -114,11 +110,10 @@ class SquashedGaussianActor(nn.Module):
                            log_std=log_std, policy=policy)
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, deterministic: bool = False,
-                create_graph: bool = False, generator: torch.Generator | None = None,
-                method: str = "explicit") -> ActorOutput:
+                create_graph: bool = False, generator: torch.Generator | None = None) -> ActorOutput:
         batch = self.prepare(states, adjacency)
         noise = None
         if not deterministic:
             shape = (*batch.states.shape[:-1], ACTION_DIM)
             noise = torch.randn(shape, dtype=batch.states.dtype, device=batch.states.device, generator=generator)
-        return self.act(batch, noise, create_graph, method)
+        return self.act(batch, noise, create_graph)

@@ -81,12 +81,6 @@ def separation_gradient(positions: torch.Tensor, heard: torch.Tensor, gain: floa
     return torch.cat([push.sum(dim=-2), torch.zeros_like(positions)], dim=-1)
 
 
-GRADIENT_METHODS = ("explicit", "autograd")
-"""How dH/dx is computed: "explicit", the written reverse pass (trains by one ordinary backward pass); "autograd",
-torch.autograd.grad with create_graph (a double backward in training): the path before the written one, kept for
-the throughput benchmark's A/B and the tests that hold the two equal."""
-
-
 def split_state(states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """x^j -> (physical (q, p), context (g, c)); see :mod:`controllers.architecture`."""
     return states[..., :PHYSICAL_DIM], states[..., PHYSICAL_DIM:]
@@ -150,20 +144,12 @@ class PHMARLPolicy(nn.Module):
         return terms, dH_dx
 
     def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
-                             create_graph: bool, method: str = "explicit") -> tuple[PortTerms, torch.Tensor]:
-        """Port terms and dH_theta/dx (Eq. partial_partial) for H_theta = sum_i H^i (Eq. individual_Hi), by
-        ``method`` (:data:`GRADIENT_METHODS`); ``create_graph``: dH/dx differentiable in the weights (training)."""
-        if method == "explicit":
-            with torch.set_grad_enabled(torch.is_grad_enabled() and create_graph):
-                return self._port_terms(physical, context, hoods, differentiable_blocks=create_graph, with_gradient=True)
-        if method != "autograd":
-            raise ValueError(f"method: {method!r} is not one of {GRADIENT_METHODS}")
-        with torch.enable_grad():
-            if not physical.requires_grad:
-                physical = physical.detach().requires_grad_(True)
-            terms = self.port_terms(physical, context, hoods, differentiable_blocks=create_graph)
-            (dH_dx,) = torch.autograd.grad(terms.hamiltonians.sum(), physical, create_graph=create_graph)
-        return terms, dH_dx
+                             create_graph: bool) -> tuple[PortTerms, torch.Tensor]:
+        """Port terms and dH_theta/dx (Eq. partial_partial) for H_theta = sum_i H^i (Eq. individual_Hi), by the written
+        reverse pass; ``create_graph``: dH/dx differentiable in the weights (training). Tests hold it equal to
+        torch.autograd's, and its weight gradients to autograd's double backward."""
+        with torch.set_grad_enabled(torch.is_grad_enabled() and create_graph):
+            return self._port_terms(physical, context, hoods, differentiable_blocks=create_graph, with_gradient=True)
 
     @staticmethod
     def dissipation_weights(terms: PortTerms) -> tuple[torch.Tensor, torch.Tensor]:
@@ -189,19 +175,18 @@ class PHMARLPolicy(nn.Module):
         return j_flow - r_flow
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False,
-                heard: torch.Tensor | None = None, hoods: Neighbourhoods | None = None,
-                method: str = "explicit") -> PolicyOutput:
+                heard: torch.Tensor | None = None, hoods: Neighbourhoods | None = None) -> PolicyOutput:
         """states (B, n, 6 + n_extra), adjacency (B, n, n) -> mean action mu (B, n, 2) and port terms.
 
         ``create_graph=True`` keeps dH/dx differentiable in the weights (training); False is inference.
         ``heard`` (B, n, n): the disk graph the separation energy sums over where ``adjacency`` is a thinned
         one; None: ``adjacency``. ``hoods``: the neighbourhoods of ``adjacency``, when the caller has them (checked
-        and laid out already, e.g. padded). ``method``: how dH/dx is computed (:data:`GRADIENT_METHODS`).
+        and laid out already, e.g. padded).
         """
         if hoods is None:
             hoods = neighbourhoods(checked_adjacency(adjacency, states))
         physical, context = split_state(states)
-        terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph, method)
+        terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph)
         a = self.architecture
         if a.separation_gain > 0.0:
             heard = adjacency if heard is None else heard

@@ -20,8 +20,8 @@ The actor runs through ``SquashedGaussianActor.act``; with ``compiled`` that fun
 ``torch.compile`` on padded neighbourhoods (K = n slots, so every batch has the same shapes): one graph
 for the target's pass without gradients, one for the actor's with them, one for collection's batch; none
 sees a new shape, so nothing recompiles after the first update. pH-MARL's dH/dx is the written reverse pass
-(controllers/phmarl_policy.py), which is what makes the actor's graph an ordinary one; ``gradient_method``
-"autograd" is the double-backward path before it, kept for the A/B of benchmarks/train_throughput.py.
+(controllers/phmarl_policy.py), which is what makes the actor's graph an ordinary one (autograd's double
+backward, the path before it, is not one that compiles).
 
 With ``critic_warmup_updates`` > 0 the first updates train the critic (and temperature) only: for a
 policy started from a checkpoint, so that a fresh critic does not steer it before it has learned.
@@ -59,11 +59,9 @@ class UpdateStats:
 
 
 class SoftActorCritic:
-    def __init__(self, actor: SquashedGaussianActor, n_robots: int, config: SACConfig, compiled: bool = False,
-                 gradient_method: str = "explicit"):
+    def __init__(self, actor: SquashedGaussianActor, n_robots: int, config: SACConfig, compiled: bool = False):
         self.config = config
         self.actor = actor
-        self.gradient_method = gradient_method
         self.padded = compiled  # fixed shapes are what a compiled graph needs; eager, K = max |N^i| costs less
         self._act = torch.compile(actor.act, dynamic=False) if compiled else actor.act
         architecture = actor.architecture
@@ -86,7 +84,7 @@ class SoftActorCritic:
         """a ~ pi(. | s) of the actor (controllers/actor.ActorOutput), on padded neighbourhoods, compiled when so."""
         prepared = self.actor.prepare(states, adjacency, padded=self.padded)
         noise = torch.randn((*prepared.states.shape[:-1], ACTION_DIM), dtype=prepared.states.dtype, device=prepared.states.device)
-        return self._act(prepared, noise, create_graph, self.gradient_method)
+        return self._act(prepared, noise, create_graph)
 
     def critic_target(self, batch: Transitions, alpha: float, following=None) -> torch.Tensor:
         """y of step 1; ``following``: a' ~ pi(s') already drawn (the shared pass), else drawn here."""

@@ -9,6 +9,7 @@ import torch
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
 from controllers.neighbourhood import adjacency_from_positions
+from controllers.phmarl_policy import PHMARLPolicy
 from controllers.replay_buffer import Transitions
 from controllers.sac import SoftActorCritic
 from controllers.training_config import SACConfig
@@ -19,31 +20,59 @@ VARIANTS = {"paper": {}, "goal_gated": {"potential": "goal_gated"},
             "thinned": {"interaction_graph": "thinned"}}
 
 
-def actor_gradients(actor: SquashedGaussianActor, states: torch.Tensor, adjacency: torch.Tensor, method: str) -> list:
+def autograd_hamiltonian_gradient(policy: PHMARLPolicy, physical, context, hoods, create_graph: bool):
+    """The reference: dH_theta/dx by torch.autograd (with create_graph, a double backward in training), the trainer's
+    way before the written reverse pass."""
+    with torch.enable_grad():
+        physical = physical.detach().requires_grad_(True)
+        terms = policy.port_terms(physical, context, hoods, differentiable_blocks=create_graph)
+        (dH_dx,) = torch.autograd.grad(terms.hamiltonians.sum(), physical, create_graph=create_graph)
+    return terms, dH_dx
+
+
+@pytest.fixture
+def by_autograd(monkeypatch):
+    """Within the test, ``with by_autograd():`` runs the policy with the reference gradient."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def switched():
+        with monkeypatch.context() as patch:
+            patch.setattr(PHMARLPolicy, "hamiltonian_gradient", autograd_hamiltonian_gradient)
+            yield
+
+    return switched
+
+
+def actor_gradients(actor: SquashedGaussianActor, states: torch.Tensor, adjacency: torch.Tensor) -> list:
     """d(actor loss stand-in)/d(weights): a loss that reads the action, its log-probability and dH/dx."""
     batch = actor.prepare(states, adjacency)
     noise = torch.randn((*states.shape[:-1], 2), generator=torch.Generator().manual_seed(5), dtype=states.dtype)
-    out = actor.act(batch, noise, create_graph=True, method=method)
+    out = actor.act(batch, noise, create_graph=True)
     loss = (out.action.sin().sum() + 0.1 * out.log_prob.sum() + out.policy.dH_dx.square().sum())
     return torch.autograd.grad(loss, list(actor.parameters()))
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_written_hamiltonian_gradient_equals_autograds(float64, variant):
+def test_written_hamiltonian_gradient_equals_autograds(float64, by_autograd, variant):
     actor = random_actor(**VARIANTS[variant])
     states, adjacency = random_states(7, batch=5, seed=3), random_graph(7, batch=5, seed=4, isolated=(6,))
-    explicit = actor.mean(states, adjacency, method="explicit")
-    reference = actor.mean(states, adjacency, method="autograd")
+    explicit = actor.mean(states, adjacency)
+    with by_autograd():
+        reference = actor.mean(states, adjacency)
     torch.testing.assert_close(explicit.dH_dx, reference.dH_dx, rtol=0, atol=1e-10)
     torch.testing.assert_close(explicit.mean, reference.mean, rtol=0, atol=1e-10)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_actor_weight_gradients_of_the_written_pass_equal_the_double_backward(float64, variant):
+def test_actor_weight_gradients_of_the_written_pass_equal_the_double_backward(float64, by_autograd, variant):
     actor = random_actor(**VARIANTS[variant])
     states, adjacency = random_states(6, batch=4, seed=8), random_graph(6, batch=4, seed=9)
-    for new, old in zip(actor_gradients(actor, states, adjacency, "explicit"),
-                        actor_gradients(actor, states, adjacency, "autograd"), strict=True):
+    written = actor_gradients(actor, states, adjacency)
+    with by_autograd():
+        double_backward = actor_gradients(actor, states, adjacency)
+    assert any(float(g.abs().max()) > 0 for g in double_backward)
+    for new, old in zip(written, double_backward, strict=True):
         torch.testing.assert_close(new, old, rtol=0, atol=1e-5 * max(1.0, float(old.abs().max())))
 
 
