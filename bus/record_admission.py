@@ -42,6 +42,11 @@ class Verdict:
     """Why it was refused (bus/admission.py's reasons, ``duplicate``, ``conflicting``); None when admitted."""
     quarantined: bool = False
     """Refused and kept in the quarantine channels."""
+    mirrored: bool = False
+    """A ROS 2 robot's traffic mirrored by the ROS 2 driver (bus/ros2_messages.py): recorded as it is, not judged."""
+
+
+MIRRORED = Verdict(None, None, mirrored=True)
 
 
 class RecordAdmission:

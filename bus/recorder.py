@@ -47,7 +47,7 @@ from bus.decoded import SCHEMAS, decoded_messages
 from bus.foxglove import SCENE_ENCODING, SCENE_SCHEMA_NAME, file_descriptor_set, links_scene, robots_scene
 from bus.keys import RunKeys
 from bus.liveliness import WorldPresence
-from bus.record_admission import RecordAdmission, Verdict
+from bus.record_admission import MIRRORED, RecordAdmission, Verdict
 from bus.results import publish_result
 from bus.ros2_messages import parse_mirror_key, schema_text
 from bus.session import client_config, open_session
@@ -117,18 +117,18 @@ class McapRecording:
             channel = self.channels[topic] = self.writer.register_channel(topic, "cdr", self.schemas[type_name])
         return channel
 
-    def judge(self, key: str, payload: bytes) -> Verdict | None:
-        """What becomes of a sample of ``key``: None for a ROS 2 robot's mirrored traffic (recorded as it is), else
-        the verdict of bus/record_admission.py. Callable from the bus's thread while another thread writes."""
+    def judge(self, key: str, payload: bytes) -> Verdict:
+        """What becomes of a sample of ``key``: a ROS 2 robot's mirrored traffic is recorded as it is (MIRRORED), the
+        rest as bus/record_admission.py says. Callable from the bus's thread while another thread writes."""
         if parse_mirror_key(self.run, key) is not None:
-            return None
+            return MIRRORED
         return self.admission.judge(key, payload)
 
-    def write(self, key: str, payload: bytes, time_ns: int, verdict: Verdict | None = ...) -> None:
-        """One sample of ``key`` received at wall time ``time_ns``, with its ``judge`` verdict (judged here if not given)."""
-        if verdict is ...:
+    def write(self, key: str, payload: bytes, time_ns: int, verdict: Verdict | None = None) -> None:
+        """One sample of ``key`` received at wall time ``time_ns``, with its ``judge`` verdict (judged here if None)."""
+        if verdict is None:
             verdict = self.judge(key, payload)
-        if verdict is None:  # a ROS 2 robot's traffic, as the ROS 2 driver sent and received it
+        if verdict.mirrored:  # a ROS 2 robot's traffic, as the ROS 2 driver sent and received it
             ros2 = parse_mirror_key(self.run, key)
             self.writer.add_message(self._ros2_channel(*ros2), log_time=self._log_time_ns(None), data=payload,
                                     publish_time=time_ns, sequence=self.ros2_samples)
@@ -232,7 +232,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     def enqueue(sample) -> None:  # on the bus's thread: judged here, so that what is refused never waits
         key, payload = str(sample.key_expr), sample.payload.to_bytes()
         verdict = recording.judge(key, payload)
-        if verdict is None or verdict.message is not None or verdict.quarantined:
+        if verdict.mirrored or verdict.message is not None or verdict.quarantined:
             inbox.put((key, payload, time.time_ns(), verdict), len(payload))
 
     started = time.monotonic()

@@ -20,7 +20,7 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   H^i >= -0.2785 * 21 |N^i|. With ``architecture.potential = "goal_gated"`` neighbour j's Z^U outputs are
   weighted by |e^j|^2 / (1 + |e^j|^2): the goals are then an equilibrium by construction.
 - dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by the written reverse pass of
-  :func:`hamiltonian_and_gradient` (the H trunk's :meth:`~controllers.attention.AttentionTrunk.input_gradient`,
+  :meth:`PHMARLPolicy.hamiltonian_gradient` (the H trunk's :meth:`~controllers.attention.AttentionTrunk.input_gradient`,
   then the tokens' and error states' chain rule back to (q, p)), plus, with
   ``architecture.separation_gain`` k_s > 0, robot i's part of the separation energy's gradient
   dH_sep/dq^i = -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it
@@ -189,7 +189,8 @@ class PHMARLPolicy(nn.Module):
         terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph)
         a = self.architecture
         if a.separation_gain > 0.0:
-            heard = adjacency if heard is None else heard
+            if heard is None:
+                heard = adjacency
             dH_dx = dH_dx + separation_gradient(physical[..., :POSITION_DIM], heard, a.separation_gain, a.separation_distance_m)
         flow = self.closed_loop_flow(terms, dH_dx)
         mean = flow[..., P] - self.model.open_loop_force(physical[..., P])

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import torch
 
-from controllers.actor import ActorOutput, SquashedGaussianActor
+from controllers.actor import SquashedGaussianActor
 from controllers.architecture import ACTION_DIM
 from controllers.critic import TwinCritic
 from controllers.replay_buffer import Transitions
@@ -104,9 +104,7 @@ class SoftActorCritic:
         if self.config.shared_next_state_pass:  # one actor pass on s': the target's a' and the actor's a~ (steps 1, 2)
             with torch.set_grad_enabled(not warming_up):
                 shared = self.sample(batch.next_states, batch.next_adjacency, create_graph=not warming_up)
-            detached = ActorOutput(shared.action.detach(), shared.log_prob.detach(), shared.mean_action, shared.log_std,
-                                   shared.policy)
-            target = self.critic_target(batch, alpha, detached)
+            target = self.critic_target(batch, alpha, shared)  # computed without gradients: nothing flows back
         else:
             target = self.critic_target(batch, alpha)
         q = self.critic(batch.states, batch.actions)
