@@ -154,11 +154,11 @@ def _format(value) -> str:
 class Trainer:
     def __init__(self, config: TrainConfig, run_dir: Path, config_text: str | None = None, out: TextIO = sys.stderr):
         self.config, self.run_dir, self.out = config, Path(run_dir), out
+        self.device = learner_device(config.run.device)  # before the run folder: a refused device leaves none
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self._refuse_another_run()
         torch.set_num_threads(config.run.threads)
         torch.manual_seed(config.run.seed)
-        self.device = learner_device(config.run.device)
         self.architecture = policy_architecture(config)
         n = config.scenario.n_robots
         self.actor = SquashedGaussianActor(self.architecture).to(self.device)

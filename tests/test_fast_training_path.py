@@ -177,7 +177,8 @@ def test_a_cuda_learner_where_there_is_no_gpu_is_an_error_naming_the_key(tmp_pat
 
     config = from_mapping(TrainConfig, {**TINY, "run": {**TINY["run"], "device": "cuda"}})
     with pytest.raises(ConfigError, match=r"run\.device: 'cuda'"):
-        Trainer(config, tmp_path, out=open("/dev/null", "w"))
+        Trainer(config, tmp_path / "run", out=open("/dev/null", "w"))
+    assert not (tmp_path / "run").exists()
 
 
 def test_a_device_outside_the_choices_is_refused_by_the_config():
