@@ -72,7 +72,8 @@ def _eval(args: argparse.Namespace) -> int:
     from controllers.eval_report import evaluate_checkpoint
 
     report = evaluate_checkpoint(args.checkpoint, args.robots, args.episodes, seed=args.seed, scenario=args.scenario,
-                                 out_dir=args.out, out=sys.stderr if args.json else sys.stdout)
+                                 out_dir=args.out, out=sys.stderr if args.json else sys.stdout,
+                                 mask_neighbours=args.mask_neighbours)
     if args.json:
         print(json.dumps(report))
     return 0
@@ -86,6 +87,15 @@ def _transfer(args: argparse.Namespace) -> int:
                                              ("separation_distance_m", args.separation_distance)) if value is not None}
     folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm,
                                           args.time_scale, changes)
+    print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
+    return 0
+
+
+def _classical(args: argparse.Namespace) -> int:
+    from controllers.classical_checkpoint import write_classical_checkpoint
+
+    folder = write_classical_checkpoint(args.out, args.scenario, args.goal_stiffness, args.goal_damping, args.separation_gain,
+                                        args.separation_distance, args.time_scale, args.r_comm, args.interaction_graph)
     print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
     return 0
 
@@ -268,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--seed", type=int, default=20_251_212, help="seeds the episodes' starts and goals")
     evaluation.add_argument("--scenario", default=None, help="scenario (None: the checkpoint's training scenario)")
     evaluation.add_argument("--out", type=Path, default=None, help="folder for eval.json and eval.png")
+    evaluation.add_argument("--mask-neighbours", action="store_true",
+                            help="every robot's neighbourhood is itself alone: what the policy does without its "
+                                 "inter-robot terms")
     evaluation.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     evaluation.set_defaults(handler=_eval)
 
@@ -277,12 +290,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "--r-comm 0.28125 --out runs/transferred"])
     transfer.add_argument("checkpoint", type=project_path, help="checkpoint folder of the trained policy")
     transfer.add_argument("--scenario", required=True, help="the deployment scenario, e.g. robotarium_navigation")
-    transfer.add_argument("--length-scale", type=_positive_float, default=1.0,
-                          help="lengths the policy sees are multiplied by this (training robot radius / deployed radius)")
+    transfer.add_argument("--length-scale", type=_positive_float, default=None,
+                          help="lengths the policy sees are multiplied by this (training robot radius / deployed radius) "
+                               "(None: the source's)")
     transfer.add_argument("--r-comm", type=_positive_float, default=None,
-                          help="deployment radius in metres (None: the scenario's)")
-    transfer.add_argument("--time-scale", type=_positive_float, default=1.0,
-                          help="a policy step lasts this times dt deployed, and the velocity is sent divided by it")
+                          help="deployment radius in metres (None: the source's deployment radius, or for a training "
+                               "checkpoint the scenario's)")
+    transfer.add_argument("--time-scale", type=_positive_float, default=None,
+                          help="a policy step lasts this times dt deployed, and the velocity is sent divided by it "
+                               "(None: the source's)")
     transfer.add_argument("--interaction-graph", choices=INTERACTION_GRAPHS, default=None,
                           help="the neighbours the policy attends to among those within r_comm: disk (all) or thinned "
                                "(those no nearer robot screens; for teams larger than the trained one) (None: the policy's)")
@@ -294,6 +310,26 @@ def build_parser() -> argparse.ArgumentParser:
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     transfer.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     transfer.set_defaults(handler=_transfer)
+
+    classical = _command(commands, "classical", "write a checkpoint of a classical baseline: PD to the goal, or PD plus a "
+                                                "separation energy, hand-set in the same law and runtime as the policy",
+                         ["phmarl classical --separation-gain 100 --out runs/pd_separation"])
+    classical.add_argument("--scenario", default="robotarium_navigation_native",
+                           help="the robot model it runs on (default robotarium_navigation_native, the shipped policies')")
+    classical.add_argument("--goal-stiffness", type=_non_negative_float, default=4.0, help="k_p, N/m (default 4)")
+    classical.add_argument("--goal-damping", type=_non_negative_float, default=None,
+                           help="k_d, N s/m (None: critical damping, 2 sqrt(k_p m))")
+    classical.add_argument("--separation-gain", type=_non_negative_float, default=0.0,
+                           help="k_s of the separation energy, J/m^2 (0: PD alone)")
+    classical.add_argument("--separation-distance", type=_positive_float, default=0.3, help="d_s, m (default 0.3)")
+    classical.add_argument("--time-scale", type=_positive_float, default=2.64,
+                           help="deployed time scale, as the shipped policies' (default 2.64)")
+    classical.add_argument("--r-comm", type=_positive_float, default=0.75, help="deployment radius, m (default 0.75)")
+    classical.add_argument("--interaction-graph", choices=INTERACTION_GRAPHS, default="disk",
+                           help="the robots it keeps apart from: disk (all heard, default) or thinned")
+    classical.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
+    classical.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
+    classical.set_defaults(handler=_classical)
 
     cosim = _command(commands, "cosim", "run world, agents and recorder as processes over Zenoh (the main job)",
                      ["phmarl cosim                                   # the shipped policy, 8 robots, paper profile",

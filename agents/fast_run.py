@@ -9,16 +9,13 @@ decision in either is a pure function of (seed, tick, round, sender, receiver) a
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from agents.experiment import ExperimentConfig
 from agents.metrics import team_metrics
 from bus.impairment import ImpairmentLayer, LinkDecision, load_profile
 from bus.impairment.receiver import LinkReceiver, total_fates
-from controllers.numpy_runtime import PolicyRuntime
-from controllers.robot_runtime import BarrierRecord, TeamRuntime
+from controllers.robot_runtime import BarrierRecord, TeamRuntime, load_checkpoint_policy
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M
 from world.accounting import Accounting
 from world.contract import initial_layout
@@ -41,7 +38,7 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
     starts, goals = initial_layout(world_config)
     links = team_links(config.profile, config.seed, config.r_comm_m, n, 1000 * config.round_deadline_s,
                        keep_decisions=link_log is not None)
-    team = TeamRuntime(PolicyRuntime.load(Path(config.checkpoint) / "weights.npz"), links,
+    team = TeamRuntime(load_checkpoint_policy(config.checkpoint), links,
                        control_period_s=world_config.control_period_s, projection_m=projection_m,
                        certificate="shares" if config.barrier_certificate else None, r_comm_m=config.r_comm_m)
     backend = make_backend(world_config)

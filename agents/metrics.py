@@ -3,7 +3,9 @@
 Per robot: travel distance (m, path length of its centre), time to goal (s, the first tick from
 which it stays within 0.075 m of its goal to the end; None if it never settles), success (within
 0.075 m at the end), boundary errors and deadline misses (the world's accounting). Per team: the
-success rate, collisions (the Robotarium's too-close pair-ticks: pairs whose centres, shifted 0.025 m
+success rate, the mean time to goal censored at the horizon (a robot that never settles counts the run's
+length, so that a team that leaves robots behind does not look fast), how many were censored, and the
+mean over the robots that settled; collisions (the Robotarium's too-close pair-ticks: pairs whose centres, shifted 0.025 m
 forward, are within 0.135 m, counted per tick), the minimum separation (the smallest distance between
 two robots' centres over the run), boundary errors, deadline misses, failed robots, the links' fates
 (counts per fate from every agent's link reports) and what the barrier certificates did
@@ -47,7 +49,9 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         row["boundary_errors"] = accounting.get("per_robot_boundary", [0] * len(robots))[i]
         row["deadline_misses"] = accounting.get("per_robot_deadline_misses", [0] * len(robots))[i]
         row["failed"] = i in failed_robots
+    horizon_s = (poses.shape[0] - 1) * control_period_s
     times = [r["time_to_goal_s"] for r in robots if r["time_to_goal_s"] is not None]
+    censored = [horizon_s if r["time_to_goal_s"] is None else r["time_to_goal_s"] for r in robots]
     return {
         "robots": len(robots),
         "ticks": int(poses.shape[0] - 1),
@@ -60,7 +64,9 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         "deadline_misses": int(accounting.get("deadline_misses", 0)),
         "failed_robots": sorted(failed_robots),
         "travel_distance_mean_m": float(np.mean([r["travel_distance_m"] for r in robots])),
-        "time_to_goal_mean_s": float(np.mean(times)) if times else None,
+        "time_to_goal_mean_s": float(np.mean(censored)) if censored else None,
+        "time_to_goal_censored": len(robots) - len(times),
+        "time_to_goal_arrived_mean_s": float(np.mean(times)) if times else None,
         "final_distance_mean_m": float(np.mean([r["final_distance_m"] for r in robots])),
         "link_fates": dict(sorted(link_fates.items())),
         **(barrier or {"barrier_interventions": None, "barrier_mean_change_m_s": None, "barrier_stops": None}),

@@ -52,9 +52,9 @@ from world.contract import WorldConfig
 ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance_m", "success", "boundary_errors",
                  "deadline_misses", "failed")
 TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_errors", "deadline_misses",
-                "travel_distance_mean_m", "time_to_goal_mean_s", "final_distance_mean_m", "barrier_interventions",
-                "barrier_mean_change_m_s")
-COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions")
+                "travel_distance_mean_m", "time_to_goal_mean_s", "time_to_goal_censored", "final_distance_mean_m",
+                "barrier_interventions", "barrier_mean_change_m_s")
+COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "time_to_goal_censored")
 """Team metrics that count events per run."""
 CONFIDENCE = 0.95
 BOOTSTRAP_RESAMPLES = 10000
@@ -77,6 +77,8 @@ class StudyConfig:
     robots: tuple[int, ...] = field(default=(4, 8, 12, 16), metadata=bounds(1, 50, min_length=1))
     profiles: tuple[str, ...] = ("perfect", "paper")
     seeds: int = field(default=10, metadata=bounds(1, 100_000))
+    first_seed: int = field(default=0, metadata=bounds(0, 10**9))
+    """The runs' seeds are first_seed, first_seed + 1, ...: another range picks gains on seeds the studies do not use."""
     barrier_certificates: tuple[bool, ...] = field(default=(True,), metadata=bounds(min_length=1))
     """Run every cell with (true) and/or without (false) each robot's share of the barrier certificate."""
     workers: int = field(default=2, metadata=bounds(1, 64))
@@ -160,7 +162,7 @@ def cells_of(study: StudyConfig, folder: Path) -> list[Cell]:
         profiles += parameter_profiles(study, folder / "profiles")
     return [Cell(c, n, profile, label, seed, value, certified) for c in study.checkpoints for n in study.robots
             for profile, label, value in profiles for certified in study.barrier_certificates
-            for seed in range(study.seeds)]
+            for seed in range(study.first_seed, study.first_seed + study.seeds)]
 
 
 def run_cell(study: StudyConfig, cell: Cell, scratch: Path) -> dict:
@@ -337,8 +339,8 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
 
 
 MARKDOWN_COLUMNS = (("success rate", "success_rate", 2), ("too-close pair-ticks", "collisions", 0),
-                    ("min separation (m)", "min_separation_m", 3), ("time to goal (s)", "time_to_goal_mean_s", 1),
-                    ("travel distance (m)", "travel_distance_mean_m", 2),
+                    ("min separation (m)", "min_separation_m", 3), ("time to goal, censored (s)", "time_to_goal_mean_s", 1),
+                    ("robots never settled", "time_to_goal_censored", 1), ("travel distance (m)", "travel_distance_mean_m", 2),
                     ("certificate interventions", "barrier_interventions", 0),
                     ("mean change (m/s)", "barrier_mean_change_m_s", 3))
 
@@ -353,18 +355,18 @@ def estimate_text(row: dict, key: str, digits: int) -> str:
 
 def markdown_table(rows: list[dict]) -> str:
     swept = any(row["parameter_value"] is not None for row in rows)
-    head = ["profile", *(["value"] if swept else []), "certificate", "robots", "runs", *(c[0] for c in MARKDOWN_COLUMNS)]
+    head = ["controller", "profile", *(["value"] if swept else []), "certificate", "robots", "runs", *(c[0] for c in MARKDOWN_COLUMNS)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         value = [] if not swept else ["-" if row["parameter_value"] is None else f"{row['parameter_value']:g}"]
-        cells = [row["profile"], *value, "on" if row.get("barrier_certificate", True) else "off", str(row["robots"]),
+        cells = [Path(row["checkpoint"]).name, row["profile"], *value, "on" if row.get("barrier_certificate", True) else "off", str(row["robots"]),
                  str(row["runs"]), *(estimate_text(row, key, digits) for _, key, digits in MARKDOWN_COLUMNS)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 PLOT_PANELS = (("success_rate", "success rate"), ("collisions", "too-close pair-ticks per run"),
-               ("min_separation_m", "min separation (m)"), ("time_to_goal_mean_s", "time to goal (s)"),
+               ("min_separation_m", "min separation (m)"), ("time_to_goal_mean_s", "time to goal, censored (s)"),
                ("travel_distance_mean_m", "travel distance (m)"), ("barrier_interventions", "certificate interventions"))
 
 

@@ -47,7 +47,7 @@ def simulate_team_batched(actor: SquashedGaussianActor, starts: np.ndarray, goal
     """(ticks + 1, n, 3) poses of the team driven by the batched ``actor`` (float64 recommended), perfect messages.
 
     ``runtime`` is the same policy's numpy runtime: it supplies the robot model and the step, not the actions."""
-    dtype = next(actor.parameters()).dtype
+    dtype = next(actor.parameters(), torch.empty(0, dtype=torch.float64)).dtype  # float64 for a classical baseline
     team = TeamRuntime(runtime, team_links("perfect", 0, r_comm_m, len(starts), deadline_ms=None),
                        control_period_s=control_period_s, r_comm_m=r_comm_m)
 

@@ -4,7 +4,7 @@
 
 with s = ``action_scale``, [lo, hi] = [log_std_min, log_std_max] = [-5, 2] (Appendix B:
 sigma in [e^-5, e^2]). After training the mean action s tanh(mu^i) is used. Every architecture
-(pH-MARL and its ablations) is a (mean policy, std network) pair from :data:`ARCHITECTURES`.
+(pH-MARL, its ablations and the classical baselines) is a (mean policy, std network) pair from :data:`ARCHITECTURES`.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from controllers.architecture import ACTION_DIM, GRAPH_KINDS, STATE_BASE_DIM, PolicyArchitecture
+from controllers.classical_policy import ClassicalPolicy, ClassicalStd
 from controllers.dynamics import POSITION_DIM
 from controllers.gsa_policy import GSAPolicy
 from controllers.mlp_policy import MLPPolicy, MLPStdNetwork
@@ -30,6 +31,7 @@ ARCHITECTURES: dict[str, tuple[type[nn.Module], type[nn.Module]]] = {
     "gsa": (GSAPolicy, AttentionStdNetwork),
     "mlp": (MLPPolicy, MLPStdNetwork),
     "msa": (MSAPolicy, MSAStdNetwork),
+    "classical": (ClassicalPolicy, ClassicalStd),
 }
 """kind -> (mean policy, standard-deviation network); both take (states, adjacency, ...)."""
 

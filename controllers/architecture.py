@@ -31,14 +31,14 @@ STATE_BASE_DIM = PHYSICAL_DIM + CONTEXT_BASE_DIM
 ACTION_DIM = POSITION_DIM
 """n_u: a planar force per robot."""
 
-POLICY_KINDS = ("phmarl", "mlp", "msa", "gsa")
+POLICY_KINDS = ("phmarl", "mlp", "msa", "gsa", "classical")
 POTENTIALS = ("plain", "goal_gated")
 INTERACTION_GRAPHS = ("disk", "thinned")
 INTERCONNECTIONS = ("coupled", "own")
 STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph")
 """Fields that change how trained weights are used, not what they are: a training stage may change them on purpose
 (``sac.init_architecture_changes``)."""
-GRAPH_KINDS = ("phmarl", "gsa")
+GRAPH_KINDS = ("phmarl", "gsa", "classical")
 """The kinds whose mean policy runs on the interaction graph (the MLP and MSA ablations see the whole team)."""
 
 
@@ -110,6 +110,14 @@ class PolicyArchitecture:
     0: none, the paper's H."""
     separation_distance_m: float = field(default=0.25, metadata=bounds(1e-6, 10.0))
     """d_s of ``separation_gain``, in policy units (metres times ``length_scale``)."""
+    pair_energy: tuple[int, ...] = field(default=(), metadata=bounds(1, 1024))
+    """Hidden sizes of a learned pairwise energy phi_theta(|q^j - q^i|) in H^i over the neighbours j != i
+    (controllers/pair_energy.py): an inter-robot term whose shape and scale training sets, reached through
+    the law like the rest of H (with ``interconnection = "own"``, through J_ii). (): none, the paper's H."""
+    goal_stiffness_n_per_m: float = field(default=4.0, metadata=bounds(0.0, 1e4))
+    """kind "classical" (controllers/classical_policy.py): k_p of its hand-set H^i = k_p |q^i - g^i|^2 / 2 + |p^i|^2 / 2m."""
+    goal_damping_n_s_per_m: float | None = field(default=None, metadata=bounds(0.0, 1e4))
+    """kind "classical": k_d of its R_ii = diag(0, 0, k_d, k_d); None: critical damping, 2 sqrt(k_p m)."""
     log_std_min: float = field(default=-5.0, metadata=bounds(-20.0, 5.0))
     log_std_max: float = field(default=2.0, metadata=bounds(-20.0, 5.0))
     trunk_R: TrunkSizes = TrunkSizes(r=(8, 16, 8), d_hidden=(16, 8))
@@ -129,10 +137,12 @@ class PolicyArchitecture:
         if self.interaction_graph != "disk" and self.kind not in GRAPH_KINDS:
             raise ConfigError(f"interaction_graph: {self.interaction_graph!r} needs a kind that runs on the graph "
                               f"({', '.join(GRAPH_KINDS)}), not {self.kind!r}")
-        if self.kind != "phmarl" and (self.interconnection != "coupled" or self.separation_gain > 0.0):
-            raise ConfigError(f"interconnection, separation_gain: port-Hamiltonian terms of kind 'phmarl', "
+        if self.kind not in ("phmarl", "classical") and (self.interconnection != "coupled" or self.separation_gain > 0.0):
+            raise ConfigError(f"interconnection, separation_gain: port-Hamiltonian terms of kinds 'phmarl' and 'classical', "
                               f"not of {self.kind!r}; leave them at their defaults")
-        if self.kind in ("phmarl", "gsa") and self.n_robots is not None:
+        if self.kind != "phmarl" and self.pair_energy:
+            raise ConfigError(f"pair_energy: a learned term of kind 'phmarl', not of {self.kind!r}; leave it empty")
+        if self.kind in GRAPH_KINDS and self.n_robots is not None:
             raise ConfigError(f"n_robots: kind {self.kind!r} runs any team size; leave n_robots unset")
 
     @property

@@ -27,7 +27,7 @@ def checkpoint_scenario(config: dict, path: Path) -> str:
 
 
 def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int = EVAL_SEED, scenario: str | None = None,
-                        out_dir: Path | None = None, out: TextIO = sys.stdout) -> dict:
+                        out_dir: Path | None = None, out: TextIO = sys.stdout, mask_neighbours: bool = False) -> dict:
     checkpoint = load_checkpoint(path)
     scenario = scenario or checkpoint_scenario(checkpoint.config, path)
     if scenario not in SCENARIOS:
@@ -37,7 +37,7 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
                          f"{checkpoint.architecture.n_robots}")
     r_comm_m = checkpoint.config.get("deployment", {}).get("r_comm_m")
     print(f"{path}: {checkpoint.architecture.kind} on {scenario}, {episodes} episodes per team size, mean action"
-          + ("" if r_comm_m is None else f", r_comm {r_comm_m} m (the checkpoint's deployment radius)"), file=out)
+          + (", every neighbour masked out" if mask_neighbours else "") + ("" if r_comm_m is None else f", r_comm {r_comm_m} m (the checkpoint's deployment radius)"), file=out)
     print(RBAR_DEFINITION, file=out)
     print(f"success: robots on their goal at the end (navigation: within {GOAL_REACHED_M} m of their own); "
           f"collisions: contacts begun per episode", file=out)
@@ -45,14 +45,14 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
           file=out)
     results = []
     for n in robots:
-        result = evaluate(checkpoint.actor, scenario, n, episodes, seed=seed + n, r_comm_m=r_comm_m)
+        result = evaluate(checkpoint.actor, scenario, n, episodes, seed=seed + n, r_comm_m=r_comm_m,
+                          mask_neighbours=mask_neighbours)
         results.append(result.as_dict())
         print(f"{n:>6} {result.rbar_mean:>11.2f} {result.rbar_std:>10.2f} {_cell(result.success_rate, 8)} "
               f"{_cell(result.team_success_rate, 8)} {result.collisions:>10.2f} {_cell(result.final_distance_mean_m, 11)}",
               file=out, flush=True)
     report = {"checkpoint": str(path), "scenario": scenario, "rbar_definition": RBAR_DEFINITION, "seed": seed,
-              "r_comm_m": r_comm_m,
-              "results": results}
+              "r_comm_m": r_comm_m, "mask_neighbours": mask_neighbours, "results": results}
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "eval" / Path(path).name
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")

@@ -43,8 +43,12 @@ class EvaluationResult:
 
 
 def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episodes: int, seed: int,
-             episode_steps: int | None = None, r_comm_m: float | None = None) -> EvaluationResult:
+             episode_steps: int | None = None, r_comm_m: float | None = None,
+             mask_neighbours: bool = False) -> EvaluationResult:
     """Run ``episodes`` episodes at once (one VMAS environment each) with the mean action.
+
+    ``mask_neighbours``: every robot's neighbourhood is itself alone (the same weights with every neighbour masked out
+    of R, J and H), to show what the policy's inter-robot terms do.
 
     The global torch RNG is left as it was (VMAS seeds it when the environments are made).
     """
@@ -56,8 +60,10 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         contacts = torch.zeros(episodes)
         previous = torch.zeros(episodes, n_robots, n_robots, dtype=torch.bool)
         for _ in range(env.episode_steps):
+            if mask_neighbours:
+                adjacency = torch.eye(n_robots, dtype=torch.bool).expand_as(adjacency)
             with torch.no_grad():
-                weights = next(actor.parameters())
+                weights = next(actor.parameters(), states)  # a classical baseline has no weights: run as given
                 action = actor(states.to(device=weights.device, dtype=weights.dtype), adjacency.to(weights.device),
                                deterministic=True).action.cpu()
             step = env.step(action)

@@ -13,7 +13,9 @@ per-robot steps of the three-round protocol of paper Sec. IV-B, with dH/dx by it
 3. ``mean_action``: from the round-3 messages dH/dx^j, the IDA-PBC law mu^i
    (Eq. open_loop_intro_controller_ind_distributed), and a^i = s tanh(mu^i).
 
-With ``separation_gain`` k_s > 0 the robot adds its own part of the separation energy's gradient,
+With ``pair_energy``, H^i holds a learned pairwise energy sum_{j != i} phi(|q^j - q^i|) (controllers/pair_energy.py),
+which enters dH^i/dx through the tokens' relative positions like the rest of H^i. With ``separation_gain`` k_s > 0
+the robot adds its own part of the separation energy's gradient,
 -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it heard in round 1, to
 dH/dx^i (``separation_gradient``); with ``interconnection = "own"`` only [J]_ii enters mu^i.
 
@@ -41,7 +43,14 @@ PHYSICAL_DIM = 4
 STATE_BASE_DIM = 6
 ACTION_DIM = 2
 TRUNK_NAMES = ("trunk_R", "trunk_J", "trunk_H")
+RUNTIME_KINDS = ("phmarl", "classical")
+"""pH-MARL, and the classical baselines' hand-set law (controllers/classical_policy.py)."""
 META_KEY = "__meta__"
+PAIR_ENERGY_PREFIX = "mean.pair_energy.layers"
+PAIR_DISTANCE_UNIT_M = 0.1
+PAIR_ENERGY_UNIT_J = 100.0
+PAIR_COINCIDENT_EPS_M = 1e-3
+"""The pair energy's constants (controllers/pair_energy.py; tests hold the copies equal)."""
 
 
 def linked_neighbours(positions_m: np.ndarray, r_comm_m: float) -> list[int]:
@@ -145,6 +154,27 @@ class _Trunk:
         return grad
 
 
+class _PairEnergy:
+    """phi(d) = E softplus(tanh network(d / L)) of controllers/pair_energy.py, and its gradient."""
+
+    def __init__(self, layers: Sequence[tuple[np.ndarray, np.ndarray]]):
+        self.layers = layers
+
+    def __call__(self, relative: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """relative (N, 2) = q^j - q^i (policy units) -> phi (N,) and d phi / d relative (N, 2)."""
+        distance = np.sqrt((relative * relative).sum(axis=1, keepdims=True) + PAIR_COINCIDENT_EPS_M**2)
+        x = distance / PAIR_DISTANCE_UNIT_M
+        dx = np.full_like(x, 1.0 / PAIR_DISTANCE_UNIT_M)
+        for weight, bias in self.layers[:-1]:
+            x = np.tanh(x @ weight.T + bias)
+            dx = (1.0 - x * x) * (dx @ weight.T)
+        weight, bias = self.layers[-1]
+        out = x @ weight.T + bias
+        phi = PAIR_ENERGY_UNIT_J * np.logaddexp(0.0, out)
+        d_phi = PAIR_ENERGY_UNIT_J * _sigmoid(out) * (dx @ weight.T) / distance
+        return phi[:, 0], d_phi * relative
+
+
 @dataclass
 class NeighbourhoodTerms:
     """Robot i's round-1 results, one row per neighbour (``ids[0]`` is i itself)."""
@@ -182,14 +212,16 @@ class PortBlocks:
 
 
 class PolicyRuntime:
-    """The pH-MARL mean policy of one robot, from a weights file."""
+    """The mean policy of one robot, from a weights file: pH-MARL, or a classical baseline (``RUNTIME_KINDS``)."""
 
     def __init__(self, arrays: Mapping[str, np.ndarray], meta: Mapping):
         if meta.get("format_version") != FORMAT_VERSION:
             raise RuntimeWeightsError(f"format_version {meta.get('format_version')!r} is not {FORMAT_VERSION}")
         architecture = meta.get("architecture", {})
-        if architecture.get("kind") != "phmarl":
-            raise RuntimeWeightsError(f"the numpy runtime runs kind 'phmarl', the file holds {architecture.get('kind')!r}")
+        if architecture.get("kind") not in RUNTIME_KINDS:
+            raise RuntimeWeightsError(f"the numpy runtime runs kinds {', '.join(map(repr, RUNTIME_KINDS))}, the file holds "
+                                      f"{architecture.get('kind')!r}")
+        self.kind = architecture["kind"]
         self.n_extra = int(architecture["n_extra"])
         self.mass_kg = float(architecture["mass_kg"])
         self.drag_per_step = float(architecture["drag_per_step"])
@@ -206,9 +238,15 @@ class PolicyRuntime:
         self.separation_gain = float(architecture.get("separation_gain", 0.0))
         self.separation_distance_m = float(architecture.get("separation_distance_m", 0.25))
         self.state_dim = STATE_BASE_DIM + self.n_extra
+        self.trunks, self.pair_energy = {}, None
+        if self.kind == "classical":
+            self.goal_stiffness_n_per_m = float(architecture["goal_stiffness_n_per_m"])
+            damping = architecture.get("goal_damping_n_s_per_m")
+            self.goal_damping_n_s_per_m = 2.0 * np.sqrt(self.goal_stiffness_n_per_m * self.mass_kg) if damping is None \
+                else float(damping)
+            return
         expected_out = {"trunk_R": PHYSICAL_DIM, "trunk_J": PHYSICAL_DIM**2, "trunk_H": PHYSICAL_DIM + int(architecture["u_outputs"])}
         activations = meta.get("trunk_activations", {})
-        self.trunks = {}
         for name in TRUNK_NAMES:
             layers = self._layers(arrays, f"mean.{name}", self.state_dim)
             if layers[-1][3].shape[0] != expected_out[name]:
@@ -216,6 +254,9 @@ class PolicyRuntime:
             if f"mean.{name}" not in activations:
                 raise RuntimeWeightsError(f"{META_KEY}.trunk_activations: missing mean.{name}")
             self.trunks[name] = _Trunk(name, layers, activations[f"mean.{name}"])
+        hidden = tuple(architecture.get("pair_energy", ()))
+        if hidden:
+            self.pair_energy = _PairEnergy(self._pair_layers(arrays, hidden))
 
     @staticmethod
     def _layers(arrays: Mapping[str, np.ndarray], prefix: str, in_dim: int):
@@ -236,6 +277,21 @@ class PolicyRuntime:
             w += 1
         if not layers:
             raise RuntimeWeightsError(f"{prefix}: no layers in the weights file")
+        return layers
+
+    @staticmethod
+    def _pair_layers(arrays: Mapping[str, np.ndarray], hidden: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]:
+        sizes = (1, *hidden, 1)
+        layers = []
+        for k, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+            try:
+                weight, bias = (np.asarray(arrays[f"{PAIR_ENERGY_PREFIX}.{k}.{m}"], dtype=np.float64) for m in ("weight", "bias"))
+            except KeyError as missing:
+                raise RuntimeWeightsError(f"{PAIR_ENERGY_PREFIX}.{k}: missing {missing}") from None
+            if weight.shape != (n_out, n_in) or bias.shape != (n_out,):
+                raise RuntimeWeightsError(f"{PAIR_ENERGY_PREFIX}.{k}: shapes {weight.shape}, {bias.shape}, "
+                                          f"expected {(n_out, n_in)}, {(n_out,)}")
+            layers.append((weight, bias))
         return layers
 
     @classmethod
@@ -281,6 +337,8 @@ class PolicyRuntime:
             heard = states[:, :POSITION_DIM] if heard_positions_m is None else np.asarray(heard_positions_m, dtype=np.float64)
             separation = separation_gradient(heard * self.length_scale, self.separation_gain, self.separation_distance_m)
         states = self.policy_units(states)
+        if self.kind == "classical":
+            return self._classical_terms(ids, states, separation)
         tokens = self.tokens(states)
         z_r, _ = self.trunks["trunk_R"].forward(tokens)
         z_j, _ = self.trunks["trunk_J"].forward(tokens)
@@ -299,6 +357,10 @@ class PolicyRuntime:
         # Reverse pass: H^i depends on (q, p) through the tokens (H trunk) and the error state.
         d_tokens = self.trunks["trunk_H"].backward(tape_h, np.concatenate([squared_error * dz_m, gate[:, None] * dz_u],
                                                                           axis=1))
+        if self.pair_energy is not None:  # sum_{j != i} phi(|q^j - q^i|), through the tokens' relative positions
+            pair, d_pair = self.pair_energy(tokens[1:, :POSITION_DIM])
+            hamiltonian += float(pair.sum())
+            d_tokens[1:, :POSITION_DIM] += d_pair
         d_error = 2.0 * (z_m + (potentials * d_gate)[:, None]) * error
         dH_dx = np.empty((len(ids), PHYSICAL_DIM))
         dH_dx[:, :POSITION_DIM] = d_tokens[:, :POSITION_DIM] - d_tokens[:, PHYSICAL_DIM:STATE_BASE_DIM] + d_error[:, :POSITION_DIM]
@@ -306,6 +368,21 @@ class PolicyRuntime:
         dH_dx[:, POSITION_DIM:] = d_tokens[:, POSITION_DIM:PHYSICAL_DIM] + d_error[:, POSITION_DIM:]
         return NeighbourhoodTerms(ids=tuple(ids), z_r=z_r, z_j=z_j.reshape(-1, PHYSICAL_DIM, PHYSICAL_DIM),
                                   hamiltonian=hamiltonian, dH_dx=dH_dx, separation_dH_dx=separation)
+
+    def _classical_terms(self, ids: Sequence[int], states: np.ndarray, separation: np.ndarray | None) -> NeighbourhoodTerms:
+        """Round 1 of the classical baselines (controllers/classical_policy.py): H^i = k_p |q^i - g^i|^2 / 2 + |p^i|^2 / 2m,
+        Z^J_ii = [[0, I], [0, 0]] (J_ii = [[0, I], [-I, 0]]), Z^R_ii = diag(0, 0, k_d, k_d), and nothing of the neighbours."""
+        count = len(ids)
+        error = np.concatenate([states[0, :POSITION_DIM] - states[0, PHYSICAL_DIM:STATE_BASE_DIM],
+                                states[0, POSITION_DIM:PHYSICAL_DIM]])
+        dH_dx = np.zeros((count, PHYSICAL_DIM))
+        dH_dx[0] = np.concatenate([self.goal_stiffness_n_per_m * error[:POSITION_DIM], error[POSITION_DIM:] / self.mass_kg])
+        z_r = np.zeros((count, PHYSICAL_DIM))
+        z_r[0, POSITION_DIM:] = self.goal_damping_n_s_per_m
+        z_j = np.zeros((count, PHYSICAL_DIM, PHYSICAL_DIM))
+        z_j[0, :POSITION_DIM, POSITION_DIM:] = np.eye(POSITION_DIM)
+        return NeighbourhoodTerms(ids=tuple(ids), z_r=z_r, z_j=z_j, hamiltonian=0.5 * float(dH_dx[0] @ error),
+                                  dH_dx=dH_dx, separation_dH_dx=separation)
 
     def port_blocks(self, terms: NeighbourhoodTerms, received: Mapping[int, Round2Message]) -> PortBlocks:
         """Round 2 of robot i = ``terms.ids[0]``: ``received[j]`` from each neighbour j (i's own is computed here)."""

@@ -25,6 +25,8 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   ``architecture.separation_gain`` k_s > 0, robot i's part of the separation energy's gradient
   dH_sep/dq^i = -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it
   hears (the disk graph): :func:`separation_gradient`.
+- With ``architecture.pair_energy``, H^i also holds a learned pairwise energy sum_{j != i} phi_theta(|q^j - q^i|)
+  (:mod:`controllers.pair_energy`), whose gradient joins the tokens' relative-position part of the reverse pass.
 - With ``architecture.interconnection = "own"``, J_ij = 0 for j != i (J_ii stays).
 - mu^i = F^+ ( sum_j (J_ij - R_ij) dH/dx^j - (J^i - R^i) dH^i_open/dx^i )
   (Eq. open_loop_intro_controller_ind_distributed) with the damped double integrator of
@@ -44,6 +46,7 @@ from controllers.attention import AttentionTrunk, silu_derivative
 from controllers.dynamics import PHYSICAL_DIM, POSITION_DIM, DampedDoubleIntegrator
 from controllers.neighbourhood import (P, Q, Neighbourhoods, checked_adjacency, error_state, gather_reverse, gather_robots,
                                        neighbourhood_tokens, neighbourhoods, scatter_robots)
+from controllers.pair_energy import PairEnergy
 
 SWISH_MINIMUM = -0.2784645427610738
 """min_x x sigmoid(x): the lower bound of every U output, hence of H^i per output and neighbour."""
@@ -97,6 +100,7 @@ class PHMARLPolicy(nn.Module):
         self.trunk_R = AttentionTrunk(a.token_dim, a.trunk_R.r, (*a.trunk_R.d_hidden, PHYSICAL_DIM), "softplus")
         self.trunk_J = AttentionTrunk(a.token_dim, a.trunk_J.r, (*a.trunk_J.d_hidden, PHYSICAL_DIM**2), "swish")
         self.trunk_H = AttentionTrunk(a.token_dim, a.trunk_H.r, (*a.trunk_H.d_hidden, PHYSICAL_DIM + a.u_outputs), "identity")
+        self.pair_energy = PairEnergy(a.pair_energy) if a.pair_energy else None
 
     def port_terms(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
                    differentiable_blocks: bool = True) -> PortTerms:
@@ -127,6 +131,12 @@ class PHMARLPolicy(nn.Module):
             gate, d_gate = squared_norm / (1.0 + squared_norm), (1.0 + squared_norm).reciprocal().square()
         gated = potentials if gate is None else potentials * gate
         hamiltonians = (z_m * squared_error).sum(dim=(-1, -2)) + gated.sum(dim=-1)
+        d_pair = None  # d H^i_pair / d (q^j - q^i) per slot
+        if self.pair_energy is not None:
+            others = hoods.others.to(z_h.dtype)
+            pair, d_pair = self.pair_energy(tokens[..., Q])
+            hamiltonians = hamiltonians + (pair * others).sum(dim=-1)
+            d_pair = d_pair * others.unsqueeze(-1)
         terms = PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
         if not with_gradient:
             return terms, None
@@ -138,6 +148,8 @@ class PHMARLPolicy(nn.Module):
         d_error = 2.0 * z_m * error if gate is None else 2.0 * (z_m + (potentials * d_gate).unsqueeze(-1)) * error
         # t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j] and e^j = [q^j - g^j, p^j]
         d_relative, d_momentum, d_goal = d_tokens[..., Q], d_tokens[..., P], d_tokens[..., PHYSICAL_DIM:PHYSICAL_DIM + 2]
+        if d_pair is not None:
+            d_relative = d_relative + d_pair
         per_slot = torch.cat([d_relative - d_goal + d_error[..., Q], d_momentum + d_error[..., P]], dim=-1)
         own = d_relative.sum(dim=-2)
         dH_dx = scatter_robots(per_slot, hoods.index) - torch.cat([own, torch.zeros_like(own)], dim=-1)

@@ -14,8 +14,8 @@ from configuration import ConfigError, bounds, choices
 
 # world.scenarios.SCENARIOS' names, kept here so that reading a config does not import VMAS (a test holds them equal)
 SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team",
-                  "robotarium_navigation_team_no_contact", "robotarium_navigation_team_keep_apart", "reverse_transport",
-                  "sampling", "food_collection", "grassland", "adversarial")
+                  "robotarium_navigation_team_no_contact", "robotarium_navigation_team_keep_apart",
+                  "robotarium_navigation_team_no_contact_keep_apart", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from controllers.actor import SquashedGaussianActor
 from configuration import ConfigError, from_mapping, to_mapping
 from controllers.architecture import STAGE_CHANGEABLE_FIELDS, PolicyArchitecture
@@ -69,7 +71,7 @@ def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale:
     copy = SquashedGaussianActor(transferred_architecture(actor.architecture, scenario, length_scale, time_scale,
                                                           changes))
     copy.load_state_dict(actor.state_dict())
-    return copy.to(next(actor.parameters()).dtype)
+    return copy.to(next(actor.parameters(), torch.empty(0)).dtype)
 
 
 def transfer_record(scenario: str, r_comm_m: float | None, source: dict[str, Any],
@@ -81,11 +83,19 @@ def transfer_record(scenario: str, r_comm_m: float | None, source: dict[str, Any
     return {"scenario": scenario, "deployment": {"r_comm_m": radius}, "derived_from": {**source, **use}}
 
 
-def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_scale: float,
-                                 r_comm_m: float | None = None, time_scale: float = 1.0,
+def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_scale: float | None = None,
+                                 r_comm_m: float | None = None, time_scale: float | None = None,
                                  changes: Mapping[str, Any] | None = None) -> Path:
-    """``phmarl transfer``: ``source`` checkpoint -> a checkpoint for ``scenario`` in ``out``."""
+    """``phmarl transfer``: ``source`` checkpoint -> a checkpoint for ``scenario`` in ``out``.
+
+    ``length_scale``, ``time_scale`` and ``r_comm_m`` left None keep the source's (its architecture's scales, and the
+    radius it was deployed with, or for a training checkpoint ``scenario``'s): a transfer that changes one thing
+    changes nothing else."""
     checkpoint = load_checkpoint(source)
+    length_scale = checkpoint.architecture.length_scale if length_scale is None else length_scale
+    time_scale = checkpoint.architecture.time_scale if time_scale is None else time_scale
+    if r_comm_m is None:
+        r_comm_m = checkpoint.config.get("deployment", {}).get("r_comm_m")
     actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale, changes)
     try:
         policy_period_ticks(actor.architecture.dt_s * time_scale)

@@ -24,6 +24,7 @@ import numpy as np
 
 from bus.impairment.profile_files import load_profile
 from controllers.checkpoint import load_checkpoint
+from controllers.numpy_runtime import RUNTIME_KINDS
 from controllers.robot_runtime import (CERTIFICATES, CONTROL_PERIOD_S, GOAL_REACHED_M, deployment_r_comm_m,
                                       policy_period_ticks)
 from configuration import ConfigError
@@ -174,8 +175,9 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     if certificate not in CERTIFICATES:
         raise ValueError(f"--certificate: {certificate!r} is not one of {', '.join(CERTIFICATES)}")
     loaded = load_checkpoint(checkpoint)
-    if loaded.architecture.kind != "phmarl":
-        raise ValueError(f"--checkpoint: the package runs the numpy runtime of pH-MARL, not {loaded.architecture.kind!r}")
+    if loaded.architecture.kind not in RUNTIME_KINDS:
+        raise ValueError(f"--checkpoint: the package runs the numpy runtime of {', '.join(RUNTIME_KINDS)}, not "
+                         f"{loaded.architecture.kind!r}")
     if not 1 <= robots <= 20:
         raise ValueError(f"--robots: the Robotarium runs 1 to 20 robots, not {robots}")
     r_comm_m = deployment_r_comm_m(Path(checkpoint)) if r_comm_m is None else r_comm_m

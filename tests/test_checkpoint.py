@@ -87,7 +87,7 @@ def test_checkpoint_of_every_architecture_round_trips(float64, tmp_path):
 
 def test_numpy_runtime_refuses_an_ablation(float64, tmp_path):
     save_checkpoint(tmp_path, random_actor("gsa"))
-    with pytest.raises(RuntimeWeightsError, match="runs kind 'phmarl'"):
+    with pytest.raises(RuntimeWeightsError, match="runs kinds 'phmarl', 'classical', the file holds 'gsa'"):
         PolicyRuntime.load(tmp_path / WEIGHTS_FILE)
 
 

@@ -50,7 +50,7 @@ def test_fixed_size_ablation_needs_its_team_size():
 
 @pytest.mark.parametrize("field", [{"interconnection": "own"}, {"separation_gain": 10.0}])
 def test_port_hamiltonian_choices_are_refused_for_the_ablations(field):
-    with pytest.raises(ConfigError, match=r"^interconnection, separation_gain: port-Hamiltonian terms of kind 'phmarl'"):
+    with pytest.raises(ConfigError, match=r"^interconnection, separation_gain: port-Hamiltonian terms of kinds .phmarl. and .classical."):
         from_mapping(PolicyArchitecture, {"kind": "gsa", **field})
 
 

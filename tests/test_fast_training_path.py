@@ -17,7 +17,8 @@ from tests.conftest import random_actor, random_graph, random_states
 
 VARIANTS = {"paper": {}, "goal_gated": {"potential": "goal_gated"},
             "own_with_separation": {"interconnection": "own", "separation_gain": 50.0, "separation_distance_m": 0.6},
-            "thinned": {"interaction_graph": "thinned"}}
+            "thinned": {"interaction_graph": "thinned"},
+            "own_with_pair_energy": {"interconnection": "own", "potential": "goal_gated", "pair_energy": (8, 8)}}
 
 
 def autograd_hamiltonian_gradient(policy: PHMARLPolicy, physical, context, hoods, create_graph: bool):

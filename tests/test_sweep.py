@@ -59,6 +59,19 @@ def test_fast_mode_equals_the_multi_process_run_with_pybullet(tmp_path, checkpoi
     assert_same_metrics(run_fast(config), full, tolerance=1e-6)  # PyBullet is deterministic for the same calls
 
 
+def test_fast_mode_refuses_weights_that_are_not_the_checkpoints_pair(tmp_path, checkpoint):
+    import shutil
+    from controllers.robot_runtime import CheckpointMismatch
+    swapped = tmp_path / "swapped"
+    shutil.copytree(checkpoint, swapped)
+    save_checkpoint(tmp_path / "other", random_actor(seed=5, **ROBOTARIUM_DYNAMICS))
+    shutil.copy2(tmp_path / "other" / "weights.npz", swapped / "weights.npz")
+    config, _ = load_experiment(None, {"checkpoint": str(swapped), "robots": 2, "backend": "kinematic", "ticks": 5,
+                                       "record": False})
+    with pytest.raises(CheckpointMismatch, match="SHA-256"):
+        run_fast(config)
+
+
 def write_study(tmp_path: Path, checkpoint: Path, extra: str = "") -> Path:
     path = tmp_path / "study.toml"
     path.write_text(f'name = "tiny"\ncheckpoints = ["{checkpoint}"]\nrobots = [2, 3]\nprofiles = ["perfect", "paper"]\n'
@@ -76,6 +89,21 @@ def test_study_writes_tidy_results_summary_and_plots(tmp_path, checkpoint):
         assert (tmp_path / "out" / produced).is_file(), produced
     assert {(row["profile"], row["robots"], row["runs"]) for row in result["summary"]} == {
         (p, n, 2) for p in ("perfect", "paper") for n in (2, 3)}
+    assert all(line.startswith(f"| {checkpoint.name} |") for line in
+               (tmp_path / "out" / "summary.md").read_text().splitlines()[2:]), "a row does not name its controller"
+
+
+def test_time_to_goal_counts_a_robot_that_never_settles_at_the_horizon():
+    import numpy as np
+    from agents.metrics import team_metrics
+    goals = np.array([[0.0, 0.0], [1.0, 0.0]])
+    poses = np.zeros((11, 2, 3))
+    poses[:, 1, 0] = 0.5  # robot 1 stays 0.5 m off its goal; robot 0 sits on its own from the start
+    poses[:3, 0, 0] = 0.3  # ...from tick 3 on
+    metrics = team_metrics(poses, goals, 0.1, {}, [], {})
+    assert metrics["time_to_goal_censored"] == 1
+    assert metrics["time_to_goal_arrived_mean_s"] == pytest.approx(0.3)
+    assert metrics["time_to_goal_mean_s"] == pytest.approx((0.3 + 1.0) / 2)
 
 
 def assert_resumes_without_rerunning(study, text: str, tmp_path: Path, kept: int) -> None:

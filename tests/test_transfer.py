@@ -42,6 +42,18 @@ def test_a_transferred_checkpoint_records_its_scenario_and_deployment_radius(tmp
     assert torch.isfinite(moved.actor(states, adjacency, deterministic=True).action).all()
 
 
+def test_a_transfer_that_changes_one_field_keeps_the_sources_scales_and_radius(tmp_path, capsys):
+    save_checkpoint(tmp_path / "source", random_actor())
+    write_transferred_checkpoint(tmp_path / "source", tmp_path / "deployed", "robotarium_navigation_native", 1.6,
+                                 r_comm_m=0.28, time_scale=2.64)
+    code = main(["transfer", str(tmp_path / "deployed"), "--scenario", "robotarium_navigation_native",
+                 "--separation-gain", "50", "--out", str(tmp_path / "stiffer")])
+    assert code == 0, capsys.readouterr().err
+    stiffer = load_checkpoint(tmp_path / "stiffer")
+    assert (stiffer.architecture.length_scale, stiffer.architecture.time_scale) == (1.6, 2.64)
+    assert stiffer.architecture.separation_gain == 50.0 and stiffer.config["deployment"]["r_comm_m"] == 0.28
+
+
 def test_transfer_to_a_scenario_with_other_context_is_refused(tmp_path, capsys):
     save_checkpoint(tmp_path / "source", random_actor())
     code = main(["transfer", str(tmp_path / "source"), "--scenario", "sampling", "--out", str(tmp_path / "moved")])

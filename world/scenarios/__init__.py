@@ -9,7 +9,8 @@ from world.scenarios.navigation import Navigation
 from world.scenarios.reverse_transport import ReverseTransport
 from world.scenarios.robotarium_navigation import RobotariumNavigation
 from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNative, RobotariumNavigationTeam,
-                                                        RobotariumNavigationTeamKeepApart, RobotariumNavigationTeamNoContact)
+                                                        RobotariumNavigationTeamKeepApart, RobotariumNavigationTeamNoContact,
+                                                        RobotariumNavigationTeamNoContactKeepApart)
 from world.scenarios.sampling import Sampling
 from world.scenarios.team_scenario import TeamScenario
 
@@ -20,6 +21,7 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation_team": RobotariumNavigationTeam,
     "robotarium_navigation_team_no_contact": RobotariumNavigationTeamNoContact,
     "robotarium_navigation_team_keep_apart": RobotariumNavigationTeamKeepApart,
+    "robotarium_navigation_team_no_contact_keep_apart": RobotariumNavigationTeamNoContactKeepApart,
     "reverse_transport": ReverseTransport,
     "sampling": Sampling,
     "food_collection": FoodCollection,

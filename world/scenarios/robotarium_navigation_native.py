@@ -75,3 +75,11 @@ class RobotariumNavigationTeamKeepApart(RobotariumNavigationTeam):
         distance, eye = self.pair_distances_m()
         shortfall = (self.safe_distance_m - distance).clamp_min(0.0).masked_fill(eye, 0.0)
         return super().team_reward() - self.proximity_penalty_per_m * shortfall.sum(dim=-1)
+
+
+class RobotariumNavigationTeamNoContactKeepApart(RobotariumNavigationTeamKeepApart):
+    """robotarium_navigation_team_keep_apart with no contact forces between the robots (as in
+    robotarium_navigation_team_no_contact): the proximity charge and the overlap penalty are all that keep
+    robots apart, so whatever separation a policy keeps here it learned from reward alone."""
+
+    robots_collide = False

@@ -1,0 +1,42 @@
+"""``phmarl classical``: a checkpoint folder of a classical baseline (controllers/classical_policy.py).
+
+It is a checkpoint like a trained policy's (weights.npz with no tensors, only its ``__meta__``, and checkpoint.json),
+for a deployment scenario's robot model, time scale and radius, so that everything that takes a checkpoint runs it:
+agents, fast mode, studies, packages and ``phmarl eval``. Its record says it is hand-set and with which gains.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from configuration import ConfigError, from_mapping
+from controllers.actor import SquashedGaussianActor
+from controllers.architecture import PolicyArchitecture
+from controllers.checkpoint import save_checkpoint
+from controllers.classical_policy import goal_damping
+from controllers.robot_runtime import policy_period_ticks
+from controllers.transfer import scenario_dynamics, transfer_record
+
+
+def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation_native", goal_stiffness_n_per_m: float = 4.0,
+                               goal_damping_n_s_per_m: float | None = None, separation_gain: float = 0.0,
+                               separation_distance_m: float = 0.3, time_scale: float = 2.64, r_comm_m: float | None = 0.75,
+                               interaction_graph: str = "disk") -> Path:
+    """A PD (``separation_gain`` 0) or PD + separation controller for ``scenario``'s robots, deployed like the shipped
+    policies (``time_scale`` 2.64 and r_comm 0.75 m: the Robotarium's speed limit, README); returns the folder."""
+    values = {"kind": "classical", **scenario_dynamics(scenario), "goal_stiffness_n_per_m": goal_stiffness_n_per_m,
+              "goal_damping_n_s_per_m": goal_damping_n_s_per_m, "separation_gain": separation_gain,
+              "separation_distance_m": separation_distance_m, "time_scale": time_scale,
+              "interconnection": "own", "interaction_graph": interaction_graph}
+    try:
+        architecture = from_mapping(PolicyArchitecture, values, prefix="architecture.")
+    except ConfigError as error:
+        raise ValueError(str(error)) from None
+    try:
+        policy_period_ticks(architecture.dt_s * time_scale)
+    except ValueError as error:
+        raise ValueError(f"--time-scale: {time_scale} x dt {architecture.dt_s} s: {error}") from None
+    gains = {"goal_stiffness_n_per_m": goal_stiffness_n_per_m, "goal_damping_n_s_per_m": goal_damping(architecture),
+             "separation_gain": separation_gain, "separation_distance_m": separation_distance_m}
+    record = transfer_record(scenario, r_comm_m, {"hand_set": gains}, architecture)
+    return save_checkpoint(out, SquashedGaussianActor(architecture), config=record)

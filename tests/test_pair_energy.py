@@ -1,0 +1,97 @@
+"""The learned pairwise energy of H^i (controllers/pair_energy.py): one answer in torch and numpy, the derivative of
+the energy it adds, flat until trained, and reaching the force only through the neighbours a robot hears."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from controllers import numpy_runtime, pair_energy
+from controllers.checkpoint import save_checkpoint
+from controllers.neighbourhood import adjacency_from_positions
+from controllers.numpy_runtime import PolicyRuntime
+from controllers.phmarl_policy import PHMARLPolicy
+from controllers.three_rounds import team_rounds
+from tests.conftest import random_actor, random_states, to_numpy
+from tests.test_fast_training_path import autograd_hamiltonian_gradient
+
+LEARNED = {"interconnection": "own", "potential": "goal_gated", "pair_energy": (8, 8)}
+
+
+def trained_like(actor, seed: int = 0):
+    """The actor with its pair energy's last layer drawn at random, as training leaves it (it starts flat)."""
+    generator = torch.Generator().manual_seed(seed)
+    last = actor.mean.pair_energy.layers[-1]
+    with torch.no_grad():
+        last.weight.copy_(2.0 * torch.randn(last.weight.shape, generator=generator, dtype=last.weight.dtype))
+        last.bias.fill_(0.5)
+    return actor
+
+
+def test_the_numpy_runtime_keeps_the_pair_energys_constants():
+    assert numpy_runtime.PAIR_DISTANCE_UNIT_M == pair_energy.DISTANCE_UNIT_M
+    assert numpy_runtime.PAIR_ENERGY_UNIT_J == pair_energy.ENERGY_UNIT_J
+    assert numpy_runtime.PAIR_COINCIDENT_EPS_M == pair_energy.COINCIDENT_EPS_M
+
+
+def test_the_pair_energys_gradient_is_the_derivative_of_its_energy(float64):
+    energy = trained_like(random_actor(**LEARNED)).mean.pair_energy
+    relative = torch.tensor([[0.05, -0.1], [0.3, 0.2], [0.0, 0.0], [-0.6, 0.1]], dtype=torch.float64, requires_grad=True)
+    phi, gradient = energy(relative)
+    (reference,) = torch.autograd.grad(phi.sum(), relative)
+    torch.testing.assert_close(gradient, reference, rtol=0, atol=1e-10)
+    gradient = gradient.detach()
+    assert float(gradient[:2].abs().max()) > 0.1 and float(gradient[2].abs().max()) == 0.0  # coincident: no direction
+
+
+def test_an_untrained_pair_energy_is_flat_and_changes_no_action(float64):
+    actor = random_actor(**LEARNED)
+    states = random_states(6, seed=2, half_width_m=0.4)
+    adjacency = adjacency_from_positions(states[..., :2], 0.75)
+    with_pair = actor(states, adjacency, deterministic=True).policy
+    actor.mean.pair_energy = None
+    without = actor(states, adjacency, deterministic=True).policy
+    torch.testing.assert_close(with_pair.dH_dx, without.dH_dx, rtol=0, atol=1e-12)
+    assert not torch.allclose(with_pair.hamiltonians, without.hamiltonians)  # it is there, constant
+
+
+def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, monkeypatch):
+    actor = trained_like(random_actor(**LEARNED))
+    states = random_states(7, batch=3, seed=5, half_width_m=0.4)
+    adjacency = adjacency_from_positions(states[..., :2], 0.75)
+    written = actor.mean(states, adjacency)
+    monkeypatch.setattr(PHMARLPolicy, "hamiltonian_gradient", autograd_hamiltonian_gradient)
+    reference = actor.mean(states, adjacency)
+    torch.testing.assert_close(written.dH_dx, reference.dH_dx, rtol=0, atol=1e-10)
+    monkeypatch.undo()
+    actor.mean.pair_energy = None
+    assert float((written.dH_dx - actor.mean(states, adjacency).dH_dx).abs().max()) > 0.1
+
+
+@pytest.mark.parametrize("graph", ["disk", "thinned"])
+@pytest.mark.parametrize("n_robots,seed", [(5, 0), (9, 1), (16, 2)])
+def test_a_policy_with_a_pair_energy_agrees_across_implementations(tmp_path, graph, n_robots, seed):
+    actor = trained_like(random_actor(seed=seed, interaction_graph=graph, **LEARNED), seed=seed)
+    save_checkpoint(tmp_path / "pair", actor)
+    runtime = PolicyRuntime.load(tmp_path / "pair" / "weights.npz")
+    states = random_states(n_robots, seed=10 * n_robots + seed + 600, half_width_m=0.6)
+    adjacency = adjacency_from_positions(states[..., :2], 0.75)
+    batched = actor(states, adjacency, deterministic=True).policy
+    rounds = team_rounds(runtime, to_numpy(states[0]), to_numpy(adjacency[0]), r_comm_m=0.75)
+    np.testing.assert_allclose(rounds.mean, to_numpy(batched.mean[0]), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.dH_dx[0]), rtol=0, atol=1e-5)
+
+
+def test_a_robot_that_hears_nobody_feels_no_pair_energy(tmp_path):
+    """The pair term reaches robot i only through N^i: with every message lost its action is the isolated robot's."""
+    actor = trained_like(random_actor(**LEARNED))
+    save_checkpoint(tmp_path / "pair", actor)
+    runtime = PolicyRuntime.load(tmp_path / "pair" / "weights.npz")
+    states = to_numpy(random_states(4, seed=3, half_width_m=0.2)[0])
+    complete = np.ones((4, 4), dtype=bool)
+    heard = team_rounds(runtime, states, complete)
+    deaf = team_rounds(runtime, states, complete, deliver=lambda *message: None)
+    alone = [team_rounds(runtime, states[[i]], np.ones((1, 1), dtype=bool)).mean[0] for i in range(4)]
+    np.testing.assert_allclose(deaf.mean, np.array(alone), rtol=0, atol=1e-12)
+    assert np.abs(heard.mean - deaf.mean).max() > 0.1
