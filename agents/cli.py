@@ -12,6 +12,7 @@ import os
 import sys
 from pathlib import Path
 
+from agents.failure import RunFailed
 from configuration.progress import configure_logging
 from configuration import project_path
 from controllers.architecture import INTERACTION_GRAPHS
@@ -437,6 +438,9 @@ def main(argv: list[str] | None = None) -> int:
     configure_logging(args.verbose, args.quiet)
     try:
         return args.handler(args)
+    except RunFailed as error:  # started, then failed: 1, as a run whose metrics list problems
+        print(f"phmarl {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
+        return 1
     except (ValueError, FileNotFoundError, RuntimeError) as error:
         message = " ".join(str(error).split())  # one line
         print(f"phmarl {args.command}: error: {message}", file=sys.stderr)

@@ -26,6 +26,7 @@ from typing import TextIO
 import numpy as np
 
 from agents.experiment import ExperimentConfig
+from agents.failure import RunFailed
 from agents.metrics import metrics_from_recording, team_metrics
 from agents.trajectory_plot import plot_trajectories
 from controllers.robot_runtime import BarrierRecord, load_checkpoint_policy
@@ -45,6 +46,7 @@ from configuration.progress import Progress
 from configuration.toml_files import parse_toml
 
 STOP_GRACE_S = 3.0
+WORLD_FAILED = "the world exited with code"
 RECORDER_GRACE_S = DRAIN_S + 10.0
 """The recorder writes what is queued for up to DRAIN_S after SIGTERM, then finishes its file's index."""
 
@@ -194,6 +196,7 @@ class Launcher:
         tls_folder = self.access.credentials if self.access.tls else None
         share = self.share
         with self.access, open_session(router_config(listen, tls_folder), self.access.router_settings()) as session:
+            self.access.close()  # the router has read the passwords' file; members get theirs in their environment
             self.results = ResultCollector(session, config.run)
             world_presence = WorldPresence(session, keys)
             ticks_seen = Inbox(session, [keys.world_tick], config.run,
@@ -215,7 +218,7 @@ class Launcher:
                 else:
                     self._supervise(lambda: self._remote_world_state(world_presence), None, agents, progress,
                                     world_config.ticks)
-                for agent in agents:  # agents end on the world's final report
+                for agent in agents if not self._world_failed() else []:  # agents end on the world's final report
                     try:
                         agent.popen.wait(timeout=10)
                     except subprocess.TimeoutExpired:
@@ -236,7 +239,7 @@ class Launcher:
         if world.gone:
             return 0 if self.results.wait_for(["world"], 5.0) == [] else 1
         if not world.seen and time.monotonic() - self.started > self.config.bus.join_timeout_s:
-            raise RuntimeError(f"no world joined run {self.config.run!r} within {self.config.bus.join_timeout_s:g} s "
+            raise RunFailed(f"no world joined run {self.config.run!r} within {self.config.bus.join_timeout_s:g} s "
                                f"(bus.join_timeout_s): start it on its host (phmarl host EXPERIMENT --role world) or, "
                                f"for world.backend = \"external\", a driver that honours world/contract.py "
                                f"(phmarl ros2-driver EXPERIMENT)")
@@ -263,9 +266,9 @@ class Launcher:
         deadline = time.monotonic() + timeout_s
         while not condition():
             if process.popen.poll() is not None:
-                raise RuntimeError(f"{what} exited before it was ready; see {process.log}")
+                raise RunFailed(f"{what} exited before it was ready: {last_error_line(process.log)} (log: {process.log})")
             if time.monotonic() > deadline:
-                raise RuntimeError(f"{what} was not ready after {timeout_s} s; see {process.log}")
+                raise RunFailed(f"{what} was not ready after {timeout_s} s; see {process.log}")
             time.sleep(0.02)
 
     def _supervise(self, world_poll, world: Process | None, agents: list[Process], progress: dict, ticks: int) -> None:
@@ -293,11 +296,16 @@ class Launcher:
         if self.interrupted.is_set():
             raise KeyboardInterrupt
         if world_poll() != 0:
-            raise RuntimeError(f"the world exited with code {world.popen.returncode}; see {world.log}" if world is not None
-                               else "the world on another host left without its result")
+            self.problems.append(f"{WORLD_FAILED} {world.popen.returncode}: {last_error_line(world.log)} (log: {world.log})"
+                                 if world is not None else "the world on another host left without its result")
+
+    def _world_failed(self) -> bool:
+        return any(line.startswith(WORLD_FAILED) or line.startswith("the world on another host") for line in self.problems)
 
     def _results(self, mcap_path: Path, world_result: Path, control_period_s: float) -> dict:
         config = self.config
+        if not world_result.exists():
+            return self._results_without_the_world(mcap_path, control_period_s)
         link_fates: dict[str, int] = {}
         agent_summaries = []
         for i in range(config.robots):
@@ -349,6 +357,30 @@ class Launcher:
         plot_trajectories(world["poses"], world["goals"], self.run_dir / "trajectories.png",
                           f"{config.robots} robots, profile {config.profile}, {config.world.backend}", last_links)
         metrics["problems"] = list(self.problems)
+        (self.run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        return metrics
+
+
+    def _results_without_the_world(self, mcap_path: Path, control_period_s: float) -> dict:
+        """The world left no result (it died): the metrics of the ticks it published, from the recording, with the reason
+        in ``problems``; without a recorded tick the run failed before it began (RunFailed)."""
+        config = self.config
+        if not self.problems:
+            self.problems.append("the world left no result (world.npz)")
+        reason = "; ".join(self.problems)
+        if not (config.record and mcap_path.exists()):
+            raise RunFailed(f"{reason}; no recording to take the metrics from")
+        recording, _ = read_recording(mcap_path).admitted(config.run, config.robots)
+        ticks = recording.ticks(codec.run_id(config.run))
+        if len(ticks["tick"]) == 0:
+            raise RunFailed(f"{reason}; it published no tick")
+        metrics = metrics_from_recording(recording, config.run, control_period_s)
+        metrics["run_dir"] = str(self.run_dir)
+        metrics["problems"] = [*self.problems, f"the metrics are the recording's: {len(ticks['tick'])} of "
+                                               f"{config.world.ticks + 1} ticks"]
+        order = np.argsort(ticks["tick"], kind="stable")
+        plot_trajectories(ticks["poses"][order], ticks["goals"][-1], self.run_dir / "trajectories.png",
+                          f"{config.robots} robots, profile {config.profile}, {config.world.backend} (the world died)", None)
         (self.run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         return metrics
 

@@ -458,3 +458,69 @@ def test_an_agent_that_cannot_compute_a_step_stops_its_robot_and_counts_why():
             agent.liveness.close()
     assert command.tolist() == [0.0, 0.0]
     assert sum(agent.unsafe_steps.values()) == 1, agent.unsafe_steps
+
+
+def start_cosim(tmp_path: Path, run: str, ticks: int = 600) -> subprocess.Popen:
+    """``phmarl cosim`` as a process of its own, with its temporary files (the run's passwords) under tmp_path/tmp."""
+    (tmp_path / "tmp").mkdir()
+    return subprocess.Popen([sys.executable, "-m", "agents.cli", "cosim", "--checkpoint", str(CHECKPOINT), "--robots", "3",
+                             "--backend", "kinematic", "--ticks", str(ticks), "--run", run],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PHMARL_RUNS": str(tmp_path / "runs"), "TMPDIR": str(tmp_path / "tmp")})
+
+
+def wait_for_world_tick(tmp_path: Path, tick: int, launcher: subprocess.Popen) -> Path:
+    """The run folder, once its world's log says it reached ``tick``."""
+    line = f"world: tick {tick} of"
+    while launcher.poll() is None:
+        logs = list((tmp_path / "runs").rglob("logs/world.log"))
+        if logs and line in logs[0].read_text():
+            return logs[0].parent.parent
+        time.sleep(0.05)
+    raise AssertionError(f"the run ended before its world reached tick {tick}: {launcher.stderr.read()}")
+
+
+def world_pid(run: str) -> int:
+    found = subprocess.run(["pgrep", "-f", "--", f"-m world --connect .*{run}"], capture_output=True, text=True).stdout.split()
+    assert len(found) == 1, f"the world of run {run}: {found}"
+    return int(found[0])
+
+
+def test_a_killed_world_fails_the_run_with_exit_1_and_metrics_from_the_recording(tmp_path):
+    launcher = start_cosim(tmp_path, "world_killed")
+    run_dir = wait_for_world_tick(tmp_path, 100, launcher)
+    os.kill(world_pid("world_killed"), signal.SIGKILL)
+    _, stderr = launcher.communicate(timeout=120)
+    assert launcher.returncode == 1, stderr
+    assert "the world exited with code -9" in stderr and "Traceback" not in stderr
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["problems"][0].startswith("the world exited with code -9")
+    assert 100 <= metrics["ticks"] < 600 and len(metrics["per_robot"]) == 3
+    assert not list((tmp_path / "tmp").glob("phmarl-bus-*"))
+
+
+def test_a_killed_launcher_leaves_no_credentials_behind(tmp_path):
+    launcher = start_cosim(tmp_path, "launcher_killed")
+    run_dir = wait_for_world_tick(tmp_path, 100, launcher)
+    assert not list((tmp_path / "tmp").glob("phmarl-bus-*")), "the passwords' file outlived the router's start"
+    launcher.kill()
+    launcher.wait()
+    assert not list((tmp_path / "tmp").glob("phmarl-bus-*"))
+    deadline = time.monotonic() + 60  # the recorder notices, finishes its file and leaves; the others die with it
+    while subprocess.run(["pgrep", "-f", "launcher_killed"], capture_output=True).returncode == 0:
+        assert time.monotonic() < deadline, "a member of the killed launcher's run is still there"
+        time.sleep(0.1)
+    assert len(read_recording(run_dir / "run.mcap").ticks(codec.run_id("launcher_killed"))["tick"]) >= 100
+
+
+def test_a_killed_recorder_fails_the_run_with_exit_1_and_the_worlds_metrics(tmp_path):
+    launcher = start_cosim(tmp_path, "recorder_killed")
+    run_dir = wait_for_world_tick(tmp_path, 100, launcher)
+    found = subprocess.run(["pgrep", "-f", "bus.recorder --run recorder_killed"], capture_output=True, text=True).stdout.split()
+    assert len(found) == 1, found
+    os.kill(int(found[0]), signal.SIGKILL)
+    _, stderr = launcher.communicate(timeout=120)
+    assert launcher.returncode == 1 and "the recorder died (code -9)" in stderr and "Traceback" not in stderr, stderr
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["ticks"] == 600 and any(p.startswith("the recorder died") for p in metrics["problems"])
+    assert not list((tmp_path / "tmp").glob("phmarl-bus-*"))

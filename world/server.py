@@ -25,6 +25,9 @@ from world.backend import BackendStep, WorldBackend
 from world.contract import WorldConfig, initial_layout
 from world.gternal import scale_to_wheel_limit
 
+PROGRESS_EVERY_TICKS = 100
+"""The world's log says which tick it is at every so many (an operator's, and a test's, sign of life)."""
+
 
 def make_backend(config: WorldConfig) -> WorldBackend:
     if config.backend == "kinematic":
@@ -129,6 +132,8 @@ class WorldServer:
                 applied.append(limited.copy())
                 poses.append(step.poses)
                 report_publisher.put(codec.encode(codec.Report(self.rid, tick, codec.WORLD_SENDER, {"tick_counts": counts})))
+                if tick % PROGRESS_EVERY_TICKS == 0:
+                    print(f"world: tick {tick} of {config.ticks}", flush=True)
                 if self.on_tick is not None:
                     self.on_tick(tick, step)
             ticks_run = len(applied)
