@@ -43,7 +43,7 @@ from bus.inbox import BusLinkReceiver, Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.results import measure_round_trips, publish_result
 from bus.keys import RunKeys
-from bus.session import client_config, declare_publisher, open_session
+from bus.session import ENDPOINT_HELP, client_config, declare_publisher, member_endpoint, open_session
 from controllers.robot_runtime import BROADCAST, CONTROL_PERIOD_S, RobotRuntime, load_checkpoint_policy
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M
 
@@ -93,7 +93,7 @@ class Agent:
                            current_tick=lambda: self.tick)
         self.publishers = {r: declare_publisher(session, self.keys.robot_round(config.robot, r)) for r in (1, 2, 3)}
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
-        self.links_publisher = declare_publisher(session, self.keys.links)
+        self.links_publisher = declare_publisher(session, self.keys.robot_links(config.robot))
         self.liveness = LivenessWatch(session, self.keys, codec.MAX_ROBOTS)
         self.links = BusLinkReceiver(ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m),
                                      config.robot, self.inbox, self.liveness.failed_now, config.round_deadline_s)
@@ -181,7 +181,7 @@ def peak_resident_mb() -> float:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.agent", description="one robot's agent process")
     parser.add_argument("--run", required=True)
-    parser.add_argument("--connect", required=True)
+    parser.add_argument("--connect", default=None, help=ENDPOINT_HELP)
     parser.add_argument("--robot", type=int, required=True)
     parser.add_argument("--checkpoint", type=Path, required=True)
     parser.add_argument("--r-comm", type=float, required=True)
@@ -198,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
                          profile=args.profile, seed=args.seed, control_period_s=args.control_period,
                          round_deadline_s=args.round_deadline, barrier_certificate=args.barrier_certificate,
                          robots=args.robots)
-    with open_session(client_config(args.connect)) as session:
+    with open_session(client_config(member_endpoint(args.connect))) as session:
         summary = Agent(config, session).run()
         text = json.dumps(summary)
         publish_result(session, config.run, f"robot{config.robot}", text.encode())

@@ -30,7 +30,7 @@ from typing import TextIO
 
 from agents.launcher import Launcher, LocalShare, _terminate_with_parent, load_experiment, member_commands, preflight, runs_folder
 from bus.access import member_environment
-from bus.session import CONNECT_TIMEOUT_VARIABLE
+from bus.session import CONNECT_TIMEOUT_VARIABLE, ENDPOINT_VARIABLE
 from configuration import ConfigError
 
 ROLES = ("router", "world", "recorder", "agents")
@@ -76,13 +76,13 @@ def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None 
     (folder / "logs").mkdir(parents=True, exist_ok=True)
     endpoint = connect or config.bus.router
     mcap = (recording or folder / "run.mcap").resolve()
-    commands = member_commands(config, endpoint, folder, mcap, folder / "world.npz")
+    commands = member_commands(config, folder, mcap, folder / "world.npz")
     members = (["world"] if share.world else []) + (["recorder"] if share.recorder else []) + [
         f"robot{i}" for i in share.robot_indices(config.robots)]
     if share.recorder:
         commands["recorder"].append("--until-world-ends")
     os.environ[CONNECT_TIMEOUT_VARIABLE] = repr(config.bus.join_timeout_s)  # the router's host may start later
-    processes = {member: _start_member(member, commands[member], config.bus.credentials, folder) for member in members}
+    processes = {member: _start_member(member, commands[member], config.bus.credentials, folder, endpoint) for member in members}
     print(f"phmarl host: started {', '.join(members)} for run {config.run!r} on {endpoint}; logs in {folder / 'logs'}",
           file=out, flush=True)
     codes = {}
@@ -98,8 +98,9 @@ def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None 
     return {"folder": str(folder), "exit_codes": codes, "recording": str(mcap) if share.recorder else None}
 
 
-def _start_member(member: str, arguments: list[str], credentials: str, folder: Path) -> subprocess.Popen:
-    environment = {**os.environ, **(member_environment(Path(credentials), member) if credentials else {})}
+def _start_member(member: str, arguments: list[str], credentials: str, folder: Path, endpoint: str) -> subprocess.Popen:
+    environment = {**os.environ, **(member_environment(Path(credentials), member) if credentials else {}),
+                   ENDPOINT_VARIABLE: endpoint}
     name = "agent_" + member.removeprefix("robot") if member.startswith("robot") else member
     log = (folder / "logs" / f"{name}.log").open("w")
     return subprocess.Popen([sys.executable, "-m", *arguments], stdout=log, stderr=subprocess.STDOUT, env=environment,

@@ -40,7 +40,7 @@ from bus.liveliness import WorldPresence
 from bus.recorder import DRAIN_S
 from bus.recording import read_recording
 from bus.results import ResultCollector
-from bus.session import free_tcp_endpoint, open_session, router_config, uses_tls
+from bus.session import ENDPOINT_VARIABLE, free_tcp_endpoint, open_session, router_config, uses_tls
 from configuration import ConfigError, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
 from configuration.toml_files import parse_toml
@@ -110,16 +110,16 @@ class LocalShare:
         return list(range(first, min(last, n_robots)))
 
 
-def member_commands(config: ExperimentConfig, endpoint: str, run_dir: Path, mcap_path: Path,
-                    world_result: Path) -> dict[str, list[str]]:
-    """member -> the ``python -m`` arguments of its process, on whichever host it runs."""
+def member_commands(config: ExperimentConfig, run_dir: Path, mcap_path: Path, world_result: Path) -> dict[str, list[str]]:
+    """member -> the ``python -m`` arguments of its process, on whichever host it runs; the router's endpoint goes in
+    its environment (bus.session.ENDPOINT_VARIABLE), not on its command line."""
     world_config = config.world_config()
-    commands = {"recorder": ["bus.recorder", "--run", config.run, "--connect", endpoint, "--out", str(mcap_path),
+    commands = {"recorder": ["bus.recorder", "--run", config.run, "--out", str(mcap_path),
                              "--tick-s", repr(world_config.control_period_s), "--robots", str(config.robots)],
-                "world": ["world", "--connect", endpoint, "--config-json", json.dumps(to_mapping(world_config)),
+                "world": ["world", "--config-json", json.dumps(to_mapping(world_config)),
                           "--result", str(world_result)]}
     for i in range(config.robots):
-        commands[f"robot{i}"] = ["agents.agent", "--run", config.run, "--connect", endpoint, "--robot", str(i),
+        commands[f"robot{i}"] = ["agents.agent", "--run", config.run, "--robot", str(i),
                                  "--checkpoint", str(Path(config.checkpoint).resolve()), "--r-comm", str(config.r_comm_m),
                                  "--profile", config.profile, "--seed", str(config.seed), "--robots", str(config.robots),
                                  "--control-period", str(world_config.control_period_s), "--round-deadline",
@@ -155,7 +155,7 @@ class Launcher:
         log = self.run_dir / "logs" / f"{name}.log"
         handle = log.open("w")
         popen = subprocess.Popen([sys.executable, "-m", *arguments], stdout=handle, stderr=subprocess.STDOUT,
-                                 env={**os.environ, **self.access.environment(member)},
+                                 env={**os.environ, **self.access.environment(member), ENDPOINT_VARIABLE: self.endpoint},
                                  start_new_session=True,  # in the caller's folder: relative paths mean the same
                                  preexec_fn=_terminate_with_parent if die_with_launcher else None)
         process = Process(name, popen, log)
@@ -186,7 +186,7 @@ class Launcher:
         config, keys = self.config, RunKeys(self.config.run)
         world_config = config.world_config()
         bus = config.bus
-        endpoint = bus.router or free_tcp_endpoint()
+        endpoint = self.endpoint = bus.router or free_tcp_endpoint()
         listen = bus.listen_endpoints if bus.router else (endpoint,)
         mcap_path = self.run_dir / "run.mcap"
         world_result = self.run_dir / "world.npz"
@@ -204,7 +204,7 @@ class Launcher:
                                admission=Admission(config.run, config.robots, tick_s=world_config.control_period_s,
                                                    windows={"tick": (world_config.ticks, 2)}),
                                current_tick=lambda: max(progress["tick"], 0), keep=False)
-            commands = member_commands(config, endpoint, self.run_dir, mcap_path, world_result)
+            commands = member_commands(config, self.run_dir, mcap_path, world_result)
             try:
                 if config.record and share.recorder:
                     ready = self.run_dir / "logs" / "recorder.ready"

@@ -5,7 +5,7 @@ The launcher's router admits only the run's members (Zenoh's user-password authe
 control (Zenoh's ACL, default deny) then lets each member publish only on its own keys:
 
     world      phmarl/<run>/world/**                 and its liveliness token
-    robot<i>   phmarl/<run>/robot/<i>/**, .../net/links, and its liveliness token
+    robot<i>   phmarl/<run>/robot/<i>/** (its rounds, commands and link reports) and its liveliness token
     recorder   nothing but its liveliness token
 
 and each its own result for the run's owner (``phmarl-results/<run>/<member>``, bus/results.py),
@@ -40,6 +40,10 @@ from configuration import ConfigError
 
 USER_VARIABLE, PASSWORD_VARIABLE = "PHMARL_BUS_USER", "PHMARL_BUS_PASSWORD"
 CREDENTIALS_VARIABLE = "PHMARL_BUS_CREDENTIALS"
+ACCEPT_TIMEOUT_MS = 2000
+"""A connection that has not authenticated within this is dropped by the router (Zenoh's default: 10 s)."""
+ACCEPT_PENDING = 4096
+"""Connections the router holds open while they authenticate (Zenoh's default: 100, which 110 idle sockets fill)."""
 MEMBER_RECEIVES = ["put", "delete", "reply", "query", "declare_subscriber", "declare_queryable", "liveliness_token",
                    "declare_liveliness_subscriber", "liveliness_query"]
 """What a member may be delivered (egress), and ask for (ingress), within the run's prefix."""
@@ -101,7 +105,7 @@ class RunAccess:
         if member == "recorder":
             return [self.keys.liveliness("recorder"), result]
         robot = int(member.removeprefix("robot"))
-        return [f"{prefix}/robot/{robot}/**", self.keys.links, self.keys.liveliness("robot", robot), result]
+        return [f"{prefix}/robot/{robot}/**", self.keys.liveliness("robot", robot), result]
 
     def environment(self, member: str) -> dict[str, str]:
         """The variables a member's process needs to join the bus (bus.session.client_config reads them)."""
@@ -124,6 +128,7 @@ class RunAccess:
             subjects.append({"id": member, "usernames": [member], **({"cert_common_names": [member]} if self.tls else {})})
             policies.append({"rules": ["receive", "ask", f"own_{member}"], "subjects": [member]})
         return {"transport/auth/usrpwd": {"dictionary_file": str(self.dictionary)},
+                "transport/unicast/accept_timeout": ACCEPT_TIMEOUT_MS, "transport/unicast/accept_pending": ACCEPT_PENDING,
                 "access_control": {"enabled": True, "default_permission": "deny", "rules": rules,
                                    "subjects": subjects, "policies": policies}}
 

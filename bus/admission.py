@@ -30,6 +30,8 @@ publishers (the bus's access control), not parsing.
 from __future__ import annotations
 
 import re
+
+import numpy as np
 from dataclasses import dataclass, field
 
 from bus import codec
@@ -72,7 +74,7 @@ class Admission:
     def __post_init__(self) -> None:
         self.keys = RunKeys(self.run)
         self.expected_run = codec.run_id(self.run)
-        self._robot_key = re.compile(rf"^{re.escape(self.keys.prefix)}/robot/(\d+)/(r[123]|cmd)$")
+        self._robot_key = re.compile(rf"^{re.escape(self.keys.prefix)}/robot/(\d+)/(r[123]|cmd|links)$")
         unknown = set(self.windows) - set(KINDS)
         if unknown:
             raise ValueError(f"windows: unknown kinds {sorted(unknown)} (kinds: {', '.join(KINDS)})")
@@ -83,12 +85,12 @@ class Admission:
             return KeyRole("tick", codec.WORLD_SENDER)
         if key == self.keys.world_report:
             return KeyRole("report", codec.WORLD_SENDER)
-        if key == self.keys.links:
-            return KeyRole("links", -1)
         match = self._robot_key.match(key)
         if match is None or int(match.group(1)) >= self._bound:
             return None
         robot, what = int(match.group(1)), match.group(2)
+        if what == "links":
+            return KeyRole("links", robot)
         return KeyRole("command", robot) if what == "cmd" else KeyRole("round", robot, int(what[1]))
 
     @property
@@ -140,7 +142,13 @@ class Admission:
                 return "spoofed"
         elif isinstance(message, codec.Command):
             return None if message.robot == role.sender else "spoofed"
-        elif isinstance(message, codec.LinkReport):
-            if len(message.decisions) and max(message.decisions["sender"].max(), message.decisions["receiver"].max()) >= self._bound:
+        elif isinstance(message, codec.LinkReport):  # robot i reports the links into its own receiving end, each once
+            decisions = message.decisions
+            if len(decisions) and decisions["sender"].max() >= self._bound:
                 return "unknown_robot"
+            if (decisions["receiver"] != role.sender).any() or (decisions["sender"] == role.sender).any():
+                return "spoofed"
+            links = decisions[["round", "sender"]]
+            if len(np.unique(links)) != len(links):
+                return "conflicting"
         return None

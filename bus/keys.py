@@ -6,7 +6,7 @@
     phmarl/<run>/robot/<i>/r2         robot i, round 2: {dH^i/dx^j, Z^R_ij, Z^J_ij} for each neighbour j
     phmarl/<run>/robot/<i>/r3         robot i, round 3: dH/dx^i
     phmarl/<run>/robot/<i>/cmd        robot i -> world: unicycle command (v, w) for a tick
-    phmarl/<run>/net/links            impairment decisions (link reports)
+    phmarl/<run>/robot/<i>/links      robot i's impairment decisions on its receiving end (link reports)
     phmarl/<run>/alive/<role>/<i>     liveliness tokens (role: world, robot, recorder)
     phmarl/<run>/ping                 the run's router answers queries here (round trips, bus/results.py)
     phmarl-results/<run>/<member>     member -> the run's owner: its result at the end (bus/results.py)
@@ -73,9 +73,9 @@ class RunKeys:
     def all_commands(self) -> str:
         return f"{self.prefix}/robot/*/cmd"
 
-    @property
-    def links(self) -> str:
-        return f"{self.prefix}/net/links"
+    def robot_links(self, robot: int) -> str:
+        """Robot ``robot``'s link reports: the decisions of its own receiving end (the key says whose they are)."""
+        return f"{self.prefix}/robot/{int(robot)}/links"
 
     def liveliness(self, role: str, index: int = 0) -> str:
         if role not in ("world", "robot", "recorder"):

@@ -3,11 +3,12 @@
 The recorder is the run's record (DESIGN.md, "The recording is the run's record"), so a sample becomes part
 of it only when a live receiver would have kept it: bus/admission.py judges it by its key's role (key,
 size, decoding, sender, team size, plausibility) with a window of ticks around the newest world tick
-admitted, and bus/inbox.py's slots keep one message per (kind, tick, round, sender). A link report has no
-sender in its key, so its repeats are told apart by their bytes: an exact repeat is a ``duplicate``.
+admitted, and bus/inbox.py's slots keep one message per (kind, tick, round, sender). A link report is on its
+robot's own key and holds only the decisions of that robot's receiving end, each (round, sender) once, so it
+is one slot per (tick, robot): a repeat is a ``duplicate`` (same bytes) or ``conflicting``.
 
 A refused sample is counted by reason, and at most QUARANTINE_BYTES_PER_SENDER of them per sender (the
-key's robot, the world, the link key or any unknown key) are kept for inspection in the recording's
+key's robot, the world or any unknown key) are kept for inspection in the recording's
 quarantine channels, which replay never reads. So whatever a member sends, the record grows only with
 what the run admits, and its quarantine by a bounded amount.
 
@@ -31,7 +32,6 @@ TICKS_AHEAD = 100
 QUARANTINE_BYTES_PER_SENDER = 256 * 1024
 """Refused samples kept per sender, at most, in bytes; beyond, they are only counted."""
 UNKNOWN_SENDER = "unknown"
-LINKS_SENDER = "links"
 
 
 @dataclass(frozen=True)
@@ -64,12 +64,10 @@ class RecordAdmission:
         self._forgotten_below: int | None = None
 
     def sender(self, key: str) -> str:
-        """Whose budget a refused sample of ``key`` spends: the robot or world its key names, the links, or unknown."""
+        """Whose budget a refused sample of ``key`` spends: the robot or world its key names, or unknown."""
         role = self.admission.role(key)
         if role is None:
             return UNKNOWN_SENDER
-        if role.kind == "links":
-            return LINKS_SENDER
         return "world" if role.sender == codec.WORLD_SENDER else f"robot{role.sender}"
 
     def judge(self, key: str, payload: bytes) -> Verdict:
@@ -77,8 +75,8 @@ class RecordAdmission:
         if reason is None:
             slot = slot_of(message)
             digest = hash(payload)
-            if isinstance(message, codec.LinkReport):
-                slot = slot._replace(sender=digest)  # any number of reports per tick, each once
+            if isinstance(message, codec.LinkReport):  # one report per robot and tick, on the robot's own key
+                slot = slot._replace(sender=self.admission.role(key).sender)
             seen = self._slots.get(slot)
             if seen is not None:
                 reason = "duplicate" if seen == digest else "conflicting"

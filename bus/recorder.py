@@ -50,7 +50,7 @@ from bus.liveliness import WorldPresence
 from bus.record_admission import MIRRORED, RecordAdmission, Verdict
 from bus.results import publish_result
 from bus.ros2_messages import parse_mirror_key, schema_text
-from bus.session import client_config, open_session
+from bus.session import ENDPOINT_HELP, client_config, member_endpoint, open_session
 
 RAW_ENCODING = "phmarl-bus-v1"
 QUARANTINE_ENCODING = "phmarl-quarantine-v1"
@@ -281,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     faulthandler.enable()  # a crash inside the bus's native code still leaves its trace in the log
     parser = argparse.ArgumentParser(prog="python -m bus.recorder", description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True)
-    parser.add_argument("--connect", required=True, help="endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--connect", default=None, help=ENDPOINT_HELP)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--seconds", type=float, default=None)
     parser.add_argument("--ready-file", type=Path, default=None, help="written once the subscription is live")
@@ -290,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--until-world-ends", action="store_true",
                         help="stop once the world has come and gone (a recorder that no launcher stops)")
     args = parser.parse_args(argv)
-    counts = record(args.run, args.connect, args.out, args.seconds, args.ready_file, args.tick_s, args.robots,
+    counts = record(args.run, member_endpoint(args.connect), args.out, args.seconds, args.ready_file, args.tick_s, args.robots,
                     args.until_world_ends)
     print(json.dumps(counts))
     return 0

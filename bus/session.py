@@ -29,6 +29,18 @@ from bus.credentials import member_credentials
 from configuration import ConfigError, choices
 
 CONNECT_TIMEOUT_VARIABLE = "PHMARL_BUS_CONNECT_TIMEOUT_S"
+ENDPOINT_VARIABLE = "PHMARL_BUS_ENDPOINT"
+"""The run's router endpoint for a member started without ``--connect``: launchers pass it in the environment, so that the
+port is not on any command line (``ps`` shows those to every user)."""
+ENDPOINT_HELP = f"endpoint of the run's router, e.g. tcp/127.0.0.1:7447 (default: ${ENDPOINT_VARIABLE})"
+
+
+def member_endpoint(given: str | None) -> str:
+    """``--connect`` as given, else the environment's ``PHMARL_BUS_ENDPOINT``; neither is a one-line error."""
+    endpoint = given or os.environ.get(ENDPOINT_VARIABLE, "")
+    if not endpoint:
+        raise ConfigError(f"--connect: no endpoint given and ${ENDPOINT_VARIABLE} is not set")
+    return endpoint
 
 
 def uses_tls(endpoints) -> bool:

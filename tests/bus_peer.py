@@ -30,7 +30,8 @@ def sample_messages(run: str) -> list[tuple[str, codec.Message]]:
         (keys.robot_round(0, 1), codec.RoundMessage(rid, 7, 1, 0, {codec.EVERYONE: np.arange(6.0)})),
         (keys.robot_round(0, 2), codec.RoundMessage(rid, 7, 2, 0, {1: np.linspace(0, 1, 24), 3: -np.ones(24)})),
         (keys.robot_round(0, 3), codec.RoundMessage(rid, 7, 3, 0, {codec.EVERYONE: np.array([0.5, -0.5, 1e-9, 2.0])})),
-        (keys.links, codec.LinkReport(rid, 7, np.array([(0, 1, 2, 3, 4, 3), (1, 0, 1, 0, 0, 0)], dtype=codec.LINK_DECISION))),
+        (keys.robot_links(1), codec.LinkReport(rid, 7, np.array([(0, 1, 2, 3, 4, 3), (0, 1, 1, 0, 0, 0)],
+                                                                dtype=codec.LINK_DECISION))),
         (keys.world_report, codec.Report(rid, 7, codec.WORLD_SENDER, {"boundary_violations": 0, "too_close": [[0, 1]]})),
     ]
 

@@ -1,8 +1,7 @@
 """An intruder on a live run's bus, for the hostile-bus tests: an outsider, or an insider with a member's credentials.
 
-The run's router endpoint is on its agents' command lines; a member's credentials are in its process's
-environment, which a process of the same user can read (/proc/<pid>/environ): what an attacker who has
-taken over one robot's computer has.
+The run's router endpoint and a member's credentials are in its process's environment, which a process of the
+same user can read (/proc/<pid>/environ): what an attacker who has taken over one robot's computer has.
 """
 
 from __future__ import annotations
@@ -14,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bus.access import PASSWORD_VARIABLE, USER_VARIABLE
-from bus.session import client_config, open_session
+from bus.session import ENDPOINT_VARIABLE, client_config, open_session
 
 
 def find_agent(run: str, robot: int, timeout_s: float = 60.0, stop: threading.Event | None = None) -> tuple[str, tuple[str, str]] | None:
@@ -24,13 +23,13 @@ def find_agent(run: str, robot: int, timeout_s: float = 60.0, stop: threading.Ev
         listing = subprocess.run(["pgrep", "-af", f"agents.agent --run {run} "], capture_output=True, text=True).stdout
         for line in listing.splitlines():
             pid, *parts = line.split()
-            if "--robot" in parts and parts[parts.index("--robot") + 1] == str(robot) and "--connect" in parts:
+            if "--robot" in parts and parts[parts.index("--robot") + 1] == str(robot):
                 try:
                     variables = dict(item.split("=", 1) for item in
                                      Path(f"/proc/{pid}/environ").read_bytes().decode().split("\0") if "=" in item)
                 except OSError:
                     continue
-                return parts[parts.index("--connect") + 1], (variables[USER_VARIABLE], variables[PASSWORD_VARIABLE])
+                return variables[ENDPOINT_VARIABLE], (variables[USER_VARIABLE], variables[PASSWORD_VARIABLE])
         time.sleep(0.05)
     return None
 

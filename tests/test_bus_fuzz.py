@@ -51,7 +51,7 @@ class Fuzzer:
         self.batch, self.pause_s = batch, pause_s
         self.sent: Counter[str] = Counter()
         self.heard: list[tuple[str, bytes]] = []
-        self.own = [self.keys.robot_round(1, r) for r in (1, 2, 3)] + [self.keys.command(1), self.keys.links]
+        self.own = [self.keys.robot_round(1, r) for r in (1, 2, 3)] + [self.keys.command(1), self.keys.robot_links(1)]
         self.others = [self.keys.world_tick, self.keys.world_report, self.keys.command(0), self.keys.robot_round(2, 2),
                        self.keys.robot_round(3, 1), f"{self.keys.prefix}/alive/world/0"]
 

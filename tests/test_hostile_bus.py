@@ -192,7 +192,7 @@ def test_huge_link_reports_are_refused_by_the_recorder_and_it_keeps_up(tmp_path,
     decisions["round"] = 1
 
     def flood(session, stop):
-        return publish_each(session, keys.links, [codec.encode(codec.LinkReport(rid, 5, decisions))] * 86, stop)
+        return publish_each(session, keys.robot_links(1), [codec.encode(codec.LinkReport(rid, 5, decisions))] * 86, stop)
 
     with Intruder("hostile", flood) as intruder:
         metrics = run(tmp_path, "hostile")
@@ -481,7 +481,7 @@ def wait_for_world_tick(tmp_path: Path, tick: int, launcher: subprocess.Popen) -
 
 
 def world_pid(run: str) -> int:
-    found = subprocess.run(["pgrep", "-f", "--", f"-m world --connect .*{run}"], capture_output=True, text=True).stdout.split()
+    found = subprocess.run(["pgrep", "-f", "--", f"-m world --config-json .*{run}"], capture_output=True, text=True).stdout.split()
     assert len(found) == 1, f"the world of run {run}: {found}"
     return int(found[0])
 
@@ -524,3 +524,88 @@ def test_a_killed_recorder_fails_the_run_with_exit_1_and_the_worlds_metrics(tmp_
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert metrics["ticks"] == 600 and any(p.startswith("the recorder died") for p in metrics["problems"])
     assert not list((tmp_path / "tmp").glob("phmarl-bus-*"))
+
+
+def hold_idle_connections(endpoint: str, count: int, stop) -> list:
+    """Open ``count`` TCP connections to ``endpoint`` as soon as it listens, and hold them, saying nothing."""
+    import socket
+    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
+    held = []
+    while not stop.is_set() and len(held) < count:
+        try:
+            held.append(socket.create_connection((host, int(port)), timeout=1.0))
+        except OSError:
+            time.sleep(0.01)
+    return held
+
+
+def test_idle_connections_before_and_during_start_up_do_not_stall_the_run(tmp_path):
+    import threading
+    from bus.session import free_tcp_endpoint
+    settings = {"checkpoint": str(CHECKPOINT), "robots": 4, "backend": "kinematic", "ticks": 120, "record": True}
+    twin = run_cosim(None, dict(settings, run="idle_twin"), out=open(os.devnull, "w"), runs_root=tmp_path)
+    endpoint = free_tcp_endpoint()
+    stop, held = threading.Event(), []
+    holder = threading.Thread(target=lambda: held.extend(hold_idle_connections(endpoint, 200, stop)), daemon=True)
+    holder.start()  # before the router listens: the connections land as soon as it does
+    try:
+        attacked = run_cosim(None, dict(settings, run="idle_twin", bus={"router": endpoint}), out=open(os.devnull, "w"),
+                             runs_root=tmp_path / "attacked")
+    finally:
+        stop.set()
+        holder.join()
+        for connection in held:
+            connection.close()
+    assert len(held) == 200 and attacked["problems"] == [], attacked["problems"]
+    for key in ("success_rate", "collisions", "travel_distance_mean_m", "final_distance_mean_m", "link_fates"):
+        assert attacked[key] == twin[key], key
+
+
+def test_the_routers_port_is_on_no_members_command_line(tmp_path):
+    launcher = start_cosim(tmp_path, "port_hidden")
+    wait_for_world_tick(tmp_path, 100, launcher)
+    listing = subprocess.run(["pgrep", "-af", "port_hidden"], capture_output=True, text=True).stdout
+    launcher.communicate(timeout=120)
+    assert listing.count("\n") >= 4 and "127.0.0.1:" not in listing, listing
+
+
+def test_link_reports_a_member_makes_up_or_repeats_leave_the_replayed_fates_the_live_ones(tmp_path, baseline):
+    """Robot 1, on its own links key: decisions naming a robot 9 that does not exist, decisions about robot 2's receiving
+    end (the pair (0, 2)), and a re-sent copy of each report robot 1's agent makes."""
+    keys, rid = RunKeys("hostile"), codec.run_id("hostile")
+
+    def decisions(pairs):
+        rows = np.zeros(len(pairs), dtype=codec.LINK_DECISION)
+        rows["sender"], rows["receiver"] = zip(*pairs)
+        rows["round"], rows["fate"] = 1, 1
+        return rows
+
+    made_up = [codec.encode(codec.LinkReport(rid, tick, decisions(pairs))) for tick in range(0, TICKS, 3)
+               for pairs in ([(9, 1)], [(0, 2)], [(0, 1), (0, 1)])]
+
+    def poison(session, stop):
+        publisher = declare_publisher(session, keys.robot_links(1))
+        resent = set(made_up)  # its own samples come back to its subscriber too: re-send only the agent's, once each
+
+        def resend(sample):
+            payload = sample.payload.to_bytes()
+            if payload not in resent:
+                resent.add(payload)
+                publisher.put(payload)
+
+        subscriber = session.declare_subscriber(keys.robot_links(1), resend)
+        sent = publish_each(session, keys.robot_links(1), made_up, stop, repeat_s=0.2)
+        stop.wait()
+        subscriber.undeclare()
+        return sent
+
+    with Intruder("hostile", poison) as intruder:
+        metrics = run(tmp_path, "hostile")
+    assert intruder.result and intruder.result > 0
+    assert_unchanged(metrics, baseline)
+    assert metrics["link_fates"] == baseline["link_fates"]
+    refused = metrics["recording"]["recorder"]["not_decoded"]
+    assert refused.get("unknown_robot", 0) > 0 and refused.get("spoofed", 0) > 0 and refused.get("duplicate", 0) > 0
+    replayed = cli("replay", str(Path(metrics["run_dir"]) / "run.mcap"), "--json")
+    assert replayed.returncode == 0, replayed.stderr
+    assert json.loads(replayed.stdout)["link_fates"] == metrics["link_fates"]

@@ -41,7 +41,7 @@ def start_recorder(endpoint: str, out: Path) -> subprocess.Popen:
 
 def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple[int, float]]:
     publisher = declare_publisher(session, RunKeys(RUN).world_tick)
-    links = declare_publisher(session, RunKeys(RUN).links)
+    links = declare_publisher(session, RunKeys(RUN).robot_links(0))
     deadline = time.monotonic() + 10
     while not (publisher.matching_status.matching and links.matching_status.matching) and time.monotonic() < deadline:
         time.sleep(0.01)  # the recorder's subscription has reached the router
@@ -50,7 +50,7 @@ def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple
         publisher.put(tick_message(tick))
         if tick % 10 == 0:
             links.put(codec.encode(codec.LinkReport(codec.run_id(RUN), tick, np.array(
-                [(0, 1, 1, 0, 0, 0), (1, 0, 1, 1, 0, 0)], dtype=codec.LINK_DECISION))))
+                [(1, 0, 1, 0, 0, 0), (1, 0, 2, 1, 0, 0)], dtype=codec.LINK_DECISION))))
         sent.append((tick, time.monotonic()))
         tick += 1
         time.sleep(1 / rate_hz)

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from bus.results import publish_result
-from bus.session import client_config, open_session
+from bus.session import ENDPOINT_HELP, client_config, member_endpoint, open_session
 from configuration import ConfigError, from_mapping, to_mapping
 from configuration.toml_files import read_toml
 from world.contract import WorldConfig
@@ -31,7 +31,7 @@ def result_archive(result: WorldRun, config: WorldConfig) -> bytes:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m world", description="the world server of a co-simulation")
-    parser.add_argument("--connect", required=True, help="endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--connect", default=None, help=ENDPOINT_HELP)
     parser.add_argument("--config", type=Path, default=None, help="TOML table of WorldConfig fields")
     parser.add_argument("--config-json", default=None, help="the same as a JSON object (what the launcher passes)")
     parser.add_argument("--run", default=None)
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         print(f"python -m world: error: {error}", file=sys.stderr)
         return 2
-    with open_session(client_config(args.connect)) as session:
+    with open_session(client_config(member_endpoint(args.connect))) as session:
         server = WorldServer(config, session)
         signal.signal(signal.SIGTERM, lambda *_: server.stop_requested.set())
         signal.signal(signal.SIGINT, lambda *_: server.stop_requested.set())
