@@ -43,6 +43,7 @@ from bus.inbox import BusLinkReceiver, Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.results import measure_round_trips, publish_result
 from bus.keys import RunKeys
+from bus.signing import take_key_from_stdin
 from bus.session import ENDPOINT_HELP, client_config, declare_publisher, member_endpoint, open_session
 from controllers.robot_runtime import BROADCAST, CONTROL_PERIOD_S, RobotRuntime, load_checkpoint_policy
 from controllers.unicycle_mapping import DEFAULT_PROJECTION_M
@@ -198,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
                          profile=args.profile, seed=args.seed, control_period_s=args.control_period,
                          round_deadline_s=args.round_deadline, barrier_certificate=args.barrier_certificate,
                          robots=args.robots)
+    take_key_from_stdin()  # a signed run: this robot's key, from its launcher
     with open_session(client_config(member_endpoint(args.connect))) as session:
         summary = Agent(config, session).run()
         text = json.dumps(summary)

@@ -52,6 +52,9 @@ class RunBusConfig:
     ``tls/`` endpoints, the certificates for mutual TLS; empty: random passwords for this run, no TLS."""
     join_timeout_s: float = field(default=120.0, metadata=bounds(1.0, 3600.0))
     """How long the run's owner waits for the world, and for results, from members it did not start."""
+    signed: bool = False
+    """Every member signs what it publishes with a key only its process holds, and receivers verify (bus/signing.py):
+    then not even a process with a member's password can write that member's slots. One host only, for now."""
 
     def validate(self) -> None:
         for endpoint in (self.router, *self.listen):

@@ -64,6 +64,9 @@ def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None 
         raise ValueError(f"--robots: {robots[0]}:{robots[1]} goes beyond the run's {config.robots} robots")
     if not config.bus.router:
         raise ConfigError("bus.router: a run over several hosts needs the router's endpoint in the [bus] table")
+    if config.bus.signed:
+        raise ConfigError("bus.signed: signed messages run on one host for now (each member's key comes from the "
+                          "launcher that starts it); leave it false over several hosts")
     preflight(config)
     runs_root = runs_root or runs_folder().parent
     stamp = time.strftime("%Y%m%d-%H%M%S")

@@ -40,6 +40,7 @@ from bus.liveliness import WorldPresence
 from bus.recorder import DRAIN_S
 from bus.recording import read_recording
 from bus.results import ResultCollector
+from bus.signing import KEYS_FILE, RunKeyPairs
 from bus.session import ENDPOINT_VARIABLE, free_tcp_endpoint, open_session, router_config, uses_tls
 from configuration import ConfigError, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
@@ -154,10 +155,17 @@ class Launcher:
         """``die_with_launcher``: the parent-death signal; False for a child that watches for the launcher itself."""
         log = self.run_dir / "logs" / f"{name}.log"
         handle = log.open("w")
+        signing = {} if self.key_pairs is None else self.key_pairs.environment()
+        signs = self.key_pairs is not None and member != "recorder"  # the recorder publishes nothing receivers judge
         popen = subprocess.Popen([sys.executable, "-m", *arguments], stdout=handle, stderr=subprocess.STDOUT,
-                                 env={**os.environ, **self.access.environment(member), ENDPOINT_VARIABLE: self.endpoint},
+                                 stdin=subprocess.PIPE if signs else subprocess.DEVNULL,
+                                 env={**os.environ, **self.access.environment(member), ENDPOINT_VARIABLE: self.endpoint,
+                                      **signing},
                                  start_new_session=True,  # in the caller's folder: relative paths mean the same
                                  preexec_fn=_terminate_with_parent if die_with_launcher else None)
+        if signs:  # its private key, on its standard input only: never in its environment or on its command line
+            popen.stdin.write(self.key_pairs.private_line(member))
+            popen.stdin.close()
         process = Process(name, popen, log)
         self.processes.append(process)
         return process
@@ -193,6 +201,9 @@ class Launcher:
         progress = {"tick": -1}
         self.access = RunAccess(config.run, config.robots, credentials=Path(bus.credentials) if bus.credentials else None,
                                 tls=uses_tls(listen))
+        self.key_pairs = RunKeyPairs(self.access.members) if bus.signed else None
+        if self.key_pairs is not None:  # public: replay and other readers of the run verify with them
+            (self.run_dir / KEYS_FILE).write_text(self.key_pairs.verifier.as_json() + "\n")
         tls_folder = self.access.credentials if self.access.tls else None
         share = self.share
         with self.access, open_session(router_config(listen, tls_folder), self.access.router_settings()) as session:
@@ -202,7 +213,8 @@ class Launcher:
             ticks_seen = Inbox(session, [keys.world_tick], config.run,
                                on_message=lambda m: progress.__setitem__("tick", max(progress["tick"], m.tick)),
                                admission=Admission(config.run, config.robots, tick_s=world_config.control_period_s,
-                                                   windows={"tick": (world_config.ticks, 2)}),
+                                                   windows={"tick": (world_config.ticks, 2)},
+                                                   verifier=None if self.key_pairs is None else self.key_pairs.verifier),
                                current_tick=lambda: max(progress["tick"], 0), keep=False)
             commands = member_commands(config, self.run_dir, mcap_path, world_result)
             try:

@@ -8,7 +8,9 @@ Prints, with the machine it ran on:
   agent's command, median and p99 over the ticks, and the CPU time all agent processes spent per tick.
   Target: 16 agents under 5 ms median.
 - the same with agents that read only each message's header and wake once per complete round: the
-  floor that Zenoh and Python processes set on this machine, whatever the agents do with messages.
+  floor that Zenoh and Python processes set on this machine, whatever the agents do with messages;
+- the cost of signed messages (bus/signing.py), A/B in one run: agents whose inbox admits each sample as a
+  live agent's does (bus/admission.py), without and with every sample signed by its sender and verified.
 
 Agents are client sessions of one router (a Python session in router mode), as in the co-simulation.
 Usage: python benchmarks/bus_latency.py [--ticks 200] [--pings 500]
@@ -31,6 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.machine import describe_machine  # noqa: E402
 from bus import codec  # noqa: E402
+from bus.admission import Admission  # noqa: E402
+from bus.signing import RunKeyPairs, install_signer, take_key_from_stdin  # noqa: E402
 from bus.inbox import Inbox, Slot  # noqa: E402
 from bus.keys import RunKeys  # noqa: E402
 from bus.session import client_config, declare_publisher, free_tcp_endpoint, open_session, router_config  # noqa: E402
@@ -42,9 +46,9 @@ ROUND_SIZES = {1: 6, 2: 24, 3: 4}
 class InboxWaits:
     """What agents do: an Inbox that decodes every sample (this robot's round-2 entry only) and keeps it."""
 
-    def __init__(self, session, keys: RunKeys, robot: int):
+    def __init__(self, session, keys: RunKeys, robot: int, admission: Admission | None = None):
         self.inbox = Inbox(session, [keys.world_tick, *(keys.all_robots_round(r) for r in (1, 2, 3))], RUN,
-                           receiver=robot)
+                           receiver=robot, admission=admission)
 
     def tick(self, tick: int) -> float | None:
         if not self.inbox.wait_for(lambda m: Slot.world_tick(tick) in m, timeout_s=30):
@@ -107,14 +111,18 @@ class HeaderCounts:
             subscriber.undeclare()
 
 
-RECEIVERS = {"inbox": InboxWaits, "headers": HeaderCounts}
+RECEIVERS = {"inbox": InboxWaits, "headers": HeaderCounts,
+             "admitted": InboxWaits, "signed": InboxWaits}
+"""How agents receive: "admitted" and "signed" judge every sample (signed: the environment's keys verify them)."""
 
 
 def agent(endpoint: str, robot: int, n: int, receiver: str) -> None:
     """One agent process: on each tick, the three rounds with every other agent, then a command."""
     keys, rid = RunKeys(RUN), codec.run_id(RUN)
+    take_key_from_stdin()  # "signed": this agent's key
     with open_session(client_config(endpoint)) as session:
-        waits = RECEIVERS[receiver](session, keys, robot)
+        admission = {"admission": Admission(RUN, n)} if receiver in ("admitted", "signed") else {}
+        waits = RECEIVERS[receiver](session, keys, robot, **admission)
         publishers = {r: declare_publisher(session, keys.robot_round(robot, r)) for r in (1, 2, 3)}
         command = declare_publisher(session, keys.command(robot))
         token = session.liveliness().declare_token(keys.liveliness("robot", robot))
@@ -156,8 +164,15 @@ def pong(endpoint: str) -> None:
         token.undeclare()
 
 
-def spawn(*arguments: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, __file__, *arguments])
+def spawn(*arguments: str, key_pairs: RunKeyPairs | None = None, member: str = "") -> subprocess.Popen:
+    """A process of this script; with ``key_pairs``, one that signs as ``member`` (its key on its standard input)."""
+    if key_pairs is None:
+        return subprocess.Popen([sys.executable, __file__, *arguments])
+    process = subprocess.Popen([sys.executable, __file__, *arguments], stdin=subprocess.PIPE,
+                               env={**os.environ, **key_pairs.environment()})
+    process.stdin.write(key_pairs.private_line(member))
+    process.stdin.close()
+    return process
 
 
 def wait_alive(session, keys: RunKeys, count: int, timeout_s: float = 60) -> None:
@@ -197,9 +212,12 @@ def one_way_latency(endpoint: str, session, pings: int) -> list[float]:
 def three_rounds(endpoint: str, session, n: int, ticks: int, receiver: str = "inbox") -> tuple[list[float], float]:
     """(durations of the ticks (s), CPU seconds the agent processes spent per tick)."""
     keys, rid = RunKeys(RUN), codec.run_id(RUN)
-    processes = [spawn("agent", endpoint, str(i), str(n), receiver) for i in range(n)]
+    pairs = RunKeyPairs(["world", *(f"robot{i}" for i in range(n))]) if receiver == "signed" else None
+    processes = [spawn("agent", endpoint, str(i), str(n), receiver, key_pairs=pairs, member=f"robot{i}") for i in range(n)]
     wait_alive(session, keys, n)
-    inbox = Inbox(session, [keys.all_commands], RUN)
+    inbox = Inbox(session, [keys.all_commands], RUN,
+                  admission=Admission(RUN, n, verifier=pairs.verifier) if pairs is not None else None)
+    install_signer(pairs.signer("world") if pairs is not None else None)  # this process plays the world
     world = declare_publisher(session, keys.world_tick)
     poses = np.zeros((n, 3))
     time.sleep(0.5)
@@ -221,6 +239,7 @@ def three_rounds(endpoint: str, session, n: int, ticks: int, receiver: str = "in
     for process in processes:
         process.wait(timeout=30)
     inbox.close()
+    install_signer(None)
     return durations, cpu_s / (ticks + 10)
 
 
@@ -245,7 +264,8 @@ def main() -> None:
     with open_session(router_config(endpoint)) as session:
         print(f"one-way latency of a round-2 message (half round trip via the router): "
               f"{describe(one_way_latency(endpoint, session, args.pings))}", flush=True)
-        for receiver, what in (("inbox", "agents' inbox"), ("headers", "floor: headers only")):
+        for receiver, what in (("inbox", "agents' inbox"), ("headers", "floor: headers only"),
+                               ("admitted", "admitted, unsigned"), ("signed", "admitted, signed and verified")):
             for n in (4, 16):
                 durations, cpu_s = three_rounds(endpoint, session, n, args.ticks, receiver)
                 print(f"three rounds, {n} agent processes, all neighbours ({what}): {describe(durations)}; "

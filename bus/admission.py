@@ -32,6 +32,8 @@ from __future__ import annotations
 import re
 
 import numpy as np
+
+from bus.signing import SIGNATURE_BYTES, Verifier
 from dataclasses import dataclass, field
 
 from bus import codec
@@ -70,6 +72,9 @@ class Admission:
     """The world's tick (s): a tick's time must be its index times this. None: not checked."""
     windows: dict[str, tuple[int, int]] = field(default_factory=dict)
     """Per kind, (ticks behind, ticks ahead) of the current tick that are admitted; a kind not named: any tick."""
+    verifier: Verifier | None = field(default_factory=Verifier.from_environment)
+    """The members' public keys of a signed run (bus/signing.py): a sample must carry the signature of the member its
+    key names (``unsigned`` otherwise). Default: the process's environment's; None: the run is not signed."""
 
     def __post_init__(self) -> None:
         self.keys = RunKeys(self.run)
@@ -110,8 +115,12 @@ class Admission:
         role = self.role(key)
         if role is None:
             return None, "unknown_key"
-        if len(payload) > self.max_bytes(role.kind):
+        if len(payload) > self.max_bytes(role.kind) + (0 if self.verifier is None else SIGNATURE_BYTES):
             return None, "oversized"
+        if self.verifier is not None:
+            payload = self.verifier.verify("world" if role.sender == codec.WORLD_SENDER else f"robot{role.sender}", payload)
+            if payload is None:
+                return None, "unsigned"
         message, reason = decode_or_reason(payload, self.expected_run, receiver)
         if message is None:
             return None, reason

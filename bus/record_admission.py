@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from bus import codec
 from bus.admission import KINDS, Admission
 from bus.inbox import Slot, slot_of
+from bus.signing import SIGNATURE_BYTES
 
 TICKS_BEHIND = 300
 """A message of a tick this far behind the newest world tick is still admitted (a lagging agent's, 10 s at 0.033 s)."""
@@ -44,6 +45,8 @@ class Verdict:
     """Refused and kept in the quarantine channels."""
     mirrored: bool = False
     """A ROS 2 robot's traffic mirrored by the ROS 2 driver (bus/ros2_messages.py): recorded as it is, not judged."""
+    payload: bytes | None = None
+    """What is recorded of an admitted sample: its bytes, less the signature once verified (a signed run)."""
 
 
 MIRRORED = Verdict(None, None, mirrored=True)
@@ -85,7 +88,8 @@ class RecordAdmission:
                 if isinstance(message, codec.WorldTick) and (self.newest_tick is None or message.tick > self.newest_tick):
                     self.newest_tick = message.tick
                     self._forget_old_slots()
-                return Verdict(message, None)
+                signed = self.admission.verifier is not None
+                return Verdict(message, None, payload=payload[:-SIGNATURE_BYTES] if signed else payload)
         self.refused[reason] += 1
         sender = self.sender(key)
         if self.quarantine_bytes[sender] + len(payload) > QUARANTINE_BYTES_PER_SENDER:

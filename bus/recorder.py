@@ -143,7 +143,8 @@ class McapRecording:
                 self.quarantined += 1
             return
         log_time = self._log_time_ns(getattr(message, "tick", None))
-        self.writer.add_message(self._channel(key, RAW_ENCODING), log_time=log_time, data=payload, publish_time=time_ns,
+        self.writer.add_message(self._channel(key, RAW_ENCODING), log_time=log_time,
+                                data=payload if verdict.payload is None else verdict.payload, publish_time=time_ns,
                                 sequence=self.samples)
         self.samples += 1
         for topic, schema_name, content in decoded_messages(message, self.tick_s):

@@ -26,6 +26,7 @@ import zenoh
 
 from bus.access import CREDENTIALS_VARIABLE, credentials_from_environment
 from bus.credentials import member_credentials
+from bus.signing import Signer, process_signer
 from configuration import ConfigError, choices
 
 CONNECT_TIMEOUT_VARIABLE = "PHMARL_BUS_CONNECT_TIMEOUT_S"
@@ -151,5 +152,21 @@ def client_config(endpoint: str, credentials: tuple[str, str] | None = None) -> 
                      connect_timeout_s=wait_s, **tls)
 
 
-def declare_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
-    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+class SignedPublisher:
+    """A publisher that appends its process's signature to every payload (bus/signing.py)."""
+
+    def __init__(self, publisher: zenoh.Publisher, signer: Signer):
+        self._publisher, self._signer = publisher, signer
+
+    def put(self, payload, **options) -> None:
+        self._publisher.put(self._signer.sign(bytes(payload)), **options)
+
+    def __getattr__(self, name: str):
+        return getattr(self._publisher, name)
+
+
+def declare_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher | SignedPublisher:
+    """A publisher on ``key``; in a member of a signed run, one that signs every sample."""
+    publisher = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+    signer = process_signer()
+    return publisher if signer is None else SignedPublisher(publisher, signer)

@@ -609,3 +609,45 @@ def test_link_reports_a_member_makes_up_or_repeats_leave_the_replayed_fates_the_
     replayed = cli("replay", str(Path(metrics["run_dir"]) / "run.mcap"), "--json")
     assert replayed.returncode == 0, replayed.stderr
     assert json.loads(replayed.stdout)["link_fates"] == metrics["link_fates"]
+
+
+def preempt_robot_1(session, stop):
+    """Robot 1's password, not its process: a zero command for robot 1 on every tick, as soon as the tick is out."""
+    keys, rid = RunKeys("hostile"), codec.run_id("hostile")
+    publisher = declare_publisher(session, keys.command(1))
+    sent = []
+
+    def on_tick(sample):
+        payload = sample.payload.to_bytes()
+        for candidate in (payload, payload[:-64]):  # a signed run's tick carries the world's signature at its end
+            try:
+                tick = codec.decode(candidate, expected_run=rid).tick
+            except codec.CodecError:
+                continue
+            publisher.put(codec.encode(codec.Command(rid, tick, 1, 0.0, 0.0)))
+            sent.append(tick)
+            return
+
+    subscriber = session.declare_subscriber(keys.world_tick, on_tick)
+    stop.wait()
+    subscriber.undeclare()
+    return len(sent)
+
+
+def test_a_member_that_preempts_its_own_slot_wins_it_in_an_unsigned_run(tmp_path, baseline):
+    with Intruder("hostile", preempt_robot_1) as intruder:
+        metrics = run(tmp_path, "hostile")
+    assert intruder.result and intruder.result > TICKS // 2
+    robot_1, before = metrics["per_robot"][1], baseline["per_robot"][1]
+    assert robot_1["travel_distance_m"] < 0.5 * before["travel_distance_m"], (robot_1, before)
+
+
+def test_with_signed_messages_a_members_preemption_of_its_own_slot_is_refused(tmp_path, baseline):
+    with Intruder("hostile", preempt_robot_1) as intruder:
+        metrics = run(tmp_path, "hostile", bus={"signed": True})
+    assert intruder.result and intruder.result > TICKS // 2
+    assert_unchanged(metrics, baseline)
+    assert metrics["world_inbox_drops"].get("unsigned", 0) > TICKS // 2
+    assert (Path(metrics["run_dir"]) / "signing_keys.json").is_file()
+    replayed = cli("replay", str(Path(metrics["run_dir"]) / "run.mcap"), "--json")
+    assert replayed.returncode == 0 and json.loads(replayed.stdout)["success_rate"] == metrics["success_rate"]

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from bus.results import publish_result
+from bus.signing import take_key_from_stdin
 from bus.session import ENDPOINT_HELP, client_config, member_endpoint, open_session
 from configuration import ConfigError, from_mapping, to_mapping
 from configuration.toml_files import read_toml
@@ -54,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         print(f"python -m world: error: {error}", file=sys.stderr)
         return 2
+    take_key_from_stdin()  # a signed run: the world's key, from its launcher
     with open_session(client_config(member_endpoint(args.connect))) as session:
         server = WorldServer(config, session)
         signal.signal(signal.SIGTERM, lambda *_: server.stop_requested.set())
