@@ -317,7 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
                          ["phmarl classical --separation-gain 100 --out runs/pd_separation"])
     classical.add_argument("--scenario", default="robotarium_navigation_native",
                            help="the robot model it runs on (default robotarium_navigation_native, the shipped policies')")
-    classical.add_argument("--goal-stiffness", type=_non_negative_float, default=4.0, help="k_p, N/m (default 4)")
+    classical.add_argument("--goal-stiffness", type=_non_negative_float, default=8.0,
+                           help="k_p, N/m (8: picked by experiments/classical_tuning.toml on seeds no study uses)")
     classical.add_argument("--goal-damping", type=_non_negative_float, default=None,
                            help="k_d, N s/m (None: critical damping, 2 sqrt(k_p m))")
     classical.add_argument("--separation-gain", type=_non_negative_float, default=0.0,

@@ -114,7 +114,7 @@ class PolicyArchitecture:
     """Hidden sizes of a learned pairwise energy phi_theta(|q^j - q^i|) in H^i over the neighbours j != i
     (controllers/pair_energy.py): an inter-robot term whose shape and scale training sets, reached through
     the law like the rest of H (with ``interconnection = "own"``, through J_ii). (): none, the paper's H."""
-    goal_stiffness_n_per_m: float = field(default=4.0, metadata=bounds(0.0, 1e4))
+    goal_stiffness_n_per_m: float = field(default=8.0, metadata=bounds(0.0, 1e4))
     """kind "classical" (controllers/classical_policy.py): k_p of its hand-set H^i = k_p |q^i - g^i|^2 / 2 + |p^i|^2 / 2m."""
     goal_damping_n_s_per_m: float | None = field(default=None, metadata=bounds(0.0, 1e4))
     """kind "classical": k_d of its R_ii = diag(0, 0, k_d, k_d); None: critical damping, 2 sqrt(k_p m)."""

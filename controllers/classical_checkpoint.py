@@ -18,7 +18,7 @@ from controllers.robot_runtime import policy_period_ticks
 from controllers.transfer import scenario_dynamics, transfer_record
 
 
-def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation_native", goal_stiffness_n_per_m: float = 4.0,
+def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation_native", goal_stiffness_n_per_m: float = 8.0,
                                goal_damping_n_s_per_m: float | None = None, separation_gain: float = 0.0,
                                separation_distance_m: float = 0.3, time_scale: float = 2.64, r_comm_m: float | None = 0.75,
                                interaction_graph: str = "disk") -> Path:

@@ -91,3 +91,18 @@ def test_the_default_policy_is_trained_from_scratch_and_deployed_with_a_stiffer_
     assert (deployed.interconnection, deployed.interaction_graph) == ("own", "thinned")
     assert deployed.separation_gain == pytest.approx(1000.0)
     assert deployed.time_scale == pytest.approx(2.64)
+
+
+@pytest.mark.parametrize("name, separation_gain", [("pd", 0.0), ("pd_separation", 100.0)])
+def test_the_shipped_classical_baselines_have_the_tuned_gains_and_run_in_numpy_as_in_torch(name, separation_gain):
+    folder = ROOT / "checkpoints" / name
+    checkpoint = load_checkpoint(folder, dtype=torch.float64)
+    a = checkpoint.architecture
+    assert (a.kind, a.goal_stiffness_n_per_m, a.separation_gain, a.time_scale) == ("classical", 8.0, separation_gain, 2.64)
+    assert checkpoint.config["derived_from"]["hand_set"]["goal_stiffness_n_per_m"] == 8.0
+    assert checkpoint.config["deployment"]["r_comm_m"] == 0.75
+    states = random_states(6, seed=2, half_width_m=0.4)
+    adjacency = torch.cdist(states[0, :, :2], states[0, :, :2]).lt(0.75).unsqueeze(0)
+    batched = checkpoint.actor(states, adjacency, deterministic=True).policy.mean[0].numpy()
+    rounds = team_rounds(PolicyRuntime.load(folder / "weights.npz"), states[0].numpy(), adjacency[0].numpy(), r_comm_m=0.75)
+    np.testing.assert_allclose(rounds.mean, batched, rtol=0, atol=1e-10)
