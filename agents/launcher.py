@@ -252,9 +252,9 @@ class Launcher:
             return 0 if self.results.wait_for(["world"], 5.0) == [] else 1
         if not world.seen and time.monotonic() - self.started > self.config.bus.join_timeout_s:
             raise RunFailed(f"no world joined run {self.config.run!r} within {self.config.bus.join_timeout_s:g} s "
-                               f"(bus.join_timeout_s): start it on its host (phmarl host EXPERIMENT --role world) or, "
-                               f"for world.backend = \"external\", a driver that honours world/contract.py "
-                               f"(phmarl ros2-driver EXPERIMENT)")
+                            f"(bus.join_timeout_s): start it on its host (phmarl host EXPERIMENT --role world) or, "
+                            f"for world.backend = \"external\", a driver that honours world/contract.py "
+                            f"(phmarl ros2-driver EXPERIMENT)")
         return None
 
     def _gather_remote_results(self, share: "LocalShare", world_result: Path) -> None:

@@ -137,3 +137,12 @@ def test_a_tls_router_in_the_experiment_without_credentials_names_the_key(tmp_pa
     with pytest.raises(ConfigError, match="bus.router"):
         from_mapping(RunBusConfig, {"router": "10.0.0.1:7447"})
     assert json.dumps(from_mapping(RunBusConfig, {"router": "tcp/10.0.0.1:7447"}).listen_endpoints) == '["tcp/10.0.0.1:7447"]'
+
+
+def test_signed_messages_over_several_hosts_are_refused_naming_the_key(tmp_path):
+    from agents.hosts import run_host
+    from configuration import ConfigError
+    experiment = tmp_path / "hosts.toml"
+    experiment.write_text('[bus]\nrouter = "tcp/127.0.0.1:7447"\nsigned = true\n')
+    with pytest.raises(ConfigError, match="bus.signed"):
+        run_host(experiment, ["agents"], None, None)
