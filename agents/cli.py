@@ -439,13 +439,10 @@ def main(argv: list[str] | None = None) -> int:
     configure_logging(args.verbose, args.quiet)
     try:
         return args.handler(args)
-    except RunFailed as error:  # started, then failed: 1, as a run whose metrics list problems
-        print(f"phmarl {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
-        return 1
-    except (ValueError, FileNotFoundError, RuntimeError) as error:
+    except (RunFailed, ValueError, FileNotFoundError, RuntimeError) as error:
         message = " ".join(str(error).split())  # one line
         print(f"phmarl {args.command}: error: {message}", file=sys.stderr)
-        return 2
+        return 1 if isinstance(error, RunFailed) else 2  # 1: started, then failed (as a run whose metrics list problems)
     except KeyboardInterrupt:
         print(f"phmarl {args.command}: interrupted", file=sys.stderr)
         return 130

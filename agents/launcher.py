@@ -47,7 +47,6 @@ from configuration.progress import Progress
 from configuration.toml_files import parse_toml
 
 STOP_GRACE_S = 3.0
-WORLD_FAILED = "the world exited with code"
 RECORDER_GRACE_S = DRAIN_S + 10.0
 """The recorder writes what is queued for up to DRAIN_S after SIGTERM, then finishes its file's index."""
 
@@ -150,6 +149,8 @@ class Launcher:
         self.interrupted = threading.Event()
         self.problems: list[str] = []
         """What went wrong, one line each: a process failed, the recorder died, the recording or the run is short."""
+        self.world_failed = False
+        """The world exited with an error or left without its result: the agents wait for no final report."""
 
     def _start(self, name: str, arguments: list[str], member: str, die_with_launcher: bool = True) -> Process:
         """``die_with_launcher``: the parent-death signal; False for a child that watches for the launcher itself."""
@@ -230,7 +231,7 @@ class Launcher:
                 else:
                     self._supervise(lambda: self._remote_world_state(world_presence), None, agents, progress,
                                     world_config.ticks)
-                for agent in agents if not self._world_failed() else []:  # agents end on the world's final report
+                for agent in [] if self.world_failed else agents:  # agents end on the world's final report
                     try:
                         agent.popen.wait(timeout=10)
                     except subprocess.TimeoutExpired:
@@ -308,11 +309,10 @@ class Launcher:
         if self.interrupted.is_set():
             raise KeyboardInterrupt
         if world_poll() != 0:
-            self.problems.append(f"{WORLD_FAILED} {world.popen.returncode}: {last_error_line(world.log)} (log: {world.log})"
-                                 if world is not None else "the world on another host left without its result")
-
-    def _world_failed(self) -> bool:
-        return any(line.startswith(WORLD_FAILED) or line.startswith("the world on another host") for line in self.problems)
+            self.world_failed = True
+            self.problems.append(f"the world exited with code {world.popen.returncode}: {last_error_line(world.log)} "
+                                 f"(log: {world.log})" if world is not None
+                                 else "the world on another host left without its result")
 
     def _results(self, mcap_path: Path, world_result: Path, control_period_s: float) -> dict:
         config = self.config
@@ -371,7 +371,6 @@ class Launcher:
         metrics["problems"] = list(self.problems)
         (self.run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         return metrics
-
 
     def _results_without_the_world(self, mcap_path: Path, control_period_s: float) -> dict:
         """The world left no result (it died): the metrics of the ticks it published, from the recording, with the reason

@@ -355,12 +355,13 @@ def estimate_text(row: dict, key: str, digits: int) -> str:
 
 def markdown_table(rows: list[dict]) -> str:
     swept = any(row["parameter_value"] is not None for row in rows)
-    head = ["controller", "profile", *(["value"] if swept else []), "certificate", "robots", "runs", *(c[0] for c in MARKDOWN_COLUMNS)]
+    head = ["controller", "profile", *(["value"] if swept else []), "certificate", "robots", "runs",
+            *(c[0] for c in MARKDOWN_COLUMNS)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         value = [] if not swept else ["-" if row["parameter_value"] is None else f"{row['parameter_value']:g}"]
-        cells = [Path(row["checkpoint"]).name, row["profile"], *value, "on" if row.get("barrier_certificate", True) else "off", str(row["robots"]),
-                 str(row["runs"]), *(estimate_text(row, key, digits) for _, key, digits in MARKDOWN_COLUMNS)]
+        cells = [Path(row["checkpoint"]).name, row["profile"], *value, "on" if row.get("barrier_certificate", True) else "off",
+                 str(row["robots"]), str(row["runs"]), *(estimate_text(row, key, digits) for _, key, digits in MARKDOWN_COLUMNS)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

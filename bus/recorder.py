@@ -291,8 +291,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--until-world-ends", action="store_true",
                         help="stop once the world has come and gone (a recorder that no launcher stops)")
     args = parser.parse_args(argv)
-    counts = record(args.run, member_endpoint(args.connect), args.out, args.seconds, args.ready_file, args.tick_s, args.robots,
-                    args.until_world_ends)
+    counts = record(args.run, member_endpoint(args.connect), args.out, args.seconds, args.ready_file, args.tick_s,
+                    args.robots, args.until_world_ends)
     print(json.dumps(counts))
     return 0
 

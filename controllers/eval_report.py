@@ -37,7 +37,8 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
                          f"{checkpoint.architecture.n_robots}")
     r_comm_m = checkpoint.config.get("deployment", {}).get("r_comm_m")
     print(f"{path}: {checkpoint.architecture.kind} on {scenario}, {episodes} episodes per team size, mean action"
-          + (", every neighbour masked out" if mask_neighbours else "") + ("" if r_comm_m is None else f", r_comm {r_comm_m} m (the checkpoint's deployment radius)"), file=out)
+          + (", every neighbour masked out" if mask_neighbours else "")
+          + ("" if r_comm_m is None else f", r_comm {r_comm_m} m (the checkpoint's deployment radius)"), file=out)
     print(RBAR_DEFINITION, file=out)
     print(f"success: robots on their goal at the end (navigation: within {GOAL_REACHED_M} m of their own); "
           f"collisions: contacts begun per episode", file=out)
