@@ -30,14 +30,13 @@ publishers (the bus's access control), not parsing.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from bus.signing import SIGNATURE_BYTES, Verifier
-from dataclasses import dataclass, field
-
 from bus import codec
 from bus.keys import RunKeys
+from bus.signing import SIGNATURE_BYTES, Verifier
 
 REPORT_BYTES = 256 * 1024
 ROUND_FLOATS_PER_ENTRY = 512
@@ -59,8 +58,13 @@ def decode_or_reason(payload: bytes, expected_run: int, receiver: int | None = N
 class KeyRole:
     kind: str
     sender: int
-    """A robot index, or codec.WORLD_SENDER; -1 for link reports (any robot's)."""
+    """A robot index, or codec.WORLD_SENDER."""
     round: int = 0
+
+    @property
+    def member(self) -> str:
+        """The run member the key belongs to: "world" or "robot<i>" (bus/access.py)."""
+        return "world" if self.sender == codec.WORLD_SENDER else f"robot{self.sender}"
 
 
 @dataclass
@@ -118,7 +122,7 @@ class Admission:
         if len(payload) > self.max_bytes(role.kind) + (0 if self.verifier is None else SIGNATURE_BYTES):
             return None, "oversized"
         if self.verifier is not None:
-            payload = self.verifier.verify("world" if role.sender == codec.WORLD_SENDER else f"robot{role.sender}", payload)
+            payload = self.verifier.verify(role.member, payload)
             if payload is None:
                 return None, "unsigned"
         message, reason = decode_or_reason(payload, self.expected_run, receiver)

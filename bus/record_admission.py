@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from bus import codec
 from bus.admission import KINDS, Admission
 from bus.inbox import Slot, slot_of
-from bus.signing import SIGNATURE_BYTES
+from bus.signing import unsigned_part
 
 TICKS_BEHIND = 300
 """A message of a tick this far behind the newest world tick is still admitted (a lagging agent's, 10 s at 0.033 s)."""
@@ -66,20 +66,14 @@ class RecordAdmission:
         """Digest of the bytes admitted for each slot within the window."""
         self._forgotten_below: int | None = None
 
-    def sender(self, key: str) -> str:
-        """Whose budget a refused sample of ``key`` spends: the robot or world its key names, or unknown."""
-        role = self.admission.role(key)
-        if role is None:
-            return UNKNOWN_SENDER
-        return "world" if role.sender == codec.WORLD_SENDER else f"robot{role.sender}"
-
     def judge(self, key: str, payload: bytes) -> Verdict:
         message, reason = self.admission.judge(key, payload, current_tick=self.newest_tick)
+        role = self.admission.role(key)
         if reason is None:
             slot = slot_of(message)
             digest = hash(payload)
             if isinstance(message, codec.LinkReport):  # one report per robot and tick, on the robot's own key
-                slot = slot._replace(sender=self.admission.role(key).sender)
+                slot = slot._replace(sender=role.sender)
             seen = self._slots.get(slot)
             if seen is not None:
                 reason = "duplicate" if seen == digest else "conflicting"
@@ -89,9 +83,9 @@ class RecordAdmission:
                     self.newest_tick = message.tick
                     self._forget_old_slots()
                 signed = self.admission.verifier is not None
-                return Verdict(message, None, payload=payload[:-SIGNATURE_BYTES] if signed else payload)
+                return Verdict(message, None, payload=unsigned_part(payload) if signed else payload)
         self.refused[reason] += 1
-        sender = self.sender(key)
+        sender = UNKNOWN_SENDER if role is None else role.member  # whose quarantine budget it spends
         if self.quarantine_bytes[sender] + len(payload) > QUARANTINE_BYTES_PER_SENDER:
             return Verdict(None, reason)
         self.quarantine_bytes[sender] += len(payload)

@@ -37,6 +37,11 @@ KEYS_FILE = "signing_keys.json"
 """The run folder's copy of the members' public keys."""
 
 
+def unsigned_part(sample: bytes) -> bytes:
+    """A signed sample's payload: all but its last SIGNATURE_BYTES (``Signer.sign`` appends the signature)."""
+    return sample[:-SIGNATURE_BYTES]
+
+
 def _raw_public(key: Ed25519PublicKey) -> bytes:
     return key.public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)
 
@@ -61,7 +66,7 @@ class Verifier:
         key = self.keys.get(member)
         if key is None or len(sample) < SIGNATURE_BYTES:
             return None
-        payload, signature = sample[:-SIGNATURE_BYTES], sample[-SIGNATURE_BYTES:]
+        payload, signature = unsigned_part(sample), sample[-SIGNATURE_BYTES:]
         try:
             key.verify(signature, payload)
         except InvalidSignature:

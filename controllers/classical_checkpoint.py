@@ -9,13 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from configuration import ConfigError, from_mapping
 from controllers.actor import SquashedGaussianActor
-from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import save_checkpoint
 from controllers.classical_policy import goal_damping
-from controllers.robot_runtime import policy_period_ticks
-from controllers.transfer import scenario_dynamics, transfer_record
+from controllers.transfer import check_deployed_step, checked_architecture, scenario_dynamics, transfer_record
 
 
 def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation_native", goal_stiffness_n_per_m: float = 8.0,
@@ -28,14 +25,8 @@ def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation
               "goal_damping_n_s_per_m": goal_damping_n_s_per_m, "separation_gain": separation_gain,
               "separation_distance_m": separation_distance_m, "time_scale": time_scale,
               "interconnection": "own", "interaction_graph": interaction_graph}
-    try:
-        architecture = from_mapping(PolicyArchitecture, values, prefix="architecture.")
-    except ConfigError as error:
-        raise ValueError(str(error)) from None
-    try:
-        policy_period_ticks(architecture.dt_s * time_scale)
-    except ValueError as error:
-        raise ValueError(f"--time-scale: {time_scale} x dt {architecture.dt_s} s: {error}") from None
+    architecture = checked_architecture(values)
+    check_deployed_step(architecture)
     gains = {"goal_stiffness_n_per_m": goal_stiffness_n_per_m, "goal_damping_n_s_per_m": goal_damping(architecture),
              "separation_gain": separation_gain, "separation_distance_m": separation_distance_m}
     record = transfer_record(scenario, r_comm_m, {"hand_set": gains}, architecture)

@@ -58,10 +58,24 @@ def transferred_architecture(architecture: PolicyArchitecture, scenario: str, le
         raise ValueError(f"{', '.join(unknown)}: a transfer changes only {', '.join(STAGE_CHANGEABLE_FIELDS)}")
     transferred = dataclasses.replace(architecture, **dynamics, length_scale=length_scale, time_scale=time_scale,
                                       **changes)
-    try:  # the fields' ranges and choices and the cross-field rules, as a configured architecture gets them
-        return from_mapping(PolicyArchitecture, to_mapping(transferred), prefix="architecture.")
+    return checked_architecture(to_mapping(transferred))
+
+
+def checked_architecture(values: Mapping[str, Any]) -> PolicyArchitecture:
+    """The architecture of ``values`` with the fields' ranges and choices and the cross-field rules, as a configured
+    architecture gets them; a ValueError naming the key."""
+    try:
+        return from_mapping(PolicyArchitecture, values, prefix="architecture.")
     except ConfigError as error:
         raise ValueError(str(error)) from None
+
+
+def check_deployed_step(architecture: PolicyArchitecture) -> None:
+    """A deployed policy step, time_scale x dt, must be a whole number of the world's ticks (a ValueError naming it)."""
+    try:
+        policy_period_ticks(architecture.dt_s * architecture.time_scale)
+    except ValueError as error:
+        raise ValueError(f"--time-scale: {architecture.time_scale} x dt {architecture.dt_s} s: {error}") from None
 
 
 def transferred_actor(actor: SquashedGaussianActor, scenario: str, length_scale: float,
@@ -97,9 +111,6 @@ def write_transferred_checkpoint(source: Path, out: Path, scenario: str, length_
     if r_comm_m is None:
         r_comm_m = checkpoint.config.get("deployment", {}).get("r_comm_m")
     actor = transferred_actor(checkpoint.actor, scenario, length_scale, time_scale, changes)
-    try:
-        policy_period_ticks(actor.architecture.dt_s * time_scale)
-    except ValueError as error:
-        raise ValueError(f"--time-scale: {time_scale} x dt {actor.architecture.dt_s} s: {error}") from None
+    check_deployed_step(actor.architecture)
     origin = {"checkpoint": str(source), "config": checkpoint.config}
     return save_checkpoint(out, actor, config=transfer_record(scenario, r_comm_m, origin, actor.architecture))
