@@ -68,12 +68,11 @@ class RecordAdmission:
 
     def judge(self, key: str, payload: bytes) -> Verdict:
         message, reason = self.admission.judge(key, payload, current_tick=self.newest_tick)
-        role = self.admission.role(key)
         if reason is None:
             slot = slot_of(message)
             digest = hash(payload)
             if isinstance(message, codec.LinkReport):  # one report per robot and tick, on the robot's own key
-                slot = slot._replace(sender=role.sender)
+                slot = slot._replace(sender=self.admission.role(key).sender)
             seen = self._slots.get(slot)
             if seen is not None:
                 reason = "duplicate" if seen == digest else "conflicting"
@@ -85,6 +84,7 @@ class RecordAdmission:
                 signed = self.admission.verifier is not None
                 return Verdict(message, None, payload=unsigned_part(payload) if signed else payload)
         self.refused[reason] += 1
+        role = self.admission.role(key)  # only for what is refused or a link report: not on every admitted sample
         sender = UNKNOWN_SENDER if role is None else role.member  # whose quarantine budget it spends
         if self.quarantine_bytes[sender] + len(payload) > QUARANTINE_BYTES_PER_SENDER:
             return Verdict(None, reason)
