@@ -30,6 +30,7 @@ import argparse
 import dataclasses
 import json
 import sys
+import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,7 +41,7 @@ from bus import codec
 from bus.admission import Admission
 from bus.impairment import ImpairmentLayer, link_report, load_profile
 from bus.inbox import BusLinkReceiver, Inbox, Slot
-from bus.liveliness import LivenessWatch
+from bus.liveliness import LivenessWatch, WorldPresence
 from bus.results import measure_round_trips, publish_result
 from bus.keys import RunKeys
 from bus.signing import take_key_from_stdin
@@ -60,6 +61,8 @@ class AgentConfig:
     control_period_s: float = CONTROL_PERIOD_S
     round_deadline_s: float = 2.0
     start_timeout_s: float = 60.0
+    """How long to wait for the world's first tick while the world has not shown up; once its liveliness token is
+    seen, the agent waits for as long as the world lives (the world itself waits ``start_deadline_s`` for its robots)."""
     projection_m: float = DEFAULT_PROJECTION_M
     barrier_certificate: bool = False
     """Filter each tick's command through this robot's share of the barrier certificate (every pose is in the tick)."""
@@ -70,6 +73,8 @@ class AgentConfig:
 TICKS_AHEAD = 100
 """World ticks up to this far ahead of the agent's own are kept (a lagging agent in realtime mode)."""
 FINAL_GRACE_S = 0.5
+START_POLL_S = 0.5
+"""How often the wait for the world's first tick looks whether the world has come or gone."""
 
 
 class Agent:
@@ -96,6 +101,7 @@ class Agent:
         self.command_publisher = declare_publisher(session, self.keys.command(config.robot))
         self.links_publisher = declare_publisher(session, self.keys.robot_links(config.robot))
         self.liveness = LivenessWatch(session, self.keys, codec.MAX_ROBOTS)
+        self.world_presence = WorldPresence(session, self.keys)
         self.links = BusLinkReceiver(ImpairmentLayer(load_profile(config.profile), config.seed, config.r_comm_m),
                                      config.robot, self.inbox, self.liveness.failed_now, config.round_deadline_s)
 
@@ -135,18 +141,31 @@ class Agent:
             self.unsafe_steps[type(error).__name__] += 1
             return np.zeros(2)
 
+    def _wait_for_first_tick(self, slot) -> None:
+        """Until the world's first tick is in the inbox, or the world came and went, or it never came within
+        ``start_timeout_s``. A world that is up waits for its robots (``start_deadline_s``) and may then start without
+        a robot that never came: the robots that did must still be there, however slowly a busy machine started them."""
+        started = time.monotonic()
+        while not self.inbox.wait_for(lambda m: slot in m, timeout_s=START_POLL_S):
+            world = self.world_presence
+            if world.gone or (not world.seen and time.monotonic() - started > self.config.start_timeout_s):
+                return
+
     # ----- the loop -------------------------------------------------------------------------------
     def run(self) -> dict:
         me = self.config.robot
         network = measure_round_trips(self.session, self.config.run)  # before the token: the world waits for it
         token = self.session.liveliness().declare_token(self.keys.liveliness("robot", me))
-        tick, timeout = 0, self.config.start_timeout_s
+        tick = 0
         try:
             while True:
                 self.tick = tick
                 slot = Slot.world_tick(tick)
-                self.inbox.wait_for(lambda m: slot in m or (self.final_tick is not None and tick > self.final_tick),
-                                    timeout_s=timeout)
+                if tick == 0:
+                    self._wait_for_first_tick(slot)
+                else:
+                    self.inbox.wait_for(lambda m: slot in m or (self.final_tick is not None and tick > self.final_tick),
+                                        timeout_s=max(10.0, 20 * self.config.round_deadline_s))
                 world = self.inbox.take(slot)
                 if world is None and self.final_tick is not None and tick > self.final_tick:
                     self.inbox.wait_for(lambda m: slot in m, timeout_s=FINAL_GRACE_S)  # a forged final report?
@@ -156,7 +175,6 @@ class Agent:
                         self.final_tick = None
                 if world is None:  # past the world's last tick, or the world is gone
                     break
-                timeout = max(10.0, 20 * self.config.round_deadline_s)
                 command = self._step(tick, world)
                 self.command_publisher.put(codec.encode(codec.Command(self.rid, tick, me, *map(float, command))))
                 self.inbox.forget_before(tick)
@@ -165,6 +183,7 @@ class Agent:
             token.undeclare()
             self.inbox.close()
             self.liveness.close()
+            self.world_presence.close()
         return {"robot": me, "ticks": tick, "fates": dict(self.links.fates), "rejected": self.robot.rejected,
                 "barrier": dataclasses.asdict(self.robot.barrier), "inbox_drops": dict(self.inbox.drops),
                 "unsafe_steps": dict(self.unsafe_steps), "contradicted_final_reports": self.contradicted_finals,
@@ -190,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--control-period", type=float, default=0.033)
     parser.add_argument("--round-deadline", type=float, default=2.0)
+    parser.add_argument("--start-timeout", type=float, default=60.0,
+                        help="seconds to wait for a world that has not shown up (the world's start_deadline_s)")
     parser.add_argument("--barrier-certificate", action="store_true",
                         help="filter commands through this robot's share of the barrier certificate")
     parser.add_argument("--summary", type=Path, default=None, help="write the agent's summary JSON here at the end")
@@ -198,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     config = AgentConfig(run=args.run, robot=args.robot, checkpoint=args.checkpoint, r_comm_m=args.r_comm,
                          profile=args.profile, seed=args.seed, control_period_s=args.control_period,
                          round_deadline_s=args.round_deadline, barrier_certificate=args.barrier_certificate,
-                         robots=args.robots)
+                         robots=args.robots, start_timeout_s=args.start_timeout)
     take_key_from_stdin()  # a signed run: this robot's key, from its launcher
     with open_session(client_config(member_endpoint(args.connect))) as session:
         summary = Agent(config, session).run()

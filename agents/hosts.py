@@ -32,6 +32,7 @@ from agents.launcher import Launcher, LocalShare, _terminate_with_parent, load_e
 from bus.access import member_environment
 from bus.session import CONNECT_TIMEOUT_VARIABLE, ENDPOINT_VARIABLE
 from configuration import ConfigError
+from configuration.threads import ONE_BLAS_THREAD
 
 ROLES = ("router", "world", "recorder", "agents")
 
@@ -102,7 +103,7 @@ def run_host(experiment: Path, roles: list[str], robots: tuple[int, int] | None 
 
 
 def _start_member(member: str, arguments: list[str], credentials: str, folder: Path, endpoint: str) -> subprocess.Popen:
-    environment = {**os.environ, **(member_environment(Path(credentials), member) if credentials else {}),
+    environment = {**ONE_BLAS_THREAD, **os.environ, **(member_environment(Path(credentials), member) if credentials else {}),
                    ENDPOINT_VARIABLE: endpoint}
     name = "agent_" + member.removeprefix("robot") if member.startswith("robot") else member
     log = (folder / "logs" / f"{name}.log").open("w")

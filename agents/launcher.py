@@ -44,6 +44,7 @@ from bus.signing import KEYS_FILE, RunKeyPairs
 from bus.session import ENDPOINT_VARIABLE, free_tcp_endpoint, open_session, router_config, uses_tls
 from configuration import ConfigError, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
+from configuration.threads import ONE_BLAS_THREAD
 from configuration.toml_files import parse_toml
 
 STOP_GRACE_S = 3.0
@@ -123,7 +124,8 @@ def member_commands(config: ExperimentConfig, run_dir: Path, mcap_path: Path, wo
                                  "--checkpoint", str(Path(config.checkpoint).resolve()), "--r-comm", str(config.r_comm_m),
                                  "--profile", config.profile, "--seed", str(config.seed), "--robots", str(config.robots),
                                  "--control-period", str(world_config.control_period_s), "--round-deadline",
-                                 str(config.round_deadline_s), "--summary", str(run_dir / "logs" / f"agent_{i}.json"),
+                                 str(config.round_deadline_s), "--start-timeout", str(world_config.start_deadline_s),
+                                 "--summary", str(run_dir / "logs" / f"agent_{i}.json"),
                                  *(["--barrier-certificate"] if config.barrier_certificate else [])]
     return commands
 
@@ -160,8 +162,8 @@ class Launcher:
         signs = self.key_pairs is not None and member != "recorder"  # the recorder publishes nothing receivers judge
         popen = subprocess.Popen([sys.executable, "-m", *arguments], stdout=handle, stderr=subprocess.STDOUT,
                                  stdin=subprocess.PIPE if signs else subprocess.DEVNULL,
-                                 env={**os.environ, **self.access.environment(member), ENDPOINT_VARIABLE: self.endpoint,
-                                      **signing},
+                                 env={**ONE_BLAS_THREAD, **os.environ, **self.access.environment(member),
+                                      ENDPOINT_VARIABLE: self.endpoint, **signing},
                                  start_new_session=True,  # in the caller's folder: relative paths mean the same
                                  preexec_fn=_terminate_with_parent if die_with_launcher else None)
         if signs:  # its private key, on its standard input only: never in its environment or on its command line

@@ -23,6 +23,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from configuration.progress import Progress
+from configuration.threads import ONE_BLAS_THREAD
 from robotarium_bridge.server_env import server_environment
 
 STANDIN = Path(__file__).resolve().parent / "standin"
@@ -98,7 +99,7 @@ def rehearse_package(package: Path, timeout_s: float = 1800, backend: str = "sta
         keep = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "PHMARL_", "VIRTUAL_ENV"))}
         progress_path = Path(work) / "progress.txt"
         variables["PHMARL_STANDIN_PROGRESS"] = str(progress_path)
-        completed = _run_with_progress([python, "main.py"], copy, {**keep, **variables}, timeout_s, progress_path,
+        completed = _run_with_progress([python, "main.py"], copy, {**ONE_BLAS_THREAD, **keep, **variables}, timeout_s, progress_path,
                                        _iterations(copy), log, show_progress)
         if completed.returncode != 0 or not verdict_path.exists():
             return {"accepted": False, **ran_in, "error": completed.stderr[-2000:], "stdout": completed.stdout[-2000:]}

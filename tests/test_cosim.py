@@ -24,6 +24,7 @@ from bus.session import client_config, declare_publisher, open_session
 from configuration import ConfigError
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
+from tests.busy_loops import BusyLoops
 from tests.conftest import random_actor
 from tests.intruder import Intruder
 from world.contract import initial_layout
@@ -85,20 +86,19 @@ def test_replay_recomputes_the_metrics_from_the_recording_alone(tmp_path, checkp
 def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_path, checkpoint):
     result = {}
 
-    def kill_agent_2_at_tick_30():
-        deadline = time.monotonic() + 60
+    def kill_agent_2_once_the_world_ticks():  # every robot is in the run by then (the world waited for them)
+        deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            runs = list(tmp_path.glob("*/logs/agent_2.log"))
-            if runs and (runs[0].parent.parent / "logs" / "recorder.ready").exists():
+            logs = list(tmp_path.glob("*/logs/world.log"))
+            if logs and "world: tick 0 " in logs[0].read_text():
                 break
             time.sleep(0.05)
-        time.sleep(1.0)
         out = subprocess.run(["pgrep", "-f", "agents.agent.*--robot 2 "], capture_output=True, text=True).stdout.split()
         for pid in out:
             os.kill(int(pid), signal.SIGKILL)
         result["killed"] = out
 
-    killer = threading.Thread(target=kill_agent_2_at_tick_30, daemon=True)
+    killer = threading.Thread(target=kill_agent_2_once_the_world_ticks, daemon=True)
     killer.start()
     metrics = cosim(tmp_path, checkpoint, ticks=300, run="killed")
     killer.join()
@@ -109,6 +109,46 @@ def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_pa
     world = np.load(Path(metrics["run_dir"]) / "world.npz")
     assert not world["alive"][-1, 2] and world["alive"][-1, [0, 1, 3]].all()
     assert np.abs(world["commands"][-1, 2]).max() == 0.0
+
+
+def test_a_robot_that_never_joins_is_failed_alone_and_the_others_wait_for_the_world(tmp_path, checkpoint):
+    """The world waits start_deadline_s for its robots, then starts without the missing one; the robots that joined
+    wait for it as long as the world is up, however long their own start took (a busy machine)."""
+    killed = []
+
+    def kill_agent_2_as_it_starts():
+        deadline = time.monotonic() + 120
+        while not killed and time.monotonic() < deadline:
+            killed.extend(subprocess.run(["pgrep", "-f", "agents.agent.*--robot 2 "], capture_output=True,
+                                         text=True).stdout.split())
+        for pid in killed:
+            os.kill(int(pid), signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_agent_2_as_it_starts, daemon=True)
+    killer.start()
+    experiment = tmp_path / "short_start.toml"
+    experiment.write_text("[world]\nstart_deadline_s = 3.0\n")  # the agents' own start timeout is 3 s too
+    settings = {"checkpoint": str(checkpoint), "robots": 4, "profile": "perfect", "seed": 5, "backend": "kinematic",
+                "ticks": 60, "run": "never_joined"}
+    metrics = run_cosim(experiment, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
+    killer.join()
+    assert killed, "no agent process was found to kill"
+    assert metrics["failed_robots"] == [2]
+    assert metrics["ticks"] == 60
+    world = np.load(Path(metrics["run_dir"]) / "world.npz")
+    assert world["alive"][-1, [0, 1, 3]].all()
+
+
+def test_a_lockstep_run_beside_three_busy_loops_gives_its_idle_twins_metrics(tmp_path, checkpoint):
+    """Default deadlines, the paper's impairments: a starved machine (3 spinning processes on 2 cores) slows the run
+    but changes nothing it computes, and blames no robot."""
+    idle = cosim(tmp_path / "idle", checkpoint, profile="paper", run="idle")
+    with BusyLoops(3):
+        busy = cosim(tmp_path / "busy", checkpoint, profile="paper", run="busy")
+    assert busy["failed_robots"] == [] and busy["deadline_misses"] == 0
+    for key in ("success_rate", "collisions", "travel_distance_mean_m", "final_distance_mean_m", "link_fates",
+                "robots"):
+        assert busy[key] == idle[key], key
 
 
 def test_garbage_and_foreign_messages_on_the_run_keys_are_counted_and_survived(tmp_path, checkpoint):

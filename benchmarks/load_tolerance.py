@@ -1,0 +1,59 @@
+"""Whether a starved machine changes a lockstep run: the same run idle and beside busy loops.
+
+Runs the main job's co-simulation (the experiment given, default experiments/cosim_default.toml: 8 robots, paper
+profile, PyBullet, the default deadlines) twice with the same seed: once on the machine as it is, once while
+``--loops`` processes spin on the CPU (started by pid, stopped by pid). Prints, with the machine: the load average
+during each run, its ticks per second, its deadline misses, and whether every metric (per robot and the link
+fates included) equals the idle twin's (issue: a run that no one can stall, item 6).
+
+Usage: python benchmarks/load_tolerance.py [--loops 3] [--ticks 600] [--robots 8] [experiment.toml]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.launcher import run_cosim  # noqa: E402
+from benchmarks.machine import describe_machine  # noqa: E402
+from tests.busy_loops import BusyLoops  # noqa: E402
+
+IGNORED = ("run_dir", "agents")
+"""Metrics keys that name the run or its processes rather than what happened."""
+
+
+def timed_run(experiment: Path | None, settings: dict, root: Path) -> tuple[dict, float, float]:
+    started = time.monotonic()
+    metrics = run_cosim(experiment, settings, out=open(os.devnull, "w"), runs_root=root)
+    return metrics, time.monotonic() - started, os.getloadavg()[0]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("experiment", nargs="?", type=Path, default=None)
+    parser.add_argument("--loops", type=int, default=3)
+    parser.add_argument("--ticks", type=int, default=600)
+    parser.add_argument("--robots", type=int, default=None)
+    args = parser.parse_args()
+    print(f"machine: {describe_machine()}")
+    settings = {"ticks": args.ticks, **({"robots": args.robots} if args.robots else {})}
+    with tempfile.TemporaryDirectory() as root:
+        idle, idle_s, idle_load = timed_run(args.experiment, {**settings, "run": "idle"}, Path(root))
+        with BusyLoops(args.loops):
+            busy, busy_s, busy_load = timed_run(args.experiment, {**settings, "run": "busy"}, Path(root))
+    differing = sorted(k for k in idle if k not in IGNORED and idle[k] != busy.get(k))
+    print(f"{'run':>12} {'load (1 min)':>13} {'ticks/s':>8} {'deadline misses':>16} {'success':>8}")
+    for name, metrics, wall_s, load in (("idle", idle, idle_s, idle_load), (f"{args.loops} loops", busy, busy_s, busy_load)):
+        print(f"{name:>12} {load:>13.1f} {metrics['ticks'] / wall_s:>8.1f} {metrics['deadline_misses']:>16} "
+              f"{metrics['success_rate']:>8.3f}")
+    print("metrics equal to the idle twin's: " + ("yes" if not differing else f"no, they differ in {differing}"))
+
+
+if __name__ == "__main__":
+    main()
