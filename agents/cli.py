@@ -1,7 +1,7 @@
 """The ``phmarl`` console script: each subcommand parses its arguments and calls one function of the owner.
 
 Subcommands: ``rollout``, ``train``, ``eval``, ``transfer``, ``cosim``, ``host``, ``bus-credentials``,
-``ros2-driver``, ``replay``, ``sweep``, ``export`` and ``rehearse``.
+``ros2-driver``, ``replay``, ``sweep``, ``reproduce``, ``export`` and ``rehearse``.
 """
 
 from __future__ import annotations
@@ -193,6 +193,19 @@ def _sweep(args: argparse.Namespace) -> int:
     else:
         print(f"{result['finished']}/{result['cells']} cells in {result['folder']}: results.csv, summary.md, plots")
         print(Path(result["folder"], "summary.md").read_text() if result["summary"] else "")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from agents.converge_table import load_study, run_converge_table
+
+    study, text = load_study(args.study)
+    folder = args.out or Path(os.environ.get("PHMARL_RUNS", "runs")) / "reproduce" / study.name
+    report = run_converge_table(study, text, folder, out=sys.stderr)
+    if args.json:
+        print(json.dumps({"folder": str(folder), "wall_minutes": report["wall_minutes"]}))
+    else:
+        print(Path(folder, "table.md").read_text())
     return 0
 
 
@@ -404,6 +417,20 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=_positive_int, default=None, help="cells at once in fast mode (None: the cores)")
     sweep.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     sweep.set_defaults(handler=_sweep)
+
+    reproduce = _command(commands, "reproduce", "reproduce a table of the paper: converge-table trains (or takes shipped) "
+                                                "pH-MARL, MLP, MSA and GSA on its three scenarios and writes Table converge_R "
+                                                "and the scalability figure",
+                         ["phmarl reproduce converge-table",
+                          "phmarl reproduce converge-table experiments/converge_table_tiny.toml --out /tmp/tiny"])
+    reproduce.add_argument("table", choices=("converge-table",), help="which: converge-table (Table converge_R, Fig. "
+                                                                       "scalability_results_ablation)")
+    reproduce.add_argument("study", type=Path, nargs="?", default=None,
+                           help="study TOML (agents/converge_table.py ConvergeStudy; None: the defaults, 3 training seeds)")
+    reproduce.add_argument("--out", type=Path, default=None,
+                           help="its folder, resumed when it exists (None: runs/reproduce/<name>)")
+    reproduce.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
+    reproduce.set_defaults(handler=_reproduce)
 
     export = _command(commands, "export", "write a Robotarium submission package (a flat folder of files, and a zip)",
                       ["phmarl export checkpoints/robotarium_separation --robots 8 --impairment paper --out runs/robotarium/pkg8"])

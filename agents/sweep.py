@@ -37,12 +37,11 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import TextIO
 
+from agents.scheduler import run_jobs
 from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
@@ -183,27 +182,6 @@ def run_cell(study: StudyConfig, cell: Cell, scratch: Path) -> dict:
     return Launcher(config, scratch / cell.key, out=open(os.devnull, "w")).run()
 
 
-SCHEDULER_TIMEOUT_S = 10
-
-
-def _run_on_scheduler(address: str, study_data: dict, cells: list[Cell], folder: str, record) -> None:
-    """Every cell as a task of the Dask scheduler at ``address``, recorded here as each finishes.
-
-    Dask, not Ray: a pure-Python wheel from the registry, a scheduler and workers started with one command each
-    (``dask scheduler``, ``dask worker ADDRESS``), and tasks that are plain functions, which is what a cell is.
-    The workers need the project installed; cells are written by this process only, so resuming works as locally."""
-    from distributed import Client, as_completed as finished_in_turn
-
-    try:
-        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
-    except (OSError, TimeoutError) as error:
-        raise ConfigError(f"scheduler: cannot reach the Dask scheduler at {address!r} ({error})") from None
-    with client:
-        futures = [client.submit(_cell_job, study_data, cell, folder, pure=False) for cell in cells]
-        for future in finished_in_turn(futures):
-            record(*future.result())
-
-
 def _cell_job(study_data: dict, cell: Cell, folder: str) -> tuple[Cell, dict, float]:
     started = time.perf_counter()
     metrics = run_cell(from_mapping(StudyConfig, study_data), cell, Path(folder) / "full_runs")
@@ -232,15 +210,8 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
 
     study_data = to_mapping(study)
     with bar:
-        if study.scheduler:
-            _run_on_scheduler(study.scheduler, study_data, todo, str(folder), record)
-        elif workers == 1:
-            for cell in todo:
-                record(*_cell_job(study_data, cell, str(folder)))
-        else:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                for future in as_completed([pool.submit(_cell_job, study_data, cell, str(folder)) for cell in todo]):
-                    record(*future.result())
+        run_jobs(_cell_job, [(study_data, cell, str(folder)) for cell in todo], lambda done: record(*done),
+                 study.scheduler, workers)
     return summarise(study, folder)
 
 

@@ -24,8 +24,17 @@ from agents.launcher import run_cosim  # noqa: E402
 from benchmarks.machine import describe_machine  # noqa: E402
 from tests.busy_loops import BusyLoops  # noqa: E402
 
-IGNORED = ("run_dir", "agents")
-"""Metrics keys that name the run or its processes rather than what happened."""
+IGNORED = ("run_dir", "agents", "network")
+"""Metrics keys that name the run or its processes, or time the bus on the wall clock (``network``: measured round
+trips), rather than what happened."""
+
+
+def comparable(metrics: dict) -> dict:
+    """The metrics that must not change with the machine's load: all but IGNORED, and the recording without its path."""
+    kept = {k: v for k, v in metrics.items() if k not in IGNORED}
+    recording = dict(kept.get("recording", {}))
+    recording["recorder"] = {k: v for k, v in recording.get("recorder", {}).items() if k != "file"}
+    return {**kept, "recording": recording}
 
 
 def timed_run(experiment: Path | None, settings: dict, root: Path) -> tuple[dict, float, float]:
@@ -47,7 +56,8 @@ def main() -> None:
         idle, idle_s, idle_load = timed_run(args.experiment, {**settings, "run": "idle"}, Path(root))
         with BusyLoops(args.loops):
             busy, busy_s, busy_load = timed_run(args.experiment, {**settings, "run": "busy"}, Path(root))
-    differing = sorted(k for k in idle if k not in IGNORED and idle[k] != busy.get(k))
+    idle_kept, busy_kept = comparable(idle), comparable(busy)
+    differing = sorted(k for k in idle_kept if idle_kept[k] != busy_kept.get(k))
     print(f"{'run':>12} {'load (1 min)':>13} {'ticks/s':>8} {'deadline misses':>16} {'success':>8}")
     for name, metrics, wall_s, load in (("idle", idle, idle_s, idle_load), (f"{args.loops} loops", busy, busy_s, busy_load)):
         print(f"{name:>12} {load:>13.1f} {metrics['ticks'] / wall_s:>8.1f} {metrics['deadline_misses']:>16} "

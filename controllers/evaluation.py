@@ -7,6 +7,7 @@ Per episode, with the deterministic (mean) action and the scenario's time limit:
   own goal, ``world.scenarios.team_scenario.GOAL_REACHED_M``); None for tasks without goals;
 - collisions: contacts begun, i.e. robot pairs whose bodies overlap at a step and did not at the
   step before (an episode-long push counts once);
+- overlap pair-steps: pairs whose bodies overlap, summed over the steps (what the paper's -5 per overlap charges);
 - the mean final distance of a robot to its goal (m), None for tasks without goals.
 """
 
@@ -37,6 +38,10 @@ class EvaluationResult:
     collisions: float
     """Contacts begun per episode (mean)."""
     final_distance_mean_m: float | None
+    overlap_pair_steps: float = 0.0
+    """Overlapping pairs summed over the steps, per episode (mean)."""
+    rbar_episodes: list[float] | None = None
+    """R-bar of each episode."""
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -58,6 +63,7 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         states, adjacency = start.states, start.adjacency
         returns = torch.zeros(episodes)
         contacts = torch.zeros(episodes)
+        overlaps = torch.zeros(episodes)
         previous = torch.zeros(episodes, n_robots, n_robots, dtype=torch.bool)
         for _ in range(env.episode_steps):
             if mask_neighbours:
@@ -69,6 +75,7 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
             step = env.step(action)
             returns += step.rewards.sum(dim=-1)
             contacts += (step.overlapping & ~previous).sum(dim=(-1, -2)).to(contacts.dtype) / 2
+            overlaps += step.overlapping.sum(dim=(-1, -2)).to(overlaps.dtype) / 2
             previous = step.overlapping
             final = step
             states, adjacency = step.next_start.states, step.next_start.adjacency
@@ -79,5 +86,6 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         rbar_mean=float(rbar.mean()), rbar_std=float(rbar.std(unbiased=False)),
         success_rate=None if reached is None else float(reached.float().mean()),
         team_success_rate=None if reached is None else float(reached.all(dim=-1).float().mean()),
-        collisions=float(contacts.mean()), final_distance_mean_m=None if distances is None else float(distances.mean()))
+        collisions=float(contacts.mean()), final_distance_mean_m=None if distances is None else float(distances.mean()),
+        overlap_pair_steps=float(overlaps.mean()), rbar_episodes=rbar.tolist())
 

@@ -54,7 +54,7 @@ EVAL_SEED_OFFSET = 1_000_003
 TRAIN_LOG_COLUMNS = ("step", "transitions", "updates", "wall_minutes", "steps_per_s", "updates_per_s", "critic_loss",
                      "actor_loss", "alpha", "entropy", "q_mean", "train_rbar_recent")
 EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "rbar_mean", "rbar_std", "success_rate", "team_success_rate",
-                    "collisions", "final_distance_mean_m")
+                    "collisions", "final_distance_mean_m", "overlap_pair_steps")
 TRANSFER_EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "scenario", "length_scale", "r_comm_m", "rbar_mean", "rbar_std",
                              "success_rate", "team_success_rate", "collisions", "final_distance_mean_m")
 
@@ -125,7 +125,7 @@ class _TensorBoardLog:
         self.writer.close()
 
 
-def _learning_part(config: dict) -> dict:
+def learning_part(config: dict) -> dict:
     """What a resumed run must share with the saved one: everything but [run] (its seed excepted) and [transfer]."""
     return {**{k: v for k, v in config.items() if k not in ("run", "transfer")}, "seed": config.get("run", {}).get("seed")}
 
@@ -226,7 +226,7 @@ class Trainer:
     def _refuse_another_run(self) -> None:
         recorded = self.run_dir / "config.json"
         ours = _json_mapping(self.config)
-        if recorded.exists() and _learning_part(_recorded_config(recorded)) != _learning_part(ours):
+        if recorded.exists() and learning_part(_recorded_config(recorded)) != learning_part(ours):
             raise ConfigError(f"{self.run_dir}: holds a run with another configuration (config.json); "
                               f"use a new run folder, or resume with the same [scenario], [sac], [architecture] and run.seed "
                               f"(the rest of [run] may change: threads, evaluation, stopping)")

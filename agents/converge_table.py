@@ -1,0 +1,336 @@
+"""``phmarl reproduce converge-table``: the paper's Table converge_R and its scalability figure, by one command.
+
+The paper's Sec. V-A trains pH-MARL and three ablations (MLP, MSA, GSA) on reverse transport, sampling and navigation
+at n = 4 and reports the per-robot return R-bar of 10 evaluation episodes (mean +/- std); its Fig.
+scalability_results_ablation then evaluates each network at larger teams. This module does the same on our scenarios:
+
+- the 12 cells (scenario x architecture) are trained from the recipes ``experiments/train/converge/<scenario>_<kind>.toml``
+  (one budget per scenario, the same for every architecture), once per training seed;
+- a cell x seed whose checkpoint is shipped in ``checkpoints/converge/<scenario>_<kind>_seed<k>`` (trained by the same
+  recipe) is taken as it is; the others are trained in ``<out>/train/<scenario>_<kind>_seed<k>`` (resumed when
+  interrupted; on the Dask scheduler a study names, all at once), and the final weights (``latest``) are used;
+- every trained network is evaluated with the mean action on 10 episodes at n = 4 (the table) and at the team sizes of
+  the scalability figure where its architecture allows (MLP and MSA take only their training size);
+- beside them, for navigation, the classical baseline PD to each robot's own landmark (controllers/classical_policy.py),
+  its stiffness picked on episodes the table does not use.
+
+It writes ``<out>/table.md`` (ours: mean +/- std over the episodes of every seed, the spread of the seeds' means, and for
+navigation the overlap pair-steps per episode; the paper's numbers in the same cells), ``table.json`` and
+``scalability.png`` (one panel per scenario).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TextIO
+
+from agents.scheduler import run_jobs
+from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
+from configuration.progress import Progress
+from configuration.toml_files import parse_toml
+
+TABLE_SCENARIOS = ("reverse_transport", "sampling", "navigation")
+TABLE_KINDS = ("phmarl", "mlp", "msa", "gsa")
+FIXED_TEAM_KINDS = ("mlp", "msa")
+"""Architectures whose weights depend on the team size: evaluated at their training size only."""
+PAPER_TABLE: dict[tuple[str, str], tuple[float, float]] = {
+    ("reverse_transport", "phmarl"): (213, 21), ("sampling", "phmarl"): (161, 41), ("navigation", "phmarl"): (-53, 101),
+    ("reverse_transport", "mlp"): (64, 38), ("sampling", "mlp"): (73, 25), ("navigation", "mlp"): (-280, 98),
+    ("reverse_transport", "msa"): (57, 43), ("sampling", "msa"): (82, 32), ("navigation", "msa"): (-353, 99),
+    ("reverse_transport", "gsa"): (90, 49), ("sampling", "gsa"): (89, 38), ("navigation", "gsa"): (-204, 87),
+}
+"""Table converge_R of the paper: R-bar mean and std over 10 episodes, n = 4."""
+HOW_OURS_RELATE = {
+    "reverse_transport": "VMAS 1.5.2's reverse_transport with the paper's box mass 1 kg, stepped with 5 substeps and "
+                         "collision force 500 (1.2.6, the paper's: 1 and 100); shared reward 100 x the box's approach "
+                         "to its goal, plus 10 on reaching it (world/scenarios/reverse_transport.py)",
+    "sampling": "VMAS 1.5.2's sampling (3 Gaussians on a 40 x 40 grid, 12-ray LiDAR), 1000 steps (Appendix B); shared "
+                "reward of the cells sampled for the first time (world/scenarios/sampling.py)",
+    "navigation": "VMAS simple_spread with the 1.2.6 per-robot reward and -5 per overlap (the paper's definition), 400 "
+                  "steps; the paper's -53 was not reproduced from the authors' code under any reward definition "
+                  "(REFERENCE.md section 1)",
+}
+PD_STIFFNESSES_N_PER_M = (0.25, 0.5, 1.0, 2.0, 4.0)
+"""The PD baseline's k_p candidates (critical damping); the best R-bar at n = 4 on the tuning episodes is used."""
+TUNING_SEED_OFFSET = 1_000_000
+"""The PD's stiffness is picked on episodes of eval_seed + this, which the table does not use."""
+
+
+@dataclass(frozen=True)
+class ConvergeStudy:
+    name: str = "converge_table"
+    scenarios: tuple[str, ...] = field(default=TABLE_SCENARIOS, metadata=choices(*TABLE_SCENARIOS, min_length=1))
+    kinds: tuple[str, ...] = field(default=TABLE_KINDS, metadata=choices(*TABLE_KINDS, min_length=1))
+    seeds: tuple[int, ...] = field(default=(0, 1, 2), metadata=bounds(0, 2**31 - 1, min_length=1))
+    """Training seeds (``run.seed`` of each training)."""
+    episodes: int = field(default=10, metadata=bounds(1, 10_000))
+    """Evaluation episodes per network and team size (the paper: 10)."""
+    eval_seed: int = field(default=20_251_212, metadata=bounds(0, 2**31 - 1))
+    """Seeds the evaluation episodes (eval_seed + n at team size n, as ``phmarl eval``)."""
+    team_sizes: tuple[int, ...] = field(default=(2, 4, 8, 12, 16), metadata=bounds(1, 64, min_length=1))
+    """The scalability figure's team sizes."""
+    episode_steps: int | None = field(default=None, metadata=bounds(1, 100_000))
+    """Time limit of the evaluation episodes, the trainings' own included, which then have at most ``episodes`` (tiny
+    runs); None: each scenario's (the paper's 400)."""
+    recipes: str = "experiments/train/converge"
+    """Folder of the recipes, ``<scenario>_<kind>.toml``."""
+    checkpoints: str = "checkpoints/converge"
+    """Folder of shipped trainings, ``<scenario>_<kind>_seed<k>``, taken instead of training when the recipe matches;
+    empty: train every one."""
+    total_steps: int | None = field(default=None, metadata=bounds(1, None))
+    """Overrides every recipe's ``sac.total_steps`` (tiny runs; None: the recipes')."""
+    max_minutes: float | None = field(default=None, metadata=bounds(0.0, None))
+    """Overrides every recipe's ``run.max_minutes``."""
+    compile: bool | None = None
+    """Overrides every recipe's ``run.compile``."""
+    workers: int = field(default=1, metadata=bounds(1, 64))
+    """Trainings at once here (each uses its recipe's ``run.threads``)."""
+    scheduler: str = ""
+    """A Dask scheduler's address (``tcp://host:8786``): its workers run the trainings. Empty: here."""
+
+
+@dataclass(frozen=True)
+class Training:
+    scenario: str
+    kind: str
+    seed: int
+
+    @property
+    def key(self) -> str:
+        return f"{self.scenario}_{self.kind}_seed{self.seed}"
+
+
+def load_study(path: Path | None) -> tuple[ConvergeStudy, str | None]:
+    if path is None:
+        return ConvergeStudy(), None
+    text = project_path(path).read_text()
+    return from_mapping(ConvergeStudy, parse_toml(text, path)), text
+
+
+def recipe(study: ConvergeStudy, training: Training):
+    """The TrainConfig of one training: its recipe with the training's seed and the study's overrides."""
+    from controllers.training_config import TrainConfig
+
+    path = project_path(Path(study.recipes) / f"{training.scenario}_{training.kind}.toml")
+    if not path.is_file():
+        raise ConfigError(f"recipes: no recipe {path} for {training.scenario} x {training.kind}")
+    config = from_mapping(TrainConfig, parse_toml(path.read_text(), path))
+    if (config.scenario.name, config.architecture.kind) != (training.scenario, training.kind):
+        raise ConfigError(f"{path}: trains {config.architecture.kind} on {config.scenario.name}, not "
+                          f"{training.kind} on {training.scenario}")
+    sac = config.sac if study.total_steps is None else replace(config.sac, total_steps=study.total_steps)
+    run = replace(config.run, seed=training.seed)
+    if study.max_minutes is not None:
+        run = replace(run, max_minutes=study.max_minutes)
+    if study.compile is not None:
+        run = replace(run, compile=study.compile)
+    if study.total_steps is not None:
+        run = replace(run, eval_interval=min(run.eval_interval, study.total_steps))
+    if study.episode_steps is not None:  # a tiny run: the trainings' own evaluations as short as the table's
+        run = replace(run, eval_episode_steps=study.episode_steps, eval_episodes=min(run.eval_episodes, study.episodes))
+    return replace(config, sac=sac, run=run)
+
+
+def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
+    """The shipped checkpoint of ``training`` when one was trained by the same recipe (learning part and seed)."""
+    from controllers.training import learning_part
+
+    if not study.checkpoints:
+        return None
+    folder = project_path(Path(study.checkpoints) / training.key)
+    record = folder / "checkpoint.json"
+    if not record.is_file():
+        return None
+    trained = json.loads(record.read_text()).get("config", {}).get("train")
+    wanted = json.loads(json.dumps(to_mapping(recipe(study, training))))
+    return folder if trained is not None and learning_part(trained) == learning_part(wanted) else None
+
+
+def train(study_data: dict, training: Training, folder: str) -> tuple[Training, dict]:
+    """One training (resumed when its folder holds an interrupted one): its final checkpoint and how it ended."""
+    from controllers.training import Trainer
+
+    study = from_mapping(ConvergeStudy, study_data)
+    config = recipe(study, training)
+    run_dir = Path(folder) / "train" / training.key
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    with open(run_dir.with_suffix(".log"), "a") as log:
+        result = Trainer(config, run_dir, out=log).run()
+    return training, {"checkpoint": str(run_dir / "checkpoints" / "latest"), "steps": result.steps,
+                      "updates": result.updates, "wall_minutes": result.wall_minutes, "stopped_because": result.stopped_because,
+                      "max_minutes": config.run.max_minutes, "total_steps": config.sac.total_steps}
+
+
+def evaluated(checkpoint: Path, scenario: str, sizes: tuple[int, ...], episodes: int, seed: int,
+              episode_steps: int | None = None) -> dict[str, dict]:
+    """Team size (as a string, as JSON keeps it) -> ``controllers.evaluation.EvaluationResult`` as a dict, for the sizes
+    the checkpoint's kind takes."""
+    from controllers.checkpoint import load_checkpoint
+    from controllers.evaluation import evaluate
+
+    loaded = load_checkpoint(checkpoint)
+    fixed = loaded.architecture.n_robots
+    return {str(n): evaluate(loaded.actor, scenario, n, episodes, seed=seed + n, episode_steps=episode_steps).as_dict()
+            for n in sizes if fixed is None or n == fixed}
+
+
+def pd_baseline(scenario: str, folder: Path, sizes: tuple[int, ...], episodes: int, seed: int,
+                episode_steps: int | None = None) -> dict:
+    """PD to each robot's own goal (critical damping), its k_p picked by R-bar at n = 4 on the tuning episodes."""
+    from controllers.checkpoint import load_checkpoint
+    from controllers.classical_checkpoint import write_classical_checkpoint
+    from controllers.evaluation import evaluate
+
+    scores = {}
+    for stiffness in PD_STIFFNESSES_N_PER_M:
+        path = write_classical_checkpoint(folder / f"pd_kp{stiffness:g}", scenario, stiffness, time_scale=1.0, r_comm_m=None,
+                                          deployable=False)
+        result = evaluate(load_checkpoint(path).actor, scenario, 4, episodes, seed=seed + TUNING_SEED_OFFSET + 4,
+                          episode_steps=episode_steps)
+        scores[stiffness] = (result.rbar_mean, path)
+    best = max(scores, key=lambda k: scores[k][0])
+    return {"goal_stiffness_n_per_m": best, "tuning_rbar": {f"{k:g}": v[0] for k, v in scores.items()},
+            "checkpoint": str(scores[best][1]),
+            "results": evaluated(scores[best][1], scenario, sizes, episodes, seed, episode_steps)}
+
+
+def pooled(results: list[dict]) -> tuple[float, float, list[float]]:
+    """Mean and std of R-bar over every episode of every seed, and each seed's mean."""
+    episodes = [value for result in results for value in result["rbar_episodes"]]
+    return statistics.fmean(episodes), statistics.pstdev(episodes), [result["rbar_mean"] for result in results]
+
+
+def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, out: TextIO = sys.stderr) -> dict:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if text is not None:
+        (out_dir / "study.toml").write_text(text)
+    trainings = [Training(s, k, seed) for s in study.scenarios for k in study.kinds for seed in study.seeds]
+    for training in trainings:
+        recipe(study, training)  # every recipe readable before anything runs
+    started = time.perf_counter()
+    done: dict[str, dict] = {}
+    for training in trainings:
+        record = out_dir / "train" / f"{training.key}.json"
+        shipped = shipped_checkpoint(study, training)
+        if shipped is not None:
+            done[training.key] = {"checkpoint": str(shipped), "shipped": True}
+        elif record.is_file():
+            done[training.key] = json.loads(record.read_text())
+    todo = [t for t in trainings if t.key not in done]
+    print(f"{study.name}: {len(trainings)} trainings, {len(trainings) - len(todo)} shipped or done, {len(todo)} to run "
+          f"(logs in {out_dir / 'train'}/<training>.log)", file=out, flush=True)
+    bar = Progress(len(todo), study.name, "training", stream=out)
+
+    def finished(result: tuple[Training, dict]) -> None:
+        training, summary = result
+        (out_dir / "train" / f"{training.key}.json").write_text(json.dumps(summary, indent=2) + "\n")
+        done[training.key] = summary
+        bar.update(1, f"{training.key}: {summary['steps']} steps in {summary['wall_minutes']:.1f} min "
+                      f"({summary['stopped_because']})")
+
+    with bar:
+        run_jobs(train, [(to_mapping(study), t, str(out_dir)) for t in todo], finished, study.scheduler, study.workers)
+    sizes = tuple(sorted({4, *study.team_sizes}))
+    evaluations: dict[str, dict] = {}
+    for training in trainings:
+        print(f"evaluating {training.key} at n = {', '.join(map(str, sizes))}", file=out, flush=True)
+        evaluations[training.key] = evaluated(Path(done[training.key]["checkpoint"]), training.scenario, sizes,
+                                              study.episodes, study.eval_seed, study.episode_steps)
+    baselines = {}
+    if "navigation" in study.scenarios:
+        print("PD to each robot's own landmark on navigation (k_p picked on the tuning episodes)", file=out, flush=True)
+        baselines["navigation"] = pd_baseline("navigation", out_dir / "baselines", sizes, study.episodes, study.eval_seed,
+                                              study.episode_steps)
+    report = {"study": to_mapping(study), "trainings": done, "evaluations": evaluations, "baselines": baselines,
+              "wall_minutes": (time.perf_counter() - started) / 60, "machine": _machine()}
+    (out_dir / "table.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out_dir / "table.md").write_text(markdown_table(study, report))
+    plot_scalability(study, report, out_dir / "scalability.png")
+    print(f"wrote {out_dir / 'table.md'}, {out_dir / 'table.json'} and {out_dir / 'scalability.png'}", file=out)
+    return report
+
+
+def _machine() -> str:
+    from benchmarks.machine import describe_machine
+
+    return describe_machine()
+
+
+def _results_at(report: dict, study: ConvergeStudy, scenario: str, kind: str, n: int) -> list[dict]:
+    """Every training seed's evaluation of one cell at team size n."""
+    return [report["evaluations"][Training(scenario, kind, seed).key][str(n)] for seed in study.seeds]
+
+
+def markdown_table(study: ConvergeStudy, report: dict) -> str:
+    """Table converge_R: ours against the paper's per cell, with how our environments relate to the paper's."""
+    header = "| method | " + " | ".join(study.scenarios) + " |"
+    lines = [f"# Table converge_R, reproduced ({study.name})", "",
+             f"R-bar per robot at n = 4, mean action, {study.episodes} episodes per training seed "
+             f"(seeds {', '.join(map(str, study.seeds))}). Ours: mean +/- std over all those episodes, then "
+             "[lowest, highest] of the seeds' means" + (", and for navigation the overlap pair-steps per episode"
+                                                         if "navigation" in study.scenarios else "") +
+             ". Paper: mean +/- std over 10 episodes.", "", header,
+             "|---|" + "---|" * len(study.scenarios)]
+    for kind in study.kinds:
+        cells = []
+        for scenario in study.scenarios:
+            results = _results_at(report, study, scenario, kind, 4)
+            mean, std, means = pooled(results)
+            paper_mean, paper_std = PAPER_TABLE[scenario, kind]
+            cell = f"**{mean:.0f} +/- {std:.0f}** [{min(means):.0f}, {max(means):.0f}]"
+            if scenario == "navigation":
+                cell += f", {statistics.fmean(r['overlap_pair_steps'] for r in results):.1f} overlaps"
+            cells.append(f"{cell}; paper {paper_mean:.0f} +/- {paper_std:.0f}")
+        lines.append(f"| {kind} | " + " | ".join(cells) + " |")
+    for scenario, baseline in report["baselines"].items():
+        result = baseline["results"]["4"]
+        cells = [f"{result['rbar_mean']:.0f} +/- {result['rbar_std']:.0f}, {result['overlap_pair_steps']:.1f} overlaps "
+                 f"(k_p {baseline['goal_stiffness_n_per_m']:g} N/m)" if s == scenario else "-" for s in study.scenarios]
+        lines.append("| PD to own goal | " + " | ".join(cells) + " |")
+    lines += ["", "How our scenarios relate to the paper's:"]
+    lines += [f"- {scenario}: {HOW_OURS_RELATE[scenario]}." for scenario in study.scenarios]
+    trained = [t for t in report["trainings"].values() if not t.get("shipped")]
+    lines += ["", "Trainings: " + (f"{len(trained)} run here, {sum(t['wall_minutes'] for t in trained):.1f} minutes in all, "
+                                   f"the longest {max(t['wall_minutes'] for t in trained):.1f}; "
+                                   if trained else "") +
+              f"{len(report['trainings']) - len(trained)} shipped. Machine: {report['machine']}.", ""]
+    return "\n".join(lines)
+
+
+def plot_scalability(study: ConvergeStudy, report: dict, path: Path) -> None:
+    """Fig. scalability_results_ablation: R-bar against team size, one panel per scenario, mean and std over the
+    episodes of every seed; MLP and MSA at their training size only (a single point, as they cannot take another)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot
+
+    figure, axes = pyplot.subplots(1, len(study.scenarios), figsize=(4.5 * len(study.scenarios), 3.6), squeeze=False)
+    for axis, scenario in zip(axes[0], study.scenarios):
+        for kind in study.kinds:
+            sizes = [n for n in study.team_sizes
+                     if all(str(n) in report["evaluations"][Training(scenario, kind, s).key] for s in study.seeds)]
+            stats = [pooled(_results_at(report, study, scenario, kind, n))[:2] for n in sizes]
+            label = kind + (" (its training size only)" if kind in FIXED_TEAM_KINDS else "")
+            axis.errorbar(sizes, [m for m, _ in stats], yerr=[s for _, s in stats], marker="o", capsize=3, label=label)
+        baseline = report["baselines"].get(scenario)
+        if baseline is not None:
+            sizes = [n for n in study.team_sizes if str(n) in baseline["results"]]
+            values = [baseline["results"][str(n)] for n in sizes]
+            axis.errorbar(sizes, [v["rbar_mean"] for v in values], yerr=[v["rbar_std"] for v in values], marker="s",
+                          capsize=3, linestyle="--", color="black", label="PD to own landmark")
+        axis.set_title(scenario)
+        axis.set_xlabel("robots")
+        axis.set_ylabel("R-bar per robot")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    pyplot.close(figure)
+

@@ -1,0 +1,47 @@
+"""Jobs of a study run here, in local processes, or as tasks of a Dask scheduler: sweeps' cells, the tables' trainings.
+
+Dask, not Ray: a pure-Python wheel from the registry, a scheduler and workers started with one command each
+(``dask scheduler``, ``dask worker ADDRESS``), and tasks that are plain functions, which is what a job is. The
+workers need the project installed. A job's result is recorded by the caller (this process) as each finishes, so
+resuming works the same on a scheduler as locally.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from typing import Any
+
+from configuration import ConfigError
+
+SCHEDULER_TIMEOUT_S = 10
+
+
+def run_jobs(job: Callable[..., Any], arguments: Sequence[tuple], record: Callable[[Any], None], scheduler: str = "",
+             workers: int = 1) -> None:
+    """``record(job(*a))`` for every ``a`` in ``arguments``: on the Dask scheduler at ``scheduler`` when one is named,
+    else here (``workers`` 1: one after the other in this process; more: that many spawned processes)."""
+    if scheduler:
+        _run_on_scheduler(scheduler, job, arguments, record)
+    elif workers == 1:
+        for args in arguments:
+            record(job(*args))
+    else:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            for future in as_completed([pool.submit(job, *args) for args in arguments]):
+                record(future.result())
+
+
+def _run_on_scheduler(address: str, job: Callable[..., Any], arguments: Sequence[tuple],
+                      record: Callable[[Any], None]) -> None:
+    from distributed import Client, as_completed as finished_in_turn
+
+    try:
+        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, TimeoutError) as error:
+        raise ConfigError(f"scheduler: cannot reach the Dask scheduler at {address!r} ({error})") from None
+    with client:
+        futures = [client.submit(job, *args, pure=False) for args in arguments]
+        for future in finished_in_turn(futures):
+            record(future.result())
