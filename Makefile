@@ -31,4 +31,6 @@ bench: setup
 	$(VENV)/bin/python benchmarks/bus_latency.py
 	$(VENV)/bin/python benchmarks/robotarium_rehearsal.py
 	$(VENV)/bin/python benchmarks/barrier_qp.py
+	$(VENV)/bin/python benchmarks/member_flood.py
+	$(VENV)/bin/python benchmarks/load_tolerance.py
 	$(VENV)/bin/phmarl cosim > /dev/null && $(VENV)/bin/python benchmarks/link_fates.py

@@ -62,3 +62,13 @@ def test_an_installed_phmarl_runs_a_cosimulation_from_another_folder(installed, 
     assert metrics["ticks"] == 100 and metrics["failed_robots"] == [] and metrics["deadline_misses"] == 0
     agents = json.loads((run_dir / "metrics.json").read_text())["agents"]
     assert len(agents) == 4 and all(agent["ticks"] >= 100 and not agent["torch_loaded"] for agent in agents)
+
+
+def test_the_wheel_holds_every_shipped_experiment_and_checkpoint_file(installed):
+    python = installed / "bin" / "python"
+    purelib = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                                  check=True, capture_output=True, text=True).stdout.strip())
+    for folder, pattern in (("experiments", "*.toml"), ("checkpoints", "*.*")):
+        shipped = {p.relative_to(ROOT) for p in (ROOT / folder).rglob(pattern) if "__pycache__" not in p.parts}
+        installed_files = {p.relative_to(purelib) for p in (purelib / folder).rglob(pattern) if "__pycache__" not in p.parts}
+        assert shipped and shipped <= installed_files, sorted(map(str, shipped - installed_files))[:10]
