@@ -11,7 +11,7 @@ setup: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install --quiet -e '.[test]'
+	$(VENV)/bin/pip install --quiet -e '.[all,test]'
 	$(VENV)/bin/python -m robotarium_bridge.server_env  # the Robotarium servers' Python 3.10 and libraries, cached
 	touch $(STAMP)
 

@@ -461,11 +461,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXTRA_OF_MODULE = {"torch": "train", "vmas": "train", "tensorboard": "train", "pybullet": "sim", "pybullet_utils": "sim",
+                   "distributed": "studies", "dask": "studies", "scipy": "studies", "matplotlib": "studies",
+                   "casadi": "studies", "cvxopt": "studies"}
+"""The optional libraries and the extra of pyproject.toml that installs each (the core install has the others)."""
+
+
+def missing_extra(error: ModuleNotFoundError) -> str | None:
+    """The one-line error for a command that needs an extra the install lacks; None for any other missing module."""
+    top = (error.name or "").split(".")[0]
+    extra = EXTRA_OF_MODULE.get(top)
+    if extra is None:
+        return None
+    return (f"this needs the [{extra}] extra ({top} is not installed): pip install 'phmarl-testbed[{extra}]' "
+            f"(or [all])")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     configure_logging(args.verbose, args.quiet)
     try:
         return args.handler(args)
+    except ModuleNotFoundError as error:
+        message = missing_extra(error)
+        if message is None:
+            raise
+        print(f"phmarl {args.command}: error: {message}", file=sys.stderr)
+        return 2
     except (RunFailed, ValueError, FileNotFoundError, RuntimeError) as error:
         message = " ".join(str(error).split())  # one line
         print(f"phmarl {args.command}: error: {message}", file=sys.stderr)

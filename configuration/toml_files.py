@@ -1,16 +1,22 @@
 """Configuration files: TOML text into plain data, and into validated config dataclasses.
 
 Kept apart from :mod:`configuration` so that what a Robotarium package ships (the validation, not
-the file reading) imports nothing the Robotarium's Python 3.10 lacks: ``tomllib`` is 3.11's.
+the file reading) imports nothing the Robotarium's Python 3.10 lacks: ``tomllib`` is 3.11's. On 3.10 (a robot's
+computer with ROS 2 Humble) the core install brings ``tomli``, the same parser under another name.
 """
 
 from __future__ import annotations
 
-import tomllib
+import sys
 from pathlib import Path
 from typing import Any, TypeVar
 
 from configuration import ConfigError, from_mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 T = TypeVar("T")
 

@@ -23,9 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from bus.impairment.profile_files import load_profile
-from controllers.checkpoint import load_checkpoint
 from controllers.numpy_runtime import RUNTIME_KINDS
-from controllers.robot_runtime import (CERTIFICATES, CONTROL_PERIOD_S, GOAL_REACHED_M, deployment_r_comm_m,
+from controllers.robot_runtime import (CERTIFICATES, CONTROL_PERIOD_S, GOAL_REACHED_M, deployment_r_comm_m, load_checkpoint_policy,
                                       policy_period_ticks)
 from configuration import ConfigError
 from world.contract import separated_points
@@ -163,6 +162,17 @@ def _clear_previous_package(out: Path, force: bool) -> None:
             (out / name).unlink(missing_ok=True)
 
 
+def checkpoint_kind(folder: Path) -> str:
+    """The policy kind a checkpoint folder's checkpoint.json names (read without torch: export runs on the core install)."""
+    record = folder / "checkpoint.json"
+    if not record.is_file():
+        raise FileNotFoundError(f"--checkpoint: {folder} has no checkpoint.json")
+    try:
+        return str(json.loads(record.read_text())["architecture"]["kind"])
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise ValueError(f"--checkpoint: {record} names no architecture kind") from None
+
+
 def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "perfect", seed: int = 0,
                    r_comm_m: float | None = None, iterations: int = ITERATIONS, log_links: bool = False,
                    certificate: str = "joint", force: bool = False) -> Path:
@@ -174,10 +184,10 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     ``out`` is otherwise an error: export never deletes what it did not write."""
     if certificate not in CERTIFICATES:
         raise ValueError(f"--certificate: {certificate!r} is not one of {', '.join(CERTIFICATES)}")
-    loaded = load_checkpoint(checkpoint)
-    if loaded.architecture.kind not in RUNTIME_KINDS:
-        raise ValueError(f"--checkpoint: the package runs the numpy runtime of {', '.join(RUNTIME_KINDS)}, not "
-                         f"{loaded.architecture.kind!r}")
+    kind = checkpoint_kind(Path(checkpoint))
+    if kind not in RUNTIME_KINDS:
+        raise ValueError(f"--checkpoint: the package runs the numpy runtime of {', '.join(RUNTIME_KINDS)}, not {kind!r}")
+    policy = load_checkpoint_policy(checkpoint)  # numpy only: export runs on the core install
     if not 1 <= robots <= 20:
         raise ValueError(f"--robots: the Robotarium runs 1 to 20 robots, not {robots}")
     r_comm_m = deployment_r_comm_m(Path(checkpoint)) if r_comm_m is None else r_comm_m
@@ -191,10 +201,9 @@ def export_package(checkpoint: Path, robots: int, out: Path, profile: str = "per
     sources = package_sources()
     for name, text in sources.items():
         (out / name).write_text(text)
-    shutil.copy2(loaded.weights_path, out / "weights.npz")
+    shutil.copy2(Path(checkpoint) / "weights.npz", out / "weights.npz")
     config = {"robots": robots, "iterations": iterations,
-              "period_iterations": policy_period_ticks(loaded.architecture.dt_s * loaded.architecture.time_scale,
-                                                       CONTROL_PERIOD_S),
+              "period_iterations": policy_period_ticks(policy.dt_s * policy.time_scale, CONTROL_PERIOD_S),
               "log_links": log_links, "certificate": certificate,
               "goal_reached_m": GOAL_REACHED_M, "goals": goals.tolist(),
               "initial_conditions": np.vstack([starts.T, headings]).tolist(), "profile": load_profile(profile).as_dict(),

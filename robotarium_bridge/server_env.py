@@ -45,23 +45,29 @@ def cache_root() -> Path:
     return base / "phmarl-testbed"
 
 
-def find_server_python() -> Path | None:
-    """An interpreter of the servers' Python version, or None (see the module docstring for where it looks)."""
+def find_python(version: str, variable: str = "") -> Path | None:
+    """An interpreter of Python ``version`` ("3.10"): the one ``$variable`` names, else pyenv's (``pyenv prefix``), else
+    ``python<version>`` on the PATH; None when none is."""
     candidates = []
-    if os.environ.get("PHMARL_ROBOTARIUM_PYTHON"):
-        candidates.append(Path(os.environ["PHMARL_ROBOTARIUM_PYTHON"]))
+    if variable and os.environ.get(variable):
+        candidates.append(Path(os.environ[variable]))
     pyenv = shutil.which("pyenv")
     if pyenv:
-        found = subprocess.run([pyenv, "prefix", SERVER_PYTHON], capture_output=True, text=True, timeout=30)
+        found = subprocess.run([pyenv, "prefix", version], capture_output=True, text=True, timeout=30)
         if found.returncode == 0 and found.stdout.strip():
-            candidates.append(Path(found.stdout.strip().splitlines()[0]) / "bin" / f"python{SERVER_PYTHON}")
-    on_path = shutil.which(f"python{SERVER_PYTHON}")
+            candidates.append(Path(found.stdout.strip().splitlines()[0]) / "bin" / f"python{version}")
+    on_path = shutil.which(f"python{version}")
     if on_path:
         candidates.append(Path(on_path))
     for candidate in candidates:
-        if candidate.is_file() and _version(candidate).startswith(f"{SERVER_PYTHON}."):
+        if candidate.is_file() and _version(candidate).startswith(f"{version}."):
             return candidate
     return None
+
+
+def find_server_python() -> Path | None:
+    """An interpreter of the servers' Python version, or None (see the module docstring for where it looks)."""
+    return find_python(SERVER_PYTHON, "PHMARL_ROBOTARIUM_PYTHON")
 
 
 @functools.lru_cache(maxsize=None)
@@ -75,6 +81,35 @@ def _version(python: Path) -> str:
     return done.stdout.strip() if done.returncode == 0 else ""
 
 
+def cached_venv(base: Path, requirements: list[str], folder: Path, record: dict, what: str, announce: str = "",
+                log=sys.stderr) -> Path:
+    """The venv ``folder`` of interpreter ``base`` with ``requirements`` installed from the registries, built when it is
+    not there yet (into a temporary folder renamed when complete, so a half-built one is never used; ``record`` is
+    written into it; ``announce`` goes to ``log`` first); returns its interpreter. A failed build is a RuntimeError
+    naming ``what``."""
+    if not (folder / READY).is_file():
+        if announce:
+            print(announce, file=log, flush=True)
+        building = folder.with_name(f"{folder.name}.building-{os.getpid()}")
+        shutil.rmtree(building, ignore_errors=True)
+        building.parent.mkdir(parents=True, exist_ok=True)
+        steps = [[str(base), "-m", "venv", str(building)],
+                 [str(building / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
+                  *requirements]]
+        for command in steps:
+            done = subprocess.run(command, capture_output=True, text=True)
+            if done.returncode != 0:
+                shutil.rmtree(building, ignore_errors=True)
+                raise RuntimeError(f"could not build {what}: {' '.join(command)}: "
+                                   f"{done.stderr.strip().splitlines()[-1] if done.stderr.strip() else done.returncode}")
+        (building / READY).write_text(json.dumps(record) + "\n")
+        try:
+            building.rename(folder)
+        except OSError:  # built meanwhile by another process: use that one
+            shutil.rmtree(building, ignore_errors=True)
+    return folder / "bin" / "python"
+
+
 def server_environment(log=sys.stderr) -> ServerEnvironment:
     """The cached server-like venv, built first when missing (about 20 s from the registries)."""
     base = find_server_python()
@@ -85,32 +120,15 @@ def server_environment(log=sys.stderr) -> ServerEnvironment:
     pins = [f"{name}=={release}" for name, release in SERVER_LIBRARIES.items()]
     digest = hashlib.sha256(json.dumps([version, pins]).encode()).hexdigest()[:12]
     folder = cache_root() / f"robotarium-server-py{version}-{digest}"
-    python = folder / "bin" / "python"
     if server_like:
         note = f"server-like venv: Python {version} with {', '.join(pins)} ({folder})"
     else:
         note = (f"no Python {SERVER_PYTHON} found (PHMARL_ROBOTARIUM_PYTHON, pyenv prefix {SERVER_PYTHON}, "
                 f"python{SERVER_PYTHON}): rehearsing with Python {version} and the servers' libraries; syntax or "
                 f"standard library newer than {SERVER_PYTHON} goes unnoticed")
-    if not (folder / READY).is_file():
-        print(f"building the Robotarium server environment ({note})", file=log, flush=True)
-        building = folder.with_name(f"{folder.name}.building-{os.getpid()}")
-        shutil.rmtree(building, ignore_errors=True)
-        building.parent.mkdir(parents=True, exist_ok=True)
-        steps = [[str(base), "-m", "venv", str(building)],
-                 [str(building / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-                  *pins]]
-        for command in steps:
-            done = subprocess.run(command, capture_output=True, text=True)
-            if done.returncode != 0:
-                shutil.rmtree(building, ignore_errors=True)
-                raise RuntimeError(f"could not build the Robotarium server environment: {' '.join(command)}: "
-                                   f"{done.stderr.strip().splitlines()[-1] if done.stderr.strip() else done.returncode}")
-        (building / READY).write_text(json.dumps({"python": version, "libraries": SERVER_LIBRARIES}) + "\n")
-        try:
-            building.rename(folder)
-        except OSError:  # built meanwhile by another process: use that one
-            shutil.rmtree(building, ignore_errors=True)
+    python = cached_venv(base, pins, folder, {"python": version, "libraries": SERVER_LIBRARIES},
+                         "the Robotarium server environment", announce=f"building the Robotarium server environment ({note})",
+                         log=log)
     return ServerEnvironment(python=python, python_version=version, server_like=server_like, note=note)
 
 

@@ -106,9 +106,9 @@ STARTS = [(-0.8, -0.3, 0.0), (0.6, 0.4, math.pi), (0.0, -0.5, math.pi / 2)]
 GOALS = [(-0.2, -0.3), (0.1, 0.4), (0.0, 0.2)]
 
 
-@pytest.fixture(scope="module")
-def driven_run(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("ros2")
+def drive_ros2_robots(folder: Path, driver_python: str = sys.executable, ticks: int = TICKS) -> dict:
+    """``phmarl cosim`` (external world), the simulated robots and ``phmarl ros2-driver`` run by ``driver_python`` (this
+    Python, or a core install's: tests/test_light_install.py), each a process; what each ended with."""
     make_credentials(folder / "creds", ROBOTS, ["127.0.0.1"])
     ros_endpoint, router = free_tcp_endpoint(), free_tcp_endpoint()
     starts = ", ".join(str(v) for pose in STARTS for v in pose)
@@ -119,7 +119,7 @@ profile = "perfect"
 r_comm_m = 0.75
 [world]
 backend = "external"
-ticks = {TICKS}
+ticks = {ticks}
 starts = [{starts}]
 goals = [{goals}]
 start_deadline_s = 20
@@ -131,7 +131,7 @@ join_timeout_s = 60
 connect = ["{ros_endpoint}"]
 pose_topics = ["/robot0/odom", "/robot1/odom", "/mocap/robot2/pose"]
 pose_types = ["odometry", "odometry", "pose_stamped"]
-pose_timeout_s = 0.3
+pose_timeout_s = 1.0
 """)
     environment = {**os.environ, "PYTHONPATH": str(REPO), "PHMARL_RUNS": str(folder / "runs")}
     spec = {"endpoint": ros_endpoint, "silence": {"robot": SILENT_ROBOT, "after_s": 5.0},
@@ -145,7 +145,7 @@ pose_timeout_s = 0.3
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
     driver = None
     try:
-        driver = subprocess.run([sys.executable, "-m", "agents.cli", "ros2-driver", "exp.toml"], cwd=folder,
+        driver = subprocess.run([driver_python, "-m", "agents.cli", "ros2-driver", "exp.toml"], cwd=folder,
                                 capture_output=True, text=True, env=environment, timeout=120)
         out, err = cosim.communicate(timeout=120)
     finally:
@@ -157,6 +157,11 @@ pose_timeout_s = 0.3
     metrics = json.loads((Path(summary["run_dir"]) / "metrics.json").read_text())
     return {"metrics": metrics, "driver": json.loads(driver.stdout.strip().splitlines()[-1]), "ros_side": ros_side,
             "cosim_code": cosim.returncode, "cosim_err": err}
+
+
+@pytest.fixture(scope="module")
+def driven_run(tmp_path_factory):
+    return drive_ros2_robots(tmp_path_factory.mktemp("ros2"))
 
 
 def test_the_driver_drives_the_ros2_robots_towards_their_goals(driven_run):

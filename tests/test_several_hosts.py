@@ -74,10 +74,12 @@ class Hosts:
     def address(self, name: str) -> str:
         return f"{self.subnet}.{self.names.index(name) + 1}"
 
-    def start(self, name: str, arguments: list[str], cwd: Path, log: Path) -> subprocess.Popen:
-        return subprocess.Popen(["ip", "netns", "exec", self.namespace(name), sys.executable, *arguments], cwd=cwd,
+    def start(self, name: str, arguments: list[str], cwd: Path, log: Path, python: str = sys.executable,
+              environment: dict[str, str] | None = None) -> subprocess.Popen:
+        """``python arguments`` in host ``name``'s namespace (this Python, or another's: tests/test_light_install.py)."""
+        return subprocess.Popen(["ip", "netns", "exec", self.namespace(name), python, *arguments], cwd=cwd,
                                 stdout=log.open("w"), stderr=subprocess.STDOUT,
-                                env={**os.environ, "PYTHONPATH": str(REPO)})
+                                env=environment or {**os.environ, "PYTHONPATH": str(REPO)})
 
     def netem(self, name: str, delay_ms: float, loss: float) -> bool:
         """Delay and loss on host ``name``'s link, both directions, with the kernel's netem; False where the kernel
@@ -98,7 +100,7 @@ class Hosts:
             subprocess.run(["ip", "netns", "del", namespace], capture_output=True)
 
 
-def _namespaces_unavailable() -> str | None:
+def namespaces_unavailable() -> str | None:
     if os.geteuid() != 0:
         return "network namespaces need root"
     if shutil.which("ip") is None:
@@ -113,7 +115,7 @@ def _namespaces_unavailable() -> str | None:
 
 @pytest.fixture(scope="module")
 def four_host_run(tmp_path_factory):
-    reason = _namespaces_unavailable()
+    reason = namespaces_unavailable()
     if reason:
         pytest.skip(reason)
     folder = tmp_path_factory.mktemp("hosts")
