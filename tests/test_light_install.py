@@ -18,10 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from bus.credentials import make_credentials
 from tests.light_install import REPO, checkout_environment, core_venv
 from tests.test_ros2_driver import drive_ros2_robots
-from tests.test_several_hosts import Hosts, namespaces_unavailable
+from tests.test_several_hosts import Hosts, assert_equal_to_one_host, namespaces_unavailable, write_experiments
 
 VERSIONS = ("3.10", "3.12", "3.13")
 HEAVY = ("torch", "vmas", "pybullet", "matplotlib", "scipy", "distributed", "tensorboard", "casadi")
@@ -104,11 +103,7 @@ def mixed_run(tmp_path_factory) -> dict:
     hosts = Hosts()
     processes: list[subprocess.Popen] = []
     try:
-        router = hosts.address("a")
-        make_credentials(folder / "creds", ROBOTS, [router])
-        (folder / "single.toml").write_text(EXPERIMENT)
-        (folder / "exp.toml").write_text(EXPERIMENT + f'[bus]\nrouter = "tls/{router}:7447"\ncredentials = "creds"\n'
-                                                      f'join_timeout_s = 120\n')
+        write_experiments(folder, hosts.address("a"), EXPERIMENT, ROBOTS)
         host = ["-m", "agents.cli", "host", "exp.toml"]
         environment = checkout_environment(PHMARL_RUNS=str(folder / "runs"))
         owner = hosts.start("a", [*host, "--role", "router", "--role", "world", "--role", "recorder", "--role", "agents",
@@ -139,8 +134,4 @@ def test_a_run_over_python_3_10_to_3_13_equals_the_run_on_one_host(mixed_run, tm
     from agents.launcher import run_cosim
 
     single = run_cosim(mixed_run["folder"] / "single.toml", {}, out=open(os.devnull, "w"), runs_root=tmp_path)
-    mixed = mixed_run["metrics"]
-    assert sum(mixed["link_fates"].values()) > 0  # the robots talked, through the impairments
-    for key in ("success_rate", "collisions", "boundary_errors", "deadline_misses", "final_distance_mean_m",
-                "travel_distance_mean_m", "link_fates"):
-        assert mixed[key] == single[key], key
+    assert_equal_to_one_host(mixed_run["metrics"], single)

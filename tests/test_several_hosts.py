@@ -100,6 +100,26 @@ class Hosts:
             subprocess.run(["ip", "netns", "del", namespace], capture_output=True)
 
 
+def write_experiments(folder: Path, router: str, experiment: str, robots: int) -> None:
+    """The run's credentials for a router at ``router``, its one-host twin ``single.toml`` and ``exp.toml``, the
+    same experiment over several hosts (mutual TLS, the ACL)."""
+    make_credentials(folder / "creds", robots, [router])
+    (folder / "single.toml").write_text(experiment)
+    (folder / "exp.toml").write_text(experiment + f'[bus]\nrouter = "tls/{router}:7447"\ncredentials = "creds"\n'
+                                                  f'join_timeout_s = 120\n')
+
+
+ONE_HOST_KEYS = ("success_rate", "collisions", "boundary_errors", "deadline_misses", "final_distance_mean_m",
+                 "travel_distance_mean_m", "link_fates")
+"""What a run over several hosts must share with its one-host twin (lockstep: delay changes when, not what)."""
+
+
+def assert_equal_to_one_host(several: dict, single: dict) -> None:
+    assert sum(several["link_fates"].values()) > 0  # the robots talked, through the impairments
+    for key in ONE_HOST_KEYS:
+        assert several[key] == single[key], key
+
+
 def namespaces_unavailable() -> str | None:
     if os.geteuid() != 0:
         return "network namespaces need root"
@@ -123,10 +143,7 @@ def four_host_run(tmp_path_factory):
     processes: list[subprocess.Popen] = []
     try:
         router = hosts.address("a")
-        make_credentials(folder / "creds", ROBOTS, [router])
-        (folder / "single.toml").write_text(EXPERIMENT)
-        (folder / "exp.toml").write_text(EXPERIMENT + f'[bus]\nrouter = "tls/{router}:7447"\ncredentials = "creds"\n'
-                                                      f'join_timeout_s = 120\n')
+        write_experiments(folder, router, EXPERIMENT, ROBOTS)
         netem = shutil.which("tc") is not None and hosts.netem("d", RELAY_DELAY_MS, RELAY_LOSS)
         relay = None
         if not netem:  # the test's own relay: D reaches the router through it
@@ -192,10 +209,7 @@ def test_the_four_host_run_completes_with_every_host_ending_cleanly(four_host_ru
 def test_the_four_host_run_equals_a_one_host_run(four_host_run, tmp_path):
     single = run_cosim(four_host_run["folder"] / "single.toml", {}, out=open(os.devnull, "w"), runs_root=tmp_path)
     several = four_host_run["metrics"]
-    assert sum(several["link_fates"].values()) > 0  # the robots talked, through the impairments
-    for key in ("success_rate", "collisions", "boundary_errors", "deadline_misses", "final_distance_mean_m",
-                "travel_distance_mean_m", "link_fates"):
-        assert several[key] == single[key], key
+    assert_equal_to_one_host(several, single)
     poses_several = np.load(Path(several["run_dir"]) / "world.npz")["poses"]
     poses_single = np.load(Path(single["run_dir"]) / "world.npz")["poses"]
     np.testing.assert_array_equal(poses_several, poses_single)
