@@ -638,8 +638,11 @@ def test_a_member_that_preempts_its_own_slot_wins_it_in_an_unsigned_run(tmp_path
     with Intruder("hostile", preempt_robot_1) as intruder:
         metrics = run(tmp_path, "hostile")
     assert intruder.result and intruder.result > TICKS // 2
+    # each tick is a race between robot 1's process and the intruder: the loser's command is refused as conflicting.
+    # How many the intruder wins depends on the machine's load (idle: most; beside a busy CI: about half), not whether.
+    assert metrics["world_inbox_drops"].get("conflicting", 0) > TICKS // 10
     robot_1, before = metrics["per_robot"][1], baseline["per_robot"][1]
-    assert robot_1["travel_distance_m"] < 0.5 * before["travel_distance_m"], (robot_1, before)
+    assert robot_1["travel_distance_m"] < 0.9 * before["travel_distance_m"], (robot_1, before)
 
 
 def test_with_signed_messages_a_members_preemption_of_its_own_slot_is_refused(tmp_path, baseline):
