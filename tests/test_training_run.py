@@ -146,14 +146,18 @@ def test_sigterm_stops_training_with_its_state_saved(tmp_path):
     config.write_text('[scenario]\nname = "navigation"\nn_robots = 3\nepisode_steps = 15\n'
                       '[sac]\nnum_envs = 4\ntotal_steps = 100000\nrandom_steps = 10\nbatch_size = 32\ncritic_hidden = [32]\n'
                       '[run]\nthreads = 1\ncompile = false\neval_interval = 100000\ncheckpoint_interval = 100000\nlog_interval_s = 0.0\n')
+    output = tmp_path / "train.err"  # a file, not a pipe: nothing the trainer writes can block it
     process = subprocess.Popen([sys.executable, "-m", "agents.cli", "train", str(config), "--run-dir", str(tmp_path / "run")],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.DEVNULL, stderr=output.open("w"))
     log = tmp_path / "run" / "train_log.csv"
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 600  # a safety net: the event waited for is the log's 30th line
     while (not log.exists() or len(log.read_text().splitlines()) < 30) and time.monotonic() < deadline:
+        assert process.poll() is None, output.read_text()[-2000:]
         time.sleep(0.2)
+    assert len(log.read_text().splitlines()) >= 30
     process.send_signal(signal.SIGTERM)
-    _, err = process.communicate(timeout=60)
+    process.wait(timeout=600)
+    err = output.read_text()
     assert "the training state is saved" in err
     state = torch.load(tmp_path / "run" / "training_state.pt", weights_only=False)
     assert state["step"] >= 29
