@@ -138,7 +138,7 @@ def recipe(study: ConvergeStudy, training: Training):
 
 def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
     """The shipped checkpoint of ``training`` when one was trained by the same recipe (learning part and seed)."""
-    from controllers.training import learning_part
+    from controllers.training import json_mapping, learning_part
 
     if not study.checkpoints:
         return None
@@ -147,7 +147,7 @@ def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
     if not record.is_file():
         return None
     trained = json.loads(record.read_text()).get("config", {}).get("train")
-    wanted = json.loads(json.dumps(to_mapping(recipe(study, training))))
+    wanted = json_mapping(recipe(study, training))
     return folder if trained is not None and learning_part(trained) == learning_part(wanted) else None
 
 

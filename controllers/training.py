@@ -130,7 +130,7 @@ def learning_part(config: dict) -> dict:
     return {**{k: v for k, v in config.items() if k not in ("run", "transfer")}, "seed": config.get("run", {}).get("seed")}
 
 
-def _json_mapping(config: TrainConfig) -> dict:
+def json_mapping(config: TrainConfig) -> dict:
     """``config`` as its config.json holds it (tuples as lists)."""
     return json.loads(json.dumps(to_mapping(config)))
 
@@ -140,7 +140,7 @@ def _recorded_config(path: Path) -> dict:
     ran with its default), as ``to_mapping`` writes it; as it is where it no longer reads as a TrainConfig."""
     recorded = json.loads(path.read_text())
     try:
-        return _json_mapping(from_mapping(TrainConfig, recorded))
+        return json_mapping(from_mapping(TrainConfig, recorded))
     except ConfigError:
         return recorded
 
@@ -214,7 +214,7 @@ class Trainer:
         if not recorded.is_file():
             return
         theirs = _recorded_config(recorded).get("architecture", {})
-        ours = _json_mapping(self.config)["architecture"]
+        ours = json_mapping(self.config)["architecture"]
         allowed = set(ROBOT_MODEL_FIELDS) | set(self.config.sac.init_architecture_changes)
         differing = sorted(k for k in ours.keys() | theirs.keys() if k not in allowed and ours.get(k) != theirs.get(k))
         if differing:
@@ -225,7 +225,7 @@ class Trainer:
     # ----- run folder ----------------------------------------------------------------------------
     def _refuse_another_run(self) -> None:
         recorded = self.run_dir / "config.json"
-        ours = _json_mapping(self.config)
+        ours = json_mapping(self.config)
         if recorded.exists() and learning_part(_recorded_config(recorded)) != learning_part(ours):
             raise ConfigError(f"{self.run_dir}: holds a run with another configuration (config.json); "
                               f"use a new run folder, or resume with the same [scenario], [sac], [architecture] and run.seed "
