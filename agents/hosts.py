@@ -144,4 +144,4 @@ def run_ros2_driver(experiment: Path, connect: str | None = None, result: Path |
     if result is not None:
         result.write_bytes(archive)
     return {"ticks": run.ticks, "failed_robots": run.failed_robots, "undecodable_poses": robots.undecodable.tolist(),
-            "accounting": run.accounting}
+            "accounting": run.accounting, "ros2": robots.transport_report or robots.transport.report()}

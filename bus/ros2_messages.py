@@ -177,7 +177,8 @@ def decode_odometry(data: bytes) -> PoseSample:
     return PoseSample(stamp, x, y, yaw_of(qx, qy, qz, qw), linear_x, angular_z)
 
 
-_DEFINITIONS = {
+DEFINITIONS = {
+    "std_msgs/String": "string data",
     "builtin_interfaces/Time": "int32 sec\nuint32 nanosec",
     "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id",
     "geometry_msgs/Vector3": "float64 x\nfloat64 y\nfloat64 z",
@@ -191,7 +192,9 @@ _DEFINITIONS = {
     "nav_msgs/Odometry": ("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n"
                           "geometry_msgs/TwistWithCovariance twist"),
 }
+"""Each type's own fields, in ``.msg`` syntax (a type of the same package is named without its package)."""
 _USES = {
+    "std_msgs/String": [],
     "geometry_msgs/Twist": ["geometry_msgs/Vector3"],
     "geometry_msgs/PoseStamped": ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose",
                                   "geometry_msgs/Point", "geometry_msgs/Quaternion"],
@@ -204,7 +207,7 @@ _USES = {
 def schema_text(type_name: str) -> str:
     """The concatenated ``ros2msg`` definition of ``type_name`` (``geometry_msgs/msg/Twist`` or ``.../Twist``)."""
     short = type_name.replace("/msg/", "/")
-    parts = [_DEFINITIONS[short]] + [f"{SEPARATOR}\nMSG: {used}\n{_DEFINITIONS[used]}" for used in _USES[short]]
+    parts = [DEFINITIONS[short]] + [f"{SEPARATOR}\nMSG: {used}\n{DEFINITIONS[used]}" for used in _USES[short]]
     return "\n".join(parts) + "\n"
 
 

@@ -2,7 +2,7 @@
 
 For each, a venv with the core dependencies only (tests/light_install.py; no torch, VMAS or PyBullet): the wheel
 installs there, ``phmarl export`` of a shipped checkpoint works, a command that needs an extra says which in one line,
-``phmarl ros2-driver`` drives a run's ROS 2 robots, and one run spans all of them: its owner (router, world, recorder,
+``phmarl ros2-driver`` drives a run's ROS 2 robots (behind the bridge and on rmw_zenoh), and one run spans all of them: its owner (router, world, recorder,
 robot 0) on this Python 3.11, robots 1, 2 and 3 as agent hosts on 3.10, 3.12 and 3.13, each host its own network
 namespace, with the metrics of the same run on one host. Skipped, with the reason, where this machine lacks one of
 those Pythons (or, for the run, network namespaces).
@@ -75,10 +75,12 @@ def test_a_command_that_needs_an_extra_names_it_in_one_line(core_python):
     assert done.stderr.count("\n") == 1 and "the [train] extra" in done.stderr, done.stderr
 
 
-def test_the_ros2_driver_drives_a_run_from_the_core_install(core_python, tmp_path):
-    ended = drive_ros2_robots(tmp_path, str(core_python), ticks=120)
+@pytest.mark.parametrize("transport", ["bridge", "rmw_zenoh"])
+def test_the_ros2_driver_drives_a_run_from_the_core_install(core_python, tmp_path, transport):
+    ended = drive_ros2_robots(tmp_path, str(core_python), ticks=120, transport=transport)
     assert ended["metrics"]["ticks"] == 120 and ended["driver"]["ticks"] == 120
     assert min(ended["ros_side"]["twists_received"][:2]) > 20  # robot 2's mocap may time out on a busy machine
+    assert sum(ended["ros_side"].get("twists_refused", [])) == 0  # rmw_zenoh: every attachment deserialized
 
 
 # ----- one run over four Pythons ---------------------------------------------------------------------------------

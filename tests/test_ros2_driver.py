@@ -106,9 +106,11 @@ STARTS = [(-0.8, -0.3, 0.0), (0.6, 0.4, math.pi), (0.0, -0.5, math.pi / 2)]
 GOALS = [(-0.2, -0.3), (0.1, 0.4), (0.0, 0.2)]
 
 
-def drive_ros2_robots(folder: Path, driver_python: str = sys.executable, ticks: int = TICKS) -> dict:
+def drive_ros2_robots(folder: Path, driver_python: str = sys.executable, ticks: int = TICKS,
+                      transport: str = "bridge", domain_id: int = 0) -> dict:
     """``phmarl cosim`` (external world), the simulated robots and ``phmarl ros2-driver`` run by ``driver_python`` (this
-    Python, or a core install's: tests/test_light_install.py), each a process; what each ended with."""
+    Python, or a core install's: tests/test_light_install.py), each a process, the robots behind the bridge or on
+    rmw_zenoh (``transport``, tests/test_rmw_zenoh.py); what each ended with."""
     make_credentials(folder / "creds", ROBOTS, ["127.0.0.1"])
     ros_endpoint, router = free_tcp_endpoint(), free_tcp_endpoint()
     starts = ", ".join(str(v) for pose in STARTS for v in pose)
@@ -132,9 +134,11 @@ connect = ["{ros_endpoint}"]
 pose_topics = ["/robot0/odom", "/robot1/odom", "/mocap/robot2/pose"]
 pose_types = ["odometry", "odometry", "pose_stamped"]
 pose_timeout_s = 1.0
+transport = "{transport}"
+domain_id = {domain_id}
 """)
     environment = {**os.environ, "PYTHONPATH": str(REPO), "PHMARL_RUNS": str(folder / "runs")}
-    spec = {"endpoint": ros_endpoint, "silence": {"robot": SILENT_ROBOT, "after_s": 5.0},
+    spec = {"endpoint": ros_endpoint, "transport": transport, "domain_id": domain_id, "silence": {"robot": SILENT_ROBOT, "after_s": 5.0},
             "robots": [{"cmd": f"robot{i}/cmd_vel", "pose": pose, "type": kind, "start": STARTS[i]}
                        for i, (pose, kind) in enumerate([("robot0/odom", "odometry"), ("robot1/odom", "odometry"),
                                                          ("mocap/robot2/pose", "pose_stamped")])]}

@@ -10,16 +10,14 @@ estimate), chosen per robot. A robot whose poses stop for ``pose_timeout_s`` is 
 is: it is sent a zero Twist, reported not alive, and the others go on. At the end every robot is sent
 a zero Twist.
 
-**Wire format.** CDR payloads (world/ros2_messages.py) on the key expressions of
-``zenoh-bridge-ros2dds``: a ROS topic ``/robot0/cmd_vel`` is the key ``robot0/cmd_vel`` (the topic
-without its leading slash), preceded by the bridge's ``namespace`` if it was started with one
-(``key_prefix`` here). We chose the bridge, and not rmw_zenoh's own keys
-(``<domain>/<topic>/<type>/RIHS01_<hash>``): rmw_zenoh needs each type's RIHS01 hash (a SHA-256 over the
-type's full description, REP 2016) and an attachment on every sample (sequence number, timestamp and the
-publisher's GID), and a subscriber of ours would have to announce itself with rmw_zenoh's liveliness
-tokens to be matched; the bridge needs none of that, and it is how robots on DDS (TurtleBots, Gazebo
-models) are put on a Zenoh network today. The driver talks to the bridge's Zenoh network
-(``[ros2] connect``), not the run's router, so the run's access control stays as it is.
+**Wire format.** CDR payloads (bus/ros2_messages.py) over one of two transports (world/ros2_transport.py,
+``[ros2] transport``): ``bridge``, the key expressions of ``zenoh-bridge-ros2dds`` (a ROS topic
+``/robot0/cmd_vel`` is the key ``robot0/cmd_vel``, after the bridge's ``namespace``, ``key_prefix`` here), for
+robots on DDS (TurtleBots, Gazebo models); or ``rmw_zenoh``, for robots whose ROS 2 runs on rmw_zenoh: the
+driver is then a ROS 2 node of ``domain_id`` with rmw_zenoh's keys (type name and RIHS01 hash), liveliness
+tokens and attachments (bus/rmw_zenoh.py). Either way the driver talks to the robots' Zenoh network
+(``[ros2] connect``: the bridge, or an rmw_zenoh router ``rmw_zenohd``), not the run's router, so the run's
+access control stays as it is.
 
 **Recording.** Each Twist sent and each pose received is also put, as the same CDR bytes, on the run's
 bus (``bus.ros2_messages.mirror_key``: ``phmarl/<run>/world/ros2/<i>/<type>/<topic>``); the recorder
@@ -40,6 +38,7 @@ import zenoh
 from configuration import ConfigError, bounds, choices
 from world.backend import BackendStep, wrap_angle
 from bus.ros2_messages import POSE_DECODERS, TWIST, CdrError, PoseSample, encode_twist, mirror_key
+from world.ros2_transport import TRANSPORTS, BridgeTransport, Ros2Transport, RmwZenohTransport
 
 POSE_TYPES = ("odometry", "pose_stamped")
 
@@ -49,9 +48,15 @@ class Ros2Config:
     """The ``[ros2]`` table: where the robots' ROS 2 topics are on Zenoh."""
 
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
-    """The Zenoh endpoints of the ROS 2 side (zenoh-bridge-ros2dds listens on 7447 by default)."""
+    """The Zenoh endpoints of the ROS 2 side (zenoh-bridge-ros2dds and rmw_zenohd both listen on 7447 by default)."""
+    transport: str = field(default="bridge", metadata=choices(*TRANSPORTS))
+    """``bridge``: robots on DDS behind zenoh-bridge-ros2dds; ``rmw_zenoh``: robots on ROS 2's Zenoh RMW."""
     key_prefix: str = ""
-    """The bridge's ``namespace`` setting, prepended to every key; empty: none."""
+    """``bridge`` only: the bridge's ``namespace`` setting, prepended to every key; empty: none."""
+    domain_id: int = field(default=0, metadata=bounds(0, 232))
+    """``rmw_zenoh`` only: the robots' ``ROS_DOMAIN_ID``."""
+    node_name: str = "phmarl_driver"
+    """``rmw_zenoh`` only: the driver's ROS 2 node name (``ros2 node list`` shows ``/phmarl_driver``)."""
     namespace: str = "robot{i}"
     """Robot i's ROS namespace; ``{i}`` is replaced by its index in the run."""
     cmd_topic: str = "cmd_vel"
@@ -71,6 +76,11 @@ class Ros2Config:
         for kind in self.pose_types:
             if kind not in POSE_TYPES:
                 raise ConfigError(f"ros2.pose_types: {kind!r} is not one of {', '.join(POSE_TYPES)}")
+        if not self.node_name or not self.node_name.replace("_", "a").isalnum() or self.node_name[0].isdigit():
+            raise ConfigError(f"ros2.node_name: {self.node_name!r} is not a ROS 2 node name (letters, digits and _, "
+                              f"not starting with a digit)")
+        if self.key_prefix and self.transport != "bridge":
+            raise ConfigError(f"ros2.key_prefix: the bridge's namespace; transport = {self.transport!r} has none")
         for endpoint in self.connect:
             if "/" not in endpoint:
                 raise ConfigError(f"ros2.connect: {endpoint!r} is not a Zenoh endpoint like tcp/192.168.1.10:7447")
@@ -79,9 +89,10 @@ class Ros2Config:
         """The absolute ROS topic name of robot ``robot``'s ``topic``."""
         return topic if topic.startswith("/") else f"/{self.namespace.format(i=robot).strip('/')}/{topic}"
 
-    def key(self, topic: str) -> str:
-        """The Zenoh key zenoh-bridge-ros2dds routes ROS topic ``topic`` on."""
-        return "/".join(part for part in (self.key_prefix.strip("/"), topic.strip("/")) if part)
+    def open_transport(self, ros: zenoh.Session) -> Ros2Transport:
+        if self.transport == "rmw_zenoh":
+            return RmwZenohTransport(ros, self.domain_id, self.node_name)
+        return BridgeTransport(ros, self.key_prefix)
 
     def robot_topics(self, n_robots: int) -> list[tuple[str, str, str]]:
         """Per robot: (command topic, pose topic, pose type)."""
@@ -106,9 +117,11 @@ class Ros2Robots:
         self.lost = np.zeros(n_robots, dtype=bool)
         self.undecodable = np.zeros(n_robots, dtype=int)
         self.lock = threading.Lock()
-        self.command_publishers = [ros.declare_publisher(config.key(cmd)) for cmd, _, _ in self.topics]
-        self.subscribers = [ros.declare_subscriber(config.key(pose), self._receiver(i))
-                            for i, (_, pose, _) in enumerate(self.topics)]
+        self.transport = config.open_transport(ros)
+        self.transport_report: dict = {}
+        self.command_publishers = [self.transport.publisher(cmd, TWIST) for cmd, _, _ in self.topics]
+        for i, (_, pose, kind) in enumerate(self.topics):
+            self.transport.subscribe(pose, POSE_DECODERS[kind][0], self._receiver(i), self._malformed(i))
         self.mirror = None
         if run_bus is not None:
             self.mirror = {}
@@ -116,12 +129,17 @@ class Ros2Robots:
                 self.mirror[(i, "cmd")] = run_bus.declare_publisher(mirror_key(run, i, TWIST, cmd))
                 self.mirror[(i, "pose")] = run_bus.declare_publisher(mirror_key(run, i, POSE_DECODERS[kind][0], pose))
 
+    def _malformed(self, robot: int):
+        def count() -> None:
+            with self.lock:
+                self.undecodable[robot] += 1
+        return count
+
     def _receiver(self, robot: int):
         kind = self.topics[robot][2]
         decode = POSE_DECODERS[kind][1]
 
-        def on_pose(sample: zenoh.Sample) -> None:
-            data = sample.payload.to_bytes()
+        def on_pose(data: bytes) -> None:
             try:
                 pose = decode(data)
             except (CdrError, ValueError, UnicodeError):
@@ -163,7 +181,7 @@ class Ros2Robots:
 
     def _send(self, robot: int, v_m_s: float, w_rad_s: float) -> None:
         data = encode_twist(v_m_s, w_rad_s)
-        self.command_publishers[robot].put(data)
+        self.command_publishers[robot](data)
         if self.mirror is not None:
             self.mirror[(robot, "cmd")].put(data)
 
@@ -188,5 +206,5 @@ class Ros2Robots:
     def close(self) -> None:
         for robot in range(self.n_robots):
             self._send(robot, 0.0, 0.0)
-        for subscriber in self.subscribers:
-            subscriber.undeclare()
+        self.transport_report = self.transport.report()  # the graph as it was at the end, before leaving it
+        self.transport.close()
