@@ -60,7 +60,7 @@ def _robot_list(text: str) -> list[int]:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from controllers.training import train_from_file
+    from training.loop import train_from_file
 
     result = train_from_file(args.config, args.run_dir)
     print(json.dumps({"run_dir": str(result.run_dir), "steps": result.steps, "updates": result.updates,
@@ -70,7 +70,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from controllers.eval_report import evaluate_checkpoint
+    from training.eval_report import evaluate_checkpoint
 
     report = evaluate_checkpoint(args.checkpoint, args.robots, args.episodes, seed=args.seed, scenario=args.scenario,
                                  out_dir=args.out, out=sys.stderr if args.json else sys.stdout,

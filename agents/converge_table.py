@@ -114,7 +114,7 @@ def load_study(path: Path | None) -> tuple[ConvergeStudy, str | None]:
 
 def recipe(study: ConvergeStudy, training: Training):
     """The TrainConfig of one training: its recipe with the training's seed and the study's overrides."""
-    from controllers.training_config import TrainConfig
+    from training.training_config import TrainConfig
 
     path = project_path(Path(study.recipes) / f"{training.scenario}_{training.kind}.toml")
     if not path.is_file():
@@ -138,7 +138,7 @@ def recipe(study: ConvergeStudy, training: Training):
 
 def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
     """The shipped checkpoint of ``training`` when one was trained by the same recipe (learning part and seed)."""
-    from controllers.training import json_mapping, learning_part
+    from training.loop import json_mapping, learning_part
 
     if not study.checkpoints:
         return None
@@ -153,7 +153,7 @@ def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
 
 def train(study_data: dict, training: Training, folder: str) -> tuple[Training, dict]:
     """One training (resumed when its folder holds an interrupted one): its final checkpoint and how it ended."""
-    from controllers.training import Trainer
+    from training.loop import Trainer
 
     study = from_mapping(ConvergeStudy, study_data)
     config = recipe(study, training)
@@ -168,10 +168,10 @@ def train(study_data: dict, training: Training, folder: str) -> tuple[Training, 
 
 def evaluated(checkpoint: Path, scenario: str, sizes: tuple[int, ...], episodes: int, seed: int,
               episode_steps: int | None = None) -> dict[str, dict]:
-    """Team size (as a string, as JSON keeps it) -> ``controllers.evaluation.EvaluationResult`` as a dict, for the sizes
+    """Team size (as a string, as JSON keeps it) -> ``training.evaluation.EvaluationResult`` as a dict, for the sizes
     the checkpoint's kind takes."""
     from controllers.checkpoint import load_checkpoint
-    from controllers.evaluation import evaluate
+    from training.evaluation import evaluate
 
     loaded = load_checkpoint(checkpoint)
     fixed = loaded.architecture.n_robots
@@ -184,7 +184,7 @@ def pd_baseline(scenario: str, folder: Path, sizes: tuple[int, ...], episodes: i
     """PD to each robot's own goal (critical damping), its k_p picked by R-bar at n = 4 on the tuning episodes."""
     from controllers.checkpoint import load_checkpoint
     from controllers.classical_checkpoint import write_classical_checkpoint
-    from controllers.evaluation import evaluate
+    from training.evaluation import evaluate
 
     scores = {}
     for stiffness in PD_STIFFNESSES_N_PER_M:

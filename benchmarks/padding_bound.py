@@ -28,11 +28,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.machine import describe_machine  # noqa: E402
 from benchmarks.train_throughput import SCENARIO, fill  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
-from controllers.replay_buffer import ReplayBuffer, Transitions  # noqa: E402
-from controllers.sac import SoftActorCritic  # noqa: E402
-from controllers.team_env import TeamEnv  # noqa: E402
-from controllers.training import policy_architecture  # noqa: E402
-from controllers.training_config import SACConfig, ScenarioConfig, TrainConfig  # noqa: E402
+from training.replay_buffer import ReplayBuffer, Transitions  # noqa: E402
+from training.sac import SoftActorCritic  # noqa: E402
+from training.team_env import TeamEnv  # noqa: E402
+from training.loop import policy_architecture  # noqa: E402
+from training.training_config import SACConfig, ScenarioConfig, TrainConfig  # noqa: E402
 
 ROBOTS = 4
 

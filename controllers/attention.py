@@ -15,7 +15,7 @@ Hence moving a robot that is in nobody's neighbourhood changes nobody else's out
 The trunk also has its reverse pass written out (:meth:`AttentionTrunk.input_gradient`): the gradient of
 a weighted sum of its outputs with respect to its input tokens, from the forward pass's tape. dH/dx is
 such a gradient (Eq. partial_partial), and as a plain function of the weights it trains by one ordinary
-backward pass, with no double backward: the graph is then of fixed shape and compiles (controllers/sac.py).
+backward pass, with no double backward: the graph is then of fixed shape and compiles (training/sac.py).
 """
 
 from __future__ import annotations

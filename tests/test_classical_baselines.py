@@ -84,7 +84,7 @@ def test_a_classical_controller_may_not_hold_a_learned_term():
 
 
 def test_masking_the_neighbours_takes_the_separation_away_in_vmas(tmp_path):
-    from controllers.evaluation import evaluate
+    from training.evaluation import evaluate
     actor = load_checkpoint(write_classical_checkpoint(tmp_path / "pd_sep", separation_gain=100.0)).actor
     heard = evaluate(actor, "robotarium_navigation_native", 8, 4, seed=3, r_comm_m=0.75)
     masked = evaluate(actor, "robotarium_navigation_native", 8, 4, seed=3, r_comm_m=0.75, mask_neighbours=True)

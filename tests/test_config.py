@@ -77,7 +77,7 @@ def test_invalid_toml_names_the_file(tmp_path):
 
 def test_every_registered_scenario_can_be_configured_for_training_and_no_other():
     """training_config keeps its own list (so that reading a config does not import VMAS); it must not drift."""
-    from controllers.training_config import SCENARIO_NAMES
+    from training.training_config import SCENARIO_NAMES
     from world.scenarios import SCENARIOS
     assert sorted(SCENARIO_NAMES) == sorted(SCENARIOS)
 
@@ -85,6 +85,6 @@ def test_every_registered_scenario_can_be_configured_for_training_and_no_other()
 @pytest.mark.parametrize("recipe", sorted(p.name for p in (ROOT / "experiments" / "train").glob("*.toml")))
 def test_every_shipped_training_recipe_is_a_valid_config(recipe):
     """A recipe the README points to must load as phmarl train reads it: no unknown key, no value out of range."""
-    from controllers.training_config import SCENARIO_NAMES, TrainConfig
+    from training.training_config import SCENARIO_NAMES, TrainConfig
     config = load_toml(TrainConfig, ROOT / "experiments" / "train" / recipe)
     assert config.scenario.name in SCENARIO_NAMES and config.sac.total_steps > 0

@@ -10,9 +10,9 @@ from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
 from controllers.neighbourhood import adjacency_from_positions
 from controllers.phmarl_policy import PHMARLPolicy
-from controllers.replay_buffer import Transitions
-from controllers.sac import SoftActorCritic
-from controllers.training_config import SACConfig
+from training.replay_buffer import Transitions
+from training.sac import SoftActorCritic
+from training.training_config import SACConfig
 from tests.conftest import random_actor, random_graph, random_states
 
 VARIANTS = {"paper": {}, "goal_gated": {"potential": "goal_gated"},
@@ -172,8 +172,8 @@ def test_the_shared_pass_trains_the_actor_on_the_next_states():
 @pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA device")
 def test_a_cuda_learner_where_there_is_no_gpu_is_an_error_naming_the_key(tmp_path):
     from configuration import ConfigError, from_mapping
-    from controllers.training import Trainer
-    from controllers.training_config import TrainConfig
+    from training.loop import Trainer
+    from training.training_config import TrainConfig
     from tests.test_training_run import TINY
 
     config = from_mapping(TrainConfig, {**TINY, "run": {**TINY["run"], "device": "cuda"}})
@@ -184,7 +184,7 @@ def test_a_cuda_learner_where_there_is_no_gpu_is_an_error_naming_the_key(tmp_pat
 
 def test_a_device_outside_the_choices_is_refused_by_the_config():
     from configuration import ConfigError, from_mapping
-    from controllers.training_config import TrainConfig
+    from training.training_config import TrainConfig
 
     with pytest.raises(ConfigError, match="device"):
         from_mapping(TrainConfig, {"run": {"device": "tpu"}})

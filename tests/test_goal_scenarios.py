@@ -9,7 +9,7 @@ import torch
 
 from world.scenarios.goal_team import sample_separated
 from world.scenarios.robotarium_navigation import POLICY_DT_S
-from controllers.team_env import TeamEnv
+from training.team_env import TeamEnv
 
 
 def placed(scenario: str, starts: list, goals: list) -> TeamEnv:
@@ -131,3 +131,27 @@ def test_time_limit_is_a_truncation_and_every_environment_restarts():
     assert not torch.equal(last.states, last.next_start.states)
     assert float(last.next_start.states[..., 2:4].abs().max()) == 0.0  # restarted at rest
     assert math.isfinite(float(last.rewards.sum()))
+
+
+def crossing_episodes(resets: int) -> list[bool]:
+    """For each of ``resets`` resets of one environment of robotarium_navigation_team_crossing: whether every goal was
+    its robot's start mirrored through the centre."""
+    env = TeamEnv("robotarium_navigation_team_crossing", n_robots=4, num_envs=1, seed=3)
+    mirrored = []
+    for _ in range(resets):
+        states = env.reset().states[0]
+        mirrored.append(bool(torch.allclose(states[:, 4:6], -states[:, 0:2], atol=1e-6)))
+    return mirrored
+
+
+def test_crossing_mirrors_every_start_through_the_centre_in_about_half_the_episodes():
+    mirrored = crossing_episodes(200)
+    assert 70 <= sum(mirrored) <= 130, sum(mirrored)  # Binomial(200, 0.5): 5.6 sd either side
+
+
+def test_crossing_keeps_the_goals_in_the_arena_and_apart():
+    env = TeamEnv("robotarium_navigation_team_crossing_keep_apart", n_robots=4, num_envs=64, seed=4)
+    goals = env.reset().states[..., 4:6]
+    assert bool((goals.abs() <= torch.tensor([1.4, 0.7]) + 1e-6).all())
+    gaps = torch.cdist(goals, goals) + torch.eye(4) * 10
+    assert float(gaps.min()) >= 0.25 - 1e-6

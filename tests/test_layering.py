@@ -9,15 +9,17 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("agents", "bus", "configuration", "controllers", "robotarium_bridge", "world")
+PACKAGES = ("agents", "bus", "configuration", "controllers", "robotarium_bridge", "training", "world")
 NEVER_IMPORTS = {
-    "controllers": {"bus", "agents", "robotarium_bridge"},
-    "world": {"agents", "robotarium_bridge", "controllers"},
-    "bus": {"controllers", "world", "agents", "robotarium_bridge"},
-    "robotarium_bridge": {"agents"},
+    "controllers": {"bus", "agents", "robotarium_bridge", "training"},
+    "training": {"bus", "agents", "robotarium_bridge"},
+    "world": {"agents", "robotarium_bridge", "controllers", "training"},
+    "bus": {"controllers", "world", "agents", "robotarium_bridge", "training"},
+    "robotarium_bridge": {"agents", "training"},
     "configuration": set(PACKAGES) - {"configuration"},
 }
-"""README's layout table (and DESIGN.md's, with world no longer importing controllers)."""
+"""README's layout table (and DESIGN.md's, with world no longer importing controllers, and the SAC stack in training/:
+what a deployed robot runs, controllers/, never imports it)."""
 
 
 def project_imports(path: Path) -> set[str]:

@@ -86,7 +86,7 @@ def test_training_writes_tensorboard_event_files_beside_its_csv(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     from tests.test_training_run import tiny_config
-    from controllers.training import Trainer
+    from training.loop import Trainer
 
     Trainer(tiny_config(), tmp_path, out=io.StringIO()).run()
     events = EventAccumulator(str(tmp_path / "tensorboard"))

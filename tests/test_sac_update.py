@@ -10,9 +10,9 @@ import torch
 
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
-from controllers.replay_buffer import ReplayBuffer, Transitions
-from controllers.sac import SoftActorCritic
-from controllers.training_config import SACConfig
+from training.replay_buffer import ReplayBuffer, Transitions
+from training.sac import SoftActorCritic
+from training.training_config import SACConfig
 
 N_ROBOTS = 3
 

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from controllers.checkpoint import load_checkpoint
-from controllers.eval_report import checkpoint_scenario
+from training.eval_report import checkpoint_scenario
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.three_rounds import team_rounds
 from tests.conftest import random_states

@@ -6,7 +6,7 @@ import pytest
 import torch
 from vmas.scenarios.sampling import Scenario as VmasSampling
 
-from controllers.team_env import TeamEnv
+from training.team_env import TeamEnv
 
 
 def at(entity, *xy: float) -> None:

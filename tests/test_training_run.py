@@ -12,8 +12,8 @@ import torch
 from agents.cli import main
 from controllers.checkpoint import load_checkpoint
 from configuration import ConfigError, from_mapping, to_mapping
-from controllers.training import Trainer
-from controllers.training_config import SCENARIO_NAMES, TrainConfig
+from training.loop import Trainer
+from training.training_config import SCENARIO_NAMES, TrainConfig
 
 TINY = {"sac": {"num_envs": 4, "total_steps": 40, "random_steps": 10, "batch_size": 32, "critic_hidden": [32]},
         "run": {"threads": 1, "compile": False, "eval_interval": 20, "eval_episodes": 2, "eval_episode_steps": 15, "checkpoint_interval": 10, "log_interval_s": 0.0}}

@@ -11,10 +11,10 @@ import torch
 from agents.cli import main
 from configuration import from_mapping
 from controllers.checkpoint import load_checkpoint, save_checkpoint
-from controllers.eval_report import checkpoint_scenario
+from training.eval_report import checkpoint_scenario
 from controllers.numpy_runtime import PolicyRuntime
-from controllers.training import Trainer
-from controllers.training_config import TrainConfig
+from training.loop import Trainer
+from training.training_config import TrainConfig
 from controllers.transfer import scenario_dynamics, transferred_actor, write_transferred_checkpoint
 from tests.conftest import random_actor, random_graph, random_states
 from tests.test_training_run import TINY

@@ -9,6 +9,7 @@ from world.scenarios.navigation import Navigation
 from world.scenarios.reverse_transport import ReverseTransport
 from world.scenarios.robotarium_navigation import RobotariumNavigation
 from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNative, RobotariumNavigationTeam,
+                                                        RobotariumNavigationTeamCrossing, RobotariumNavigationTeamCrossingKeepApart,
                                                         RobotariumNavigationTeamKeepApart, RobotariumNavigationTeamNoContact,
                                                         RobotariumNavigationTeamNoContactKeepApart)
 from world.scenarios.sampling import Sampling
@@ -22,6 +23,8 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation_team_no_contact": RobotariumNavigationTeamNoContact,
     "robotarium_navigation_team_keep_apart": RobotariumNavigationTeamKeepApart,
     "robotarium_navigation_team_no_contact_keep_apart": RobotariumNavigationTeamNoContactKeepApart,
+    "robotarium_navigation_team_crossing": RobotariumNavigationTeamCrossing,
+    "robotarium_navigation_team_crossing_keep_apart": RobotariumNavigationTeamCrossingKeepApart,
     "reverse_transport": ReverseTransport,
     "sampling": Sampling,
     "food_collection": FoodCollection,

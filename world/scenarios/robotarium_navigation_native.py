@@ -83,3 +83,38 @@ class RobotariumNavigationTeamNoContactKeepApart(RobotariumNavigationTeamKeepApa
     robots apart, so whatever separation a policy keeps here it learned from reward alone."""
 
     robots_collide = False
+
+
+class CrossingGoals:
+    """Goals that make robots meet: in a share of the episodes, every robot's goal is its start mirrored through the
+    arena's centre, g^i = -q^i (the antipodal swap of the multi-robot collision-avoidance literature, in a box).
+
+    Every straight path then passes through the centre, so even 4 robots in the 3.2 x 2 m arena meet in every such
+    episode, where with uniform goals they meet about once in an episode (README, "Sixth session"): the encounters an
+    inter-robot term learns from. The mirrored starts keep the starts' 0.3 m separation (>= the goals' 0.25 m) and stay
+    in the goal box (the start and goal boxes are the same). The other episodes are the parent's uniform draw, so the
+    policy still sees the task it is deployed on. Mix in front of a :class:`GoalTeamScenario` subclass.
+    """
+
+    crossing_share = 0.5
+
+    def reset_world_at(self, env_index: int | None = None) -> None:
+        super().reset_world_at(env_index)
+        batch = self.world.batch_dim if env_index is None else 1
+        crossing = torch.rand(batch) < self.crossing_share
+        if not crossing.any():
+            return
+        rows = slice(None) if env_index is None else env_index
+        for robot, goal in zip(self.world.agents, self.world.landmarks):
+            starts = robot.state.pos[rows].reshape(batch, 2)
+            goals = goal.state.pos[rows].reshape(batch, 2)
+            mirrored = torch.where(crossing.to(starts.device).unsqueeze(-1), -starts, goals)
+            goal.set_pos(mirrored if env_index is None else mirrored[0], batch_index=env_index)
+
+
+class RobotariumNavigationTeamCrossing(CrossingGoals, RobotariumNavigationTeam):
+    """robotarium_navigation_team where half of the episodes mirror every start through the centre (:class:`CrossingGoals`)."""
+
+
+class RobotariumNavigationTeamCrossingKeepApart(CrossingGoals, RobotariumNavigationTeamKeepApart):
+    """robotarium_navigation_team_keep_apart where half of the episodes mirror every start through the centre."""

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 import torch
 
 from controllers.actor import SquashedGaussianActor
-from controllers.team_env import TeamEnv
+from training.team_env import TeamEnv
 
 RBAR_DEFINITION = "R-bar = (1/n) sum_t sum_i r_i: the team's cumulative reward per robot over one episode"
 

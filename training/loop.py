@@ -2,8 +2,8 @@
 
 The loop, per batched step: act (uniform random for the first ``random_steps``, then sampled from
 the policy), step every environment, store the transitions with their graphs, then
-``updates_per_step`` SAC updates (:mod:`controllers.sac`). Every ``eval_interval`` steps the mean
-policy is evaluated on fixed episodes (:mod:`controllers.evaluation`); every
+``updates_per_step`` SAC updates (:mod:`training.sac`). Every ``eval_interval`` steps the mean
+policy is evaluated on fixed episodes (:mod:`training.evaluation`); every
 ``checkpoint_interval`` steps the whole training state is saved, so that an interrupted run resumes
 where it stopped (``phmarl train`` on the same run folder).
 
@@ -41,10 +41,10 @@ from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from configuration import ConfigError, from_mapping, to_mapping
 from configuration.progress import Progress, logger
-from controllers.evaluation import EvaluationResult, evaluate
-from controllers.replay_buffer import ReplayBuffer, Transitions
-from controllers.sac import SoftActorCritic, UpdateStats
-from controllers.training_config import TrainConfig
+from training.evaluation import EvaluationResult, evaluate
+from training.replay_buffer import ReplayBuffer, Transitions
+from training.sac import SoftActorCritic, UpdateStats
+from training.training_config import TrainConfig
 from controllers.transfer import ROBOT_MODEL_FIELDS, scenario_dynamics, transfer_record, transferred_actor
 
 LOG = logger("train")
@@ -177,7 +177,7 @@ class Trainer:
         self.step, self.wall_s_before, self.best, self.transfer_best = 0, 0.0, None, None
         self.recent_rbar: deque[float] = deque(maxlen=100)
         self._resume()
-        from controllers.team_env import TeamEnv  # after seeding: VMAS seeds the global RNG from the run's seed
+        from training.team_env import TeamEnv  # after seeding: VMAS seeds the global RNG from the run's seed
 
         self.env = TeamEnv(config.scenario.name, n, config.sac.num_envs, seed=config.run.seed + self.step,
                            episode_steps=config.scenario.episode_steps, r_comm_m=config.scenario.r_comm_m)

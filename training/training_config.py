@@ -15,7 +15,8 @@ from configuration import ConfigError, bounds, choices
 # world.scenarios.SCENARIOS' names, kept here so that reading a config does not import VMAS (a test holds them equal)
 SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team",
                   "robotarium_navigation_team_no_contact", "robotarium_navigation_team_keep_apart",
-                  "robotarium_navigation_team_no_contact_keep_apart", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")
+                  "robotarium_navigation_team_no_contact_keep_apart", "robotarium_navigation_team_crossing",
+                  "robotarium_navigation_team_crossing_keep_apart", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class SACConfig:
     shared_next_state_pass: bool = True
     """One actor pass per update on the next states s': its sample a' ~ pi(s') makes the critic's target and, with
     its graph, the actor's loss, whose states are then s' (replay states, as s are) instead of s. False: the
-    textbook two passes, s' without gradients for the target and s with them for the actor (controllers/sac.py)."""
+    textbook two passes, s' without gradients for the target and s with them for the actor (training/sac.py)."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
     """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
 
@@ -92,7 +93,7 @@ class RunConfig:
     threads: int = field(default=2, metadata=bounds(1, 256))
     """torch intra-op threads of the trainer (the machine has 2 cores)."""
     compile: bool = True
-    """Run the actor's update and collection through torch.compile, on padded neighbourhoods (controllers/sac.py):
+    """Run the actor's update and collection through torch.compile, on padded neighbourhoods (training/sac.py):
     about a minute of compilation at the start (less with the compiler's cache warm), then faster updates and
     collection (benchmarks/train_throughput.py). False: eager, for short runs and tests."""
     device: str = field(default="cpu", metadata=choices("cpu", "cuda"))

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TextIO
 
 from controllers.checkpoint import CheckpointError, load_checkpoint
-from controllers.evaluation import RBAR_DEFINITION, evaluate
+from training.evaluation import RBAR_DEFINITION, evaluate
 from controllers.robot_runtime import GOAL_REACHED_M
 from world.scenarios import SCENARIOS
 

@@ -40,9 +40,9 @@ import torch
 
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import ACTION_DIM
-from controllers.critic import TwinCritic
-from controllers.replay_buffer import Transitions
-from controllers.training_config import SACConfig
+from training.critic import TwinCritic
+from training.replay_buffer import Transitions
+from training.training_config import SACConfig
 
 
 @dataclass
