@@ -101,6 +101,23 @@ def _classical(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checkpoints(args: argparse.Namespace) -> int:
+    from controllers.model_card import catalogue
+
+    rows = catalogue(args.root)
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    for row in rows:
+        success = row["success"]
+        sizes = "/".join(str(n) for n in success)
+        rates = f"success {'/'.join(f'{rate:.2f}' for rate in success.values())} at n = {sizes}" if success else "no eval.json"
+        print(f"{row['name']}  [{row['role']}]  {rates}")
+        print(f"    {row['purpose']}")
+        print(f"    recipe: {', '.join(row['recipe']) or 'none (hand-set)'}")
+    return 0
+
+
 def _cosim(args: argparse.Namespace) -> int:
     from agents.launcher import run_cosim
 
@@ -283,6 +300,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("config", type=Path, help="training config (experiments/train/*.toml)")
     train.add_argument("--run-dir", type=Path, default=None, help="run folder (None: runs/train/<config name>)")
     train.set_defaults(handler=_train)
+
+    listing = _command(commands, "checkpoints", "list the shipped checkpoints with their model cards (card.toml) and success rates",
+                       ["phmarl checkpoints", "phmarl checkpoints --json"])
+    listing.add_argument("--root", type=project_path, default=project_path("checkpoints"), help="folder to list")
+    listing.add_argument("--json", action="store_true", help="print the cards as one JSON list on stdout")
+    listing.set_defaults(handler=_checkpoints)
 
     evaluation = _command(commands, "eval", "evaluate a checkpoint at several team sizes",
                           ["phmarl eval checkpoints/robotarium_separation --robots 4,8,12,16"])

@@ -25,7 +25,7 @@ def subcommands() -> dict[str, argparse.ArgumentParser]:
 
 def test_every_subcommand_is_listed():
     assert set(subcommands()) == {"rollout", "train", "eval", "transfer", "cosim", "host", "bus-credentials", "ros2-driver",
-                                  "replay", "sweep", "reproduce", "export", "rehearse", "classical"}
+                                  "replay", "sweep", "reproduce", "export", "rehearse", "classical", "checkpoints"}
 
 
 @pytest.mark.parametrize("name", sorted(subcommands()))
