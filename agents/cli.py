@@ -74,7 +74,7 @@ def _eval(args: argparse.Namespace) -> int:
 
     report = evaluate_checkpoint(args.checkpoint, args.robots, args.episodes, seed=args.seed, scenario=args.scenario,
                                  out_dir=args.out, out=sys.stderr if args.json else sys.stdout,
-                                 mask_neighbours=args.mask_neighbours)
+                                 mask_neighbours=args.mask_neighbours, flat_pair_energy=args.flat_pair_energy)
     if args.json:
         print(json.dumps(report))
     return 0
@@ -318,6 +318,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--mask-neighbours", action="store_true",
                             help="every robot's neighbourhood is itself alone: what the policy does without its "
                                  "inter-robot terms")
+    evaluation.add_argument("--flat-pair-energy", action="store_true",
+                            help="the learned pair energy made constant (its last layer zeroed), neighbours kept: what "
+                                 "the policy does without its learned inter-robot energy")
     evaluation.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     evaluation.set_defaults(handler=_eval)
 

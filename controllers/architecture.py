@@ -35,6 +35,7 @@ POLICY_KINDS = ("phmarl", "mlp", "msa", "gsa", "classical")
 POTENTIALS = ("plain", "goal_gated")
 INTERACTION_GRAPHS = ("disk", "thinned")
 INTERCONNECTIONS = ("coupled", "own")
+PAIR_ENERGY_GATES = ("none", "goal")
 STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph")
 """Fields that change how trained weights are used, not what they are: a training stage may change them on purpose
 (``sac.init_architecture_changes``)."""
@@ -114,6 +115,11 @@ class PolicyArchitecture:
     """Hidden sizes of a learned pairwise energy phi_theta(|q^j - q^i|) in H^i over the neighbours j != i
     (controllers/pair_energy.py): an inter-robot term whose shape and scale training sets, reached through
     the law like the rest of H (with ``interconnection = "own"``, through J_ii). (): none, the paper's H."""
+    pair_energy_gate: str = field(default="none", metadata=choices(*PAIR_ENERGY_GATES))
+    """How robot i's pair energy enters H^i: "none", as it is; "goal", times robot i's own goal gate
+    g(e^i) = |e^i|^2 / (1 + |e^i|^2) (the gate of ``potential = "goal_gated"``): robots on their way push each
+    other, and the team at rest on its goals stays an equilibrium, which an ungated pair energy breaks wherever
+    two goals are nearer than its reach (robots then settle off their goals)."""
     goal_stiffness_n_per_m: float = field(default=8.0, metadata=bounds(0.0, 1e4))
     """kind "classical" (controllers/classical_policy.py): k_p of its hand-set H^i = k_p |q^i - g^i|^2 / 2 + |p^i|^2 / 2m."""
     goal_damping_n_s_per_m: float | None = field(default=None, metadata=bounds(0.0, 1e4))
@@ -140,6 +146,8 @@ class PolicyArchitecture:
         if self.kind not in ("phmarl", "classical") and (self.interconnection != "coupled" or self.separation_gain > 0.0):
             raise ConfigError(f"interconnection, separation_gain: port-Hamiltonian terms of kinds 'phmarl' and 'classical', "
                               f"not of {self.kind!r}; leave them at their defaults")
+        if self.pair_energy_gate != "none" and not self.pair_energy:
+            raise ConfigError("pair_energy_gate: gates the learned pair energy; give pair_energy too, or leave it \"none\"")
         if self.kind != "phmarl" and self.pair_energy:
             raise ConfigError(f"pair_energy: a learned term of kind 'phmarl', not of {self.kind!r}; leave it empty")
         if self.kind in GRAPH_KINDS and self.n_robots is not None:

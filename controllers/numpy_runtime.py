@@ -13,7 +13,8 @@ per-robot steps of the three-round protocol of paper Sec. IV-B, with dH/dx by it
 3. ``mean_action``: from the round-3 messages dH/dx^j, the IDA-PBC law mu^i
    (Eq. open_loop_intro_controller_ind_distributed), and a^i = s tanh(mu^i).
 
-With ``pair_energy``, H^i holds a learned pairwise energy sum_{j != i} phi(|q^j - q^i|) (controllers/pair_energy.py),
+With ``pair_energy``, H^i holds a learned pairwise energy sum_{j != i} phi(|q^j - q^i|) (controllers/pair_energy.py; weighted by
+g(e^i) with ``pair_energy_gate = "goal"``),
 which enters dH^i/dx through the tokens' relative positions like the rest of H^i. With ``separation_gain`` k_s > 0
 the robot adds its own part of the separation energy's gradient,
 -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it heard in round 1, to
@@ -233,6 +234,7 @@ class PolicyRuntime:
         self.length_scale = float(architecture.get("length_scale", 1.0))
         self.time_scale = float(architecture.get("time_scale", 1.0))
         self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
+        self.pair_energy_goal_gated = architecture.get("pair_energy_gate", "none") == "goal"
         self.thinned_graph = architecture.get("interaction_graph", "disk") == "thinned"
         self.own_interconnection = architecture.get("interconnection", "coupled") == "own"
         self.separation_gain = float(architecture.get("separation_gain", 0.0))
@@ -357,11 +359,19 @@ class PolicyRuntime:
         # Reverse pass: H^i depends on (q, p) through the tokens (H trunk) and the error state.
         d_tokens = self.trunks["trunk_H"].backward(tape_h, np.concatenate([squared_error * dz_m, gate[:, None] * dz_u],
                                                                           axis=1))
+        d_own_error = None  # through the pair energy's goal gate g(e^i)
         if self.pair_energy is not None:  # sum_{j != i} phi(|q^j - q^i|), through the tokens' relative positions
             pair, d_pair = self.pair_energy(tokens[1:, :POSITION_DIM])
-            hamiltonian += float(pair.sum())
-            d_tokens[1:, :POSITION_DIM] += d_pair
+            pair_sum, own_gate = float(pair.sum()), 1.0
+            if self.pair_energy_goal_gated:
+                own_norm = float(squared_error[0].sum())
+                own_gate = own_norm / (1.0 + own_norm)
+                d_own_error = 2.0 * pair_sum / (1.0 + own_norm) ** 2 * error[0]
+            hamiltonian += own_gate * pair_sum
+            d_tokens[1:, :POSITION_DIM] += own_gate * d_pair
         d_error = 2.0 * (z_m + (potentials * d_gate)[:, None]) * error
+        if d_own_error is not None:
+            d_error[0] += d_own_error
         dH_dx = np.empty((len(ids), PHYSICAL_DIM))
         dH_dx[:, :POSITION_DIM] = d_tokens[:, :POSITION_DIM] - d_tokens[:, PHYSICAL_DIM:STATE_BASE_DIM] + d_error[:, :POSITION_DIM]
         dH_dx[0, :POSITION_DIM] -= d_tokens[:, :POSITION_DIM].sum(axis=0)  # t^{ij} holds q^j - q^i

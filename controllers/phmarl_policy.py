@@ -26,7 +26,8 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   dH_sep/dq^i = -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it
   hears (the disk graph): :func:`separation_gradient`.
 - With ``architecture.pair_energy``, H^i also holds a learned pairwise energy sum_{j != i} phi_theta(|q^j - q^i|)
-  (:mod:`controllers.pair_energy`), whose gradient joins the tokens' relative-position part of the reverse pass.
+  (:mod:`controllers.pair_energy`), whose gradient joins the tokens' relative-position part of the reverse pass;
+  with ``pair_energy_gate = "goal"`` that sum is weighted by robot i's own goal gate g(e^i).
 - With ``architecture.interconnection = "own"``, J_ij = 0 for j != i (J_ii stays).
 - mu^i = F^+ ( sum_j (J_ij - R_ij) dH/dx^j - (J^i - R^i) dH^i_open/dx^i )
   (Eq. open_loop_intro_controller_ind_distributed) with the damped double integrator of
@@ -132,11 +133,18 @@ class PHMARLPolicy(nn.Module):
         gated = potentials if gate is None else potentials * gate
         hamiltonians = (z_m * squared_error).sum(dim=(-1, -2)) + gated.sum(dim=-1)
         d_pair = None  # d H^i_pair / d (q^j - q^i) per slot
+        d_own_error = None  # d H^i_pair / d e^i through the pair energy's goal gate
         if self.pair_energy is not None:
             others = hoods.others.to(z_h.dtype)
             pair, d_pair = self.pair_energy(tokens[..., Q])
-            hamiltonians = hamiltonians + (pair * others).sum(dim=-1)
+            pair_sum = (pair * others).sum(dim=-1)
             d_pair = d_pair * others.unsqueeze(-1)
+            if self.architecture.pair_energy_gate == "goal":  # g(e^i), e^i in slot 0 (robot i itself)
+                own_norm = squared_error[..., 0, :].sum(dim=-1)
+                own_gate = own_norm / (1.0 + own_norm)
+                d_own_error = (2.0 * pair_sum / (1.0 + own_norm).square()).unsqueeze(-1) * error[..., 0, :]
+                pair_sum, d_pair = own_gate * pair_sum, d_pair * own_gate[..., None, None]
+            hamiltonians = hamiltonians + pair_sum
         terms = PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
         if not with_gradient:
             return terms, None
@@ -146,6 +154,8 @@ class PHMARLPolicy(nn.Module):
         d_z_h = torch.cat([squared_error * torch.sigmoid(raw_m) * keep, potential_weight * silu_derivative(raw_u)], dim=-1)
         d_tokens = self.trunk_H.input_gradient(tape, d_z_h)
         d_error = 2.0 * z_m * error if gate is None else 2.0 * (z_m + (potentials * d_gate).unsqueeze(-1)) * error
+        if d_own_error is not None:
+            d_error = d_error + torch.cat([d_own_error.unsqueeze(-2), torch.zeros_like(d_error[..., 1:, :])], dim=-2)
         # t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j] and e^j = [q^j - g^j, p^j]
         d_relative, d_momentum, d_goal = d_tokens[..., Q], d_tokens[..., P], d_tokens[..., PHYSICAL_DIM:PHYSICAL_DIM + 2]
         if d_pair is not None:

@@ -17,6 +17,7 @@ from tests.conftest import random_actor, random_states, to_numpy
 from tests.test_fast_training_path import autograd_hamiltonian_gradient
 
 LEARNED = {"interconnection": "own", "potential": "goal_gated", "pair_energy": (8, 8)}
+GATES = ["none", "goal"]
 
 
 def trained_like(actor, seed: int = 0):
@@ -56,8 +57,9 @@ def test_an_untrained_pair_energy_is_flat_and_changes_no_action(float64):
     assert not torch.allclose(with_pair.hamiltonians, without.hamiltonians)  # it is there, constant
 
 
-def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, monkeypatch):
-    actor = trained_like(random_actor(**LEARNED))
+@pytest.mark.parametrize("gate", GATES)
+def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, monkeypatch, gate):
+    actor = trained_like(random_actor(**LEARNED, pair_energy_gate=gate))
     states = random_states(7, batch=3, seed=5, half_width_m=0.4)
     adjacency = adjacency_from_positions(states[..., :2], 0.75)
     written = actor.mean(states, adjacency)
@@ -69,10 +71,11 @@ def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, m
     assert float((written.dH_dx - actor.mean(states, adjacency).dH_dx).abs().max()) > 0.1
 
 
+@pytest.mark.parametrize("gate", GATES)
 @pytest.mark.parametrize("graph", ["disk", "thinned"])
 @pytest.mark.parametrize("n_robots,seed", [(5, 0), (9, 1), (16, 2)])
-def test_a_policy_with_a_pair_energy_agrees_across_implementations(tmp_path, graph, n_robots, seed):
-    actor = trained_like(random_actor(seed=seed, interaction_graph=graph, **LEARNED), seed=seed)
+def test_a_policy_with_a_pair_energy_agrees_across_implementations(tmp_path, graph, n_robots, seed, gate):
+    actor = trained_like(random_actor(seed=seed, interaction_graph=graph, pair_energy_gate=gate, **LEARNED), seed=seed)
     save_checkpoint(tmp_path / "pair", actor)
     runtime = PolicyRuntime.load(tmp_path / "pair" / "weights.npz")
     states = random_states(n_robots, seed=10 * n_robots + seed + 600, half_width_m=0.6)
@@ -95,3 +98,47 @@ def test_a_robot_that_hears_nobody_feels_no_pair_energy(tmp_path):
     alone = [team_rounds(runtime, states[[i]], np.ones((1, 1), dtype=bool)).mean[0] for i in range(4)]
     np.testing.assert_allclose(deaf.mean, np.array(alone), rtol=0, atol=1e-12)
     assert np.abs(heard.mean - deaf.mean).max() > 0.1
+
+
+def test_a_goal_gated_pair_energy_leaves_a_team_at_rest_on_its_goals_unpushed(float64):
+    """With pair_energy_gate "goal", two robots at rest on goals 0.25 m apart feel nothing of the pair energy; the
+    same team with one goal moved, and the ungated energy, push them."""
+    states = torch.zeros(1, 2, 6, dtype=torch.float64)
+    states[0, 1, 0] = states[0, 1, 4] = 0.25  # both at rest on their goals
+    adjacency = adjacency_from_positions(states[..., :2], 0.75)
+
+    def push(gate: str, goal_offset_m: float) -> float:
+        placed = states.clone()
+        placed[0, 1, 5] += goal_offset_m
+        actor = trained_like(random_actor(**LEARNED, pair_energy_gate=gate))
+        with_pair = actor.mean(placed, adjacency).dH_dx
+        actor.mean.pair_energy = None
+        return float((with_pair - actor.mean(placed, adjacency).dH_dx).abs().max())
+
+    assert push("goal", 0.0) < 1e-12
+    assert push("goal", 0.5) > 1e-3 and push("none", 0.0) > 1e-3
+
+
+def test_a_gate_without_a_pair_energy_is_refused_naming_the_key():
+    from configuration import ConfigError, from_mapping
+    from controllers.architecture import PolicyArchitecture
+
+    with pytest.raises(ConfigError, match="pair_energy_gate"):
+        from_mapping(PolicyArchitecture, {"pair_energy_gate": "goal"})
+
+
+def test_eval_with_a_flat_pair_energy_is_the_policy_without_one(tmp_path):
+    """phmarl eval --flat-pair-energy: the same episodes as the same weights with no pair energy at all, and not those
+    of the policy as trained."""
+    from training.eval_report import EVAL_SEED, evaluate_checkpoint
+    from training.evaluation import evaluate
+
+    actor = trained_like(random_actor(**LEARNED)).to(torch.float32)
+    save_checkpoint(tmp_path / "pair", actor, config={"train": {"scenario": {"name": "robotarium_navigation_native"}}})
+    def run(**flags):
+        return evaluate_checkpoint(tmp_path / "pair", [4], 2, out_dir=tmp_path / "eval", out=open("/dev/null", "w"),
+                                   **flags)["results"][0]["rbar_episodes"]
+    flat, trained = run(flat_pair_energy=True), run()
+    actor.mean.pair_energy = None
+    without = evaluate(actor, "robotarium_navigation_native", 4, 2, seed=EVAL_SEED + 4).as_dict()["rbar_episodes"]
+    assert flat == pytest.approx(without, rel=1e-5) and flat != pytest.approx(trained, rel=1e-3)

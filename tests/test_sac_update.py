@@ -124,3 +124,26 @@ def test_the_actor_learns_at_actor_lr_and_the_critics_at_lr():
     assert [group["lr"] for group in sac.actor_optimizer.param_groups] == [1e-5]
     assert [group["lr"] for group in sac.critic_optimizer.param_groups] == [3e-4]
     assert [group["lr"] for group in make_sac(lr=3e-4).actor_optimizer.param_groups] == [3e-4]
+
+
+def test_pair_features_are_each_pairs_distance_closing_speed_and_push_apart():
+    from training.critic import pair_features
+
+    states = torch.zeros(1, 3, 6)
+    states[0, 1, 0], states[0, 2, 1] = 0.3, 0.4  # robot 1 at (0.3, 0), robot 2 at (0, 0.4)
+    states[0, 1, 2] = 0.1  # robot 1 moves away from robot 0 at 0.1 m/s
+    actions = torch.zeros(1, 3, 2)
+    actions[0, 0, 0] = -1.0  # robot 0 pushes away from robot 1
+    # pairs (0, 1), (0, 2), (1, 2): distances, then closing speeds, then pushes apart
+    expected = [0.3, 0.4, 0.5, -0.1, 0.0, -0.06, 1.0, 0.0, 0.0]
+    assert pair_features(states, actions)[0].tolist() == pytest.approx(expected, abs=1e-6)
+
+
+def test_a_critic_with_pair_features_reads_three_more_inputs_per_pair_and_trains():
+    plain, paired = make_sac(), make_sac(critic_pair_features=True)
+    pairs = N_ROBOTS * (N_ROBOTS - 1) // 2
+    assert paired.critic.weights[0].shape[1] == plain.critic.weights[0].shape[1] + 3 * pairs
+    batch = transitions(32)
+    before = paired.critic(batch.states, batch.actions).detach()
+    paired.update(batch)
+    assert not torch.allclose(paired.critic(batch.states, batch.actions), before)

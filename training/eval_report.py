@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
+import torch
+
 from controllers.checkpoint import CheckpointError, load_checkpoint
 from training.evaluation import RBAR_DEFINITION, evaluate
 from controllers.robot_runtime import GOAL_REACHED_M
@@ -27,8 +29,17 @@ def checkpoint_scenario(config: dict, path: Path) -> str:
 
 
 def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int = EVAL_SEED, scenario: str | None = None,
-                        out_dir: Path | None = None, out: TextIO = sys.stdout, mask_neighbours: bool = False) -> dict:
+                        out_dir: Path | None = None, out: TextIO = sys.stdout, mask_neighbours: bool = False,
+                        flat_pair_energy: bool = False) -> dict:
+    """``flat_pair_energy``: the learned pair energy's last layer zeroed (phi constant, so it pushes nobody), every
+    other weight and every neighbour kept: what the policy does without its learned inter-robot energy."""
     checkpoint = load_checkpoint(path)
+    if flat_pair_energy:
+        pair_energy = getattr(checkpoint.actor.mean, "pair_energy", None)
+        if pair_energy is None:
+            raise ValueError(f"--flat-pair-energy: {path} has no learned pair energy (architecture.pair_energy)")
+        with torch.no_grad():
+            pair_energy.layers[-1].weight.zero_()
     scenario = scenario or checkpoint_scenario(checkpoint.config, path)
     if scenario not in SCENARIOS:
         raise ValueError(f"--scenario: {scenario!r} is not one of {', '.join(sorted(SCENARIOS))}")
@@ -38,6 +49,7 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
     r_comm_m = checkpoint.config.get("deployment", {}).get("r_comm_m")
     print(f"{path}: {checkpoint.architecture.kind} on {scenario}, {episodes} episodes per team size, mean action"
           + (", every neighbour masked out" if mask_neighbours else "")
+          + (", the pair energy flat" if flat_pair_energy else "")
           + ("" if r_comm_m is None else f", r_comm {r_comm_m} m (the checkpoint's deployment radius)"), file=out)
     print(RBAR_DEFINITION, file=out)
     print(f"success: robots on their goal at the end (navigation: within {GOAL_REACHED_M} m of their own); "
@@ -53,7 +65,8 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
               f"{_cell(result.team_success_rate, 8)} {result.collisions:>10.2f} {_cell(result.final_distance_mean_m, 11)}",
               file=out, flush=True)
     report = {"checkpoint": str(path), "scenario": scenario, "rbar_definition": RBAR_DEFINITION, "seed": seed,
-              "r_comm_m": r_comm_m, "mask_neighbours": mask_neighbours, "results": results}
+              "r_comm_m": r_comm_m, "mask_neighbours": mask_neighbours, "flat_pair_energy": flat_pair_energy,
+              "results": results}
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "eval" / Path(path).name
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")

@@ -73,6 +73,10 @@ class SACConfig:
     textbook two passes, s' without gradients for the target and s with them for the actor (training/sac.py)."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
     """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
+    critic_pair_features: bool = False
+    """Give the critics, beside the raw states and actions, three numbers per pair of robots: their distance, their
+    closing speed and their actions' push apart along the line between them (training/critic.py). The critic is
+    training's alone; the policy sees nothing of it."""
 
     @property
     def actor_lr_value(self) -> float:
