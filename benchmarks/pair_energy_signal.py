@@ -40,8 +40,11 @@ DISTANCES_M = (0.15, 0.22, 0.3, 0.4, 0.5, 0.75)
 BATCH_SIZE = 256
 
 
-def restored_learner(run_dir: Path) -> tuple[SoftActorCritic, ReplayBuffer]:
-    config = from_mapping(TrainConfig, json.loads((run_dir / "config.json").read_text()))
+def run_config(run_dir: Path) -> TrainConfig:
+    return from_mapping(TrainConfig, json.loads((run_dir / "config.json").read_text()))
+
+
+def restored_learner(run_dir: Path, config: TrainConfig) -> tuple[SoftActorCritic, ReplayBuffer]:
     architecture = policy_architecture(config)
     if not architecture.pair_energy:
         raise SystemExit(f"{run_dir}: its policy has no pair energy (architecture.pair_energy)")
@@ -84,8 +87,7 @@ def gradient_statistics(sac: SoftActorCritic, buffer: ReplayBuffer, batches: int
     return statistics
 
 
-def action_saturation(run_dir: Path, meeting_m: float = 0.4) -> dict[str, float]:
-    config = from_mapping(TrainConfig, json.loads((run_dir / "config.json").read_text()))
+def action_saturation(run_dir: Path, config: TrainConfig, meeting_m: float = 0.4) -> dict[str, float]:
     actor = load_checkpoint(run_dir / "checkpoints" / "latest").actor
     n = config.scenario.n_robots
     env = TeamEnv(config.scenario.name, n, 32, seed=7)
@@ -115,7 +117,8 @@ def main() -> None:
     print(f"machine: {describe_machine()}; torch {torch.__version__}; {args.batches} batches of {BATCH_SIZE}")
     for run_dir in args.runs:
         torch.manual_seed(args.seed)
-        sac, buffer = restored_learner(run_dir)
+        config = run_config(run_dir)
+        sac, buffer = restored_learner(run_dir, config)
         phi, slope = pair_energy_profile(sac)
         print(f"{run_dir} (step of the state: {sac.updates} updates)")
         print("  d (m):          " + " ".join(f"{d:7.2f}" for d in DISTANCES_M))
@@ -124,7 +127,7 @@ def main() -> None:
         for name, row in gradient_statistics(sac, buffer, args.batches).items():
             print(f"  {name:12s} |g| per batch {row['norm_per_batch']:.2e}, |mean g| {row['norm_of_mean']:.2e}, "
                   f"median t {row['median_t']:.2f}, share t > 3 {row['share_t_over_3']:.2f}")
-        saturation = action_saturation(run_dir)
+        saturation = action_saturation(run_dir, config)
         print(f"  tanh'(mu) mean: all {saturation['all']:.2f}, where robots meet {saturation['meeting']:.2f} "
               f"({saturation['meeting_robot_steps']} robot-steps); axes under 0.1: all {saturation['all_under_0.1']:.2f}, "
               f"meeting {saturation['meeting_under_0.1']:.2f}")

@@ -16,7 +16,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from configuration import ConfigError, choices, from_mapping
+from configuration import ConfigError, choices, from_mapping, to_mapping
 from configuration.toml_files import read_toml
 
 CARD_FILE = "card.toml"
@@ -67,8 +67,6 @@ def catalogue(root: str | Path) -> list[dict]:
     """One row per checkpoint under ``root``: its name (relative to ``root``), card and success by team size."""
     rows = []
     for folder in shipped_checkpoints(root):
-        card = read_card(folder)
-        rows.append({"name": str(folder.relative_to(root)), "role": card.role, "purpose": card.purpose,
-                     "recipe": list(card.recipe), "trained": card.trained, "deployment": card.deployment,
-                     "evaluation": card.evaluation, "success": success_by_team_size(folder)})
+        rows.append({"name": str(folder.relative_to(root)), **to_mapping(read_card(folder)),
+                     "success": success_by_team_size(folder)})
     return rows

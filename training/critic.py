@@ -18,20 +18,22 @@ import math
 import torch
 from torch import nn
 
+from controllers.neighbourhood import P, Q
+
 N_CRITICS = 2
 PAIR_FEATURES = 3
 """Per pair of robots: distance, closing speed, push apart."""
 
 
 def pair_features(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """states (B, n, d) with q = [0:2], p = [2:4] (mass 1 kg: p is the velocity), actions (B, n, 2) ->
+    """states (B, n, d) with q and p in their slots Q and P (mass 1 kg: p is the velocity), actions (B, n, 2) ->
     (B, 3 n (n - 1) / 2): per pair i < j, its distance, closing speed and the actions' push apart."""
     n = states.shape[-2]
     first, second = torch.triu_indices(n, n, 1, device=states.device)
-    offset = states[:, first, 0:2] - states[:, second, 0:2]
+    offset = states[:, first, Q] - states[:, second, Q]
     distance = torch.linalg.vector_norm(offset, dim=-1, keepdim=True)
     direction = offset / distance.clamp_min(1e-6)
-    closing = -((states[:, first, 2:4] - states[:, second, 2:4]) * direction).sum(dim=-1)
+    closing = -((states[:, first, P] - states[:, second, P]) * direction).sum(dim=-1)
     push = ((actions[:, first] - actions[:, second]) * direction).sum(dim=-1)
     return torch.cat([distance.squeeze(-1), closing, push], dim=-1)
 

@@ -79,11 +79,15 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
         batch = self.world.batch_dim if env_index is None else 1
         n = len(self.world.agents)
         starts = sample_separated(batch, n, self.start_half_extent_m, self.start_separation_m)
-        goals = sample_separated(batch, n, self.goal_half_extent_m, self.goal_separation_m)
+        goals = self.sample_goals(starts)
         for i, (robot, goal) in enumerate(zip(self.world.agents, self.world.landmarks)):
             robot.set_pos(starts[:, i].to(self.world.device), batch_index=env_index)
             robot.set_vel(torch.zeros(batch, 2, device=self.world.device), batch_index=env_index)
             goal.set_pos(goals[:, i].to(self.world.device), batch_index=env_index)
+
+    def sample_goals(self, starts_m: torch.Tensor) -> torch.Tensor:
+        """Goals (B, n, 2) for the starts (B, n, 2) of the environments being reset: uniform in the goal box, apart."""
+        return sample_separated(starts_m.shape[0], starts_m.shape[1], self.goal_half_extent_m, self.goal_separation_m)
 
     def place(self, starts_m: torch.Tensor, goals_m: torch.Tensor) -> None:
         """Put every environment's robots at rest on ``starts_m`` (B, n, 2) with goals ``goals_m`` (B, n, 2)."""

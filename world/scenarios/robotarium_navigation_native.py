@@ -90,7 +90,7 @@ class CrossingGoals:
     arena's centre, g^i = -q^i (the antipodal swap of the multi-robot collision-avoidance literature, in a box).
 
     Every straight path then passes through the centre, so even 4 robots in the 3.2 x 2 m arena meet in every such
-    episode, where with uniform goals they meet about once in an episode (README, "Sixth session"): the encounters an
+    episode, where with uniform goals they meet about once in an episode (README, "Learned avoidance"): the encounters an
     inter-robot term learns from. The mirrored starts keep the starts' 0.3 m separation (>= the goals' 0.25 m) and stay
     in the goal box (the start and goal boxes are the same). The other episodes are the parent's uniform draw, so the
     policy still sees the task it is deployed on. Mix in front of a :class:`GoalTeamScenario` subclass.
@@ -98,18 +98,10 @@ class CrossingGoals:
 
     crossing_share = 0.5
 
-    def reset_world_at(self, env_index: int | None = None) -> None:
-        super().reset_world_at(env_index)
-        batch = self.world.batch_dim if env_index is None else 1
-        crossing = torch.rand(batch) < self.crossing_share
-        if not crossing.any():
-            return
-        rows = slice(None) if env_index is None else env_index
-        for robot, goal in zip(self.world.agents, self.world.landmarks):
-            starts = robot.state.pos[rows].reshape(batch, 2)
-            goals = goal.state.pos[rows].reshape(batch, 2)
-            mirrored = torch.where(crossing.to(starts.device).unsqueeze(-1), -starts, goals)
-            goal.set_pos(mirrored if env_index is None else mirrored[0], batch_index=env_index)
+    def sample_goals(self, starts_m: torch.Tensor) -> torch.Tensor:
+        goals = super().sample_goals(starts_m)
+        crossing = torch.rand(starts_m.shape[0]) < self.crossing_share
+        return torch.where(crossing[:, None, None], -starts_m, goals)
 
 
 class RobotariumNavigationTeamCrossing(CrossingGoals, RobotariumNavigationTeam):
