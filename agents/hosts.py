@@ -28,11 +28,12 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from agents.launcher import Launcher, LocalShare, _terminate_with_parent, load_experiment, member_commands, preflight, runs_folder
+from agents.launcher import Launcher, LocalShare, load_experiment, member_commands, preflight, runs_folder
 from bus.access import member_environment
 from bus.session import CONNECT_TIMEOUT_VARIABLE, ENDPOINT_VARIABLE
 from configuration import ConfigError
 from configuration.threads import ONE_BLAS_THREAD
+from configuration.child_processes import terminate_with_parent
 
 ROLES = ("router", "world", "recorder", "agents")
 
@@ -108,7 +109,7 @@ def _start_member(member: str, arguments: list[str], credentials: str, folder: P
     name = "agent_" + member.removeprefix("robot") if member.startswith("robot") else member
     log = (folder / "logs" / f"{name}.log").open("w")
     return subprocess.Popen([sys.executable, "-m", *arguments], stdout=log, stderr=subprocess.STDOUT, env=environment,
-                            start_new_session=True, preexec_fn=_terminate_with_parent)
+                            start_new_session=True, preexec_fn=terminate_with_parent)
 
 
 def run_ros2_driver(experiment: Path, connect: str | None = None, result: Path | None = None) -> dict:

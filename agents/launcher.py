@@ -43,6 +43,7 @@ from bus.results import ResultCollector
 from bus.signing import KEYS_FILE, RunKeyPairs
 from bus.session import ENDPOINT_VARIABLE, free_tcp_endpoint, open_session, router_config, uses_tls
 from configuration import ConfigError, from_mapping, project_path, to_mapping
+from configuration.child_processes import terminate_with_parent
 from configuration.progress import Progress
 from configuration.threads import ONE_BLAS_THREAD
 from configuration.toml_files import parse_toml
@@ -67,17 +68,6 @@ def load_experiment(path: Path | None, overrides: dict) -> tuple[ExperimentConfi
             world.setdefault("n_robots", data["robots"])
         data["world"] = world
     return from_mapping(ExperimentConfig, data).resolved(), text
-
-
-PR_SET_PDEATHSIG = 1
-
-
-def _terminate_with_parent() -> None:
-    """In a child, before exec: SIGTERM when the launcher dies, however it dies (Linux's parent-death signal),
-    so that no world, recorder or agent outlives it. The recorder finishes its file on SIGTERM."""
-    import ctypes
-
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def recorder_counts(log: Path) -> dict:
@@ -165,7 +155,7 @@ class Launcher:
                                  env={**ONE_BLAS_THREAD, **os.environ, **self.access.environment(member),
                                       ENDPOINT_VARIABLE: self.endpoint, **signing},
                                  start_new_session=True,  # in the caller's folder: relative paths mean the same
-                                 preexec_fn=_terminate_with_parent if die_with_launcher else None)
+                                 preexec_fn=terminate_with_parent if die_with_launcher else None)
         if signs:  # its private key, on its standard input only: never in its environment or on its command line
             popen.stdin.write(self.key_pairs.private_line(member))
             popen.stdin.close()

@@ -8,12 +8,16 @@ resuming works the same on a scheduler as locally.
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
 
 from configuration import ConfigError
+from configuration.child_processes import terminate_with_parent
 
 SCHEDULER_TIMEOUT_S = 10
 
@@ -21,16 +25,43 @@ SCHEDULER_TIMEOUT_S = 10
 def run_jobs(job: Callable[..., Any], arguments: Sequence[tuple], record: Callable[[Any], None], scheduler: str = "",
              workers: int = 1) -> None:
     """``record(job(*a))`` for every ``a`` in ``arguments``: on the Dask scheduler at ``scheduler`` when one is named,
-    else here (``workers`` 1: one after the other in this process; more: that many spawned processes)."""
+    else here (``workers`` 1: one after the other in this process; more: that many spawned processes, which get
+    SIGTERM when this process dies, however it dies, so that a killed study stops its jobs: a training saves its
+    state and the next run resumes it)."""
     if scheduler:
         _run_on_scheduler(scheduler, job, arguments, record)
     elif workers == 1:
         for args in arguments:
             record(job(*args))
     else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            for future in as_completed([pool.submit(job, *args) for args in arguments]):
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_start_pool_worker,
+                                 initargs=(os.getpid(),)) as pool:
+            for future in as_completed([pool.submit(_pool_job, job, *args) for args in arguments]):
                 record(future.result())
+
+
+PARENT_POLL_S = 0.2
+_JOB_RUNNING = threading.Lock()
+
+
+def _start_pool_worker(parent_pid: int) -> None:
+    """A pool worker's start: SIGTERM when the study's process dies (a training then saves its state and returns), and
+    a watcher that ends the worker once its job has returned: its queues stay open in the other workers, so waiting
+    for the next job would wait for ever."""
+    terminate_with_parent()
+    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), name="orphan-watch", daemon=True).start()
+
+
+def _exit_when_orphaned(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_POLL_S)
+    with _JOB_RUNNING:  # the job that got SIGTERM finishes first
+        os._exit(1)
+
+
+def _pool_job(job: Callable[..., Any], *args: Any) -> Any:
+    with _JOB_RUNNING:
+        return job(*args)
 
 
 def _run_on_scheduler(address: str, job: Callable[..., Any], arguments: Sequence[tuple],
