@@ -204,7 +204,8 @@ def _sweep(args: argparse.Namespace) -> int:
 
     study, text = load_study(args.study)
     folder = args.out or Path(os.environ.get("PHMARL_RUNS", "runs")) / "sweep" / study.name
-    result = run_study(study, text, folder, out=sys.stderr, workers=args.workers)
+    command = " ".join(["phmarl sweep", str(args.study), *(["--out", str(args.out)] if args.out else [])])
+    result = run_study(study, text, folder, out=sys.stderr, workers=args.workers, command=command)
     if args.json:
         print(json.dumps(result))
     else:
@@ -218,11 +219,21 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     study, text = load_study(args.study)
     folder = args.out or Path(os.environ.get("PHMARL_RUNS", "runs")) / "reproduce" / study.name
-    report = run_converge_table(study, text, folder, out=sys.stderr)
+    command = " ".join(["phmarl reproduce converge-table", *([str(args.study)] if args.study else []),
+                         *(["--out", str(args.out)] if args.out else [])])
+    report = run_converge_table(study, text, folder, out=sys.stderr, command=command)
     if args.json:
         print(json.dumps({"folder": str(folder), "wall_minutes": report["wall_minutes"]}))
     else:
         print(Path(folder, "table.md").read_text())
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from agents.report import write_results_page
+
+    page = write_results_page(args.run_dir, args.out, title=args.title)
+    print(f"wrote {page}")
     return 0
 
 
@@ -457,6 +468,14 @@ def build_parser() -> argparse.ArgumentParser:
                            help="its folder, resumed when it exists (None: runs/reproduce/<name>)")
     reproduce.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     reproduce.set_defaults(handler=_reproduce)
+
+    report = _command(commands, "report", "write a study's (or a reproduced table's) run folder as its results page: "
+                                          "table, plots, the exact command, commit, machine and date",
+                      ["phmarl report runs/sweep/paper_comm_study --out docs/results/paper_comm_study.md"])
+    report.add_argument("run_dir", type=Path, help="the folder of phmarl sweep or phmarl reproduce")
+    report.add_argument("--out", type=Path, required=True, help="the page (its plots are written beside it)")
+    report.add_argument("--title", default=None, help="the page's title (None: the study's name)")
+    report.set_defaults(handler=_report)
 
     export = _command(commands, "export", "write a Robotarium submission package (a flat folder of files, and a zip)",
                       ["phmarl export checkpoints/robotarium_separation --robots 8 --impairment paper --out runs/robotarium/pkg8"])

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TextIO
 
+from agents.provenance import ProvenanceClock, machine
 from agents.scheduler import run_jobs
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
@@ -205,8 +206,10 @@ def pooled(results: list[dict]) -> tuple[float, float, list[float]]:
     return statistics.fmean(episodes), statistics.pstdev(episodes), [result["rbar_mean"] for result in results]
 
 
-def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, out: TextIO = sys.stderr) -> dict:
+def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, out: TextIO = sys.stderr,
+                       command: str | None = None) -> dict:
     out_dir = Path(out_dir)
+    clock = ProvenanceClock(command or f"phmarl reproduce converge-table {out_dir / 'study.toml'}")
     out_dir.mkdir(parents=True, exist_ok=True)
     if text is not None:
         (out_dir / "study.toml").write_text(text)
@@ -248,18 +251,13 @@ def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, ou
         baselines["navigation"] = pd_baseline("navigation", out_dir / "baselines", sizes, study.episodes, study.eval_seed,
                                               study.episode_steps)
     report = {"study": to_mapping(study), "trainings": done, "evaluations": evaluations, "baselines": baselines,
-              "wall_minutes": (time.perf_counter() - started) / 60, "machine": _machine()}
+              "wall_minutes": (time.perf_counter() - started) / 60, "machine": machine()}
     (out_dir / "table.json").write_text(json.dumps(report, indent=2) + "\n")
     (out_dir / "table.md").write_text(markdown_table(study, report))
     plot_scalability(study, report, out_dir / "scalability.png")
+    clock.write(out_dir, trainings=len(trainings), trainings_run=len(todo))
     print(f"wrote {out_dir / 'table.md'}, {out_dir / 'table.json'} and {out_dir / 'scalability.png'}", file=out)
     return report
-
-
-def _machine() -> str:
-    from benchmarks.machine import describe_machine
-
-    return describe_machine()
 
 
 def _results_at(report: dict, study: ConvergeStudy, scenario: str, kind: str, n: int) -> list[dict]:

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from agents.provenance import ProvenanceClock
 from agents.scheduler import run_jobs
 from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
@@ -188,8 +189,12 @@ def _cell_job(study_data: dict, cell: Cell, folder: str) -> tuple[Cell, dict, fl
     return cell, metrics, time.perf_counter() - started
 
 
-def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = sys.stderr, workers: int | None = None) -> dict:
+def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = sys.stderr, workers: int | None = None,
+              command: str | None = None) -> dict:
+    """Runs the study's unfinished cells and summarises them in ``folder``; ``provenance.json`` records ``command``
+    (None: ``phmarl sweep`` of the study file written there), the commit, the machine, the date and the wall time."""
     folder = Path(folder)
+    clock = ProvenanceClock(command or f"phmarl sweep {folder / 'study.toml'}")
     (folder / "cells").mkdir(parents=True, exist_ok=True)
     if text is not None:
         (folder / "study.toml").write_text(text)
@@ -212,7 +217,9 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
     with bar:
         run_jobs(_cell_job, [(study_data, cell, str(folder)) for cell in todo], lambda done: record(*done),
                  study.scheduler, workers)
-    return summarise(study, folder)
+    summary = summarise(study, folder)
+    clock.write(folder, cells=len(cells), cells_run=len(todo))
+    return summary
 
 
 def _runs_and_mean(values: list[float | None]) -> tuple[list[float], float]:

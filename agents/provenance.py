@@ -1,0 +1,56 @@
+"""Where a study's figures come from: the command, the project's commit, the machine, the date and the wall time.
+
+Written beside a study's results (``provenance.json``) as the study finishes, so that ``phmarl report`` can say on
+the results page how to make the figures again and where they were made.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+PROVENANCE_FILE = "provenance.json"
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def project_commit(root: Path = PROJECT_ROOT) -> str:
+    """The checkout's commit, with "+ local changes" when tracked files differ from it; "unknown" outside git."""
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        changed = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                                 capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not a git checkout)"
+    return f"{commit} + local changes" if changed else commit
+
+
+def machine() -> str:
+    from benchmarks.machine import describe_machine
+
+    return describe_machine()
+
+
+class ProvenanceClock:
+    """Started when a study starts; ``write`` records it when the study finishes."""
+
+    def __init__(self, command: str):
+        self.command = command
+        self.started_utc = datetime.now(timezone.utc)
+        self._started = time.perf_counter()
+
+    def write(self, folder: Path, **extra) -> dict:
+        record = {"command": self.command, "commit": project_commit(), "machine": machine(),
+                  "started_utc": self.started_utc.isoformat(timespec="seconds"),
+                  "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                  "wall_s": round(time.perf_counter() - self._started, 1), **extra}
+        (Path(folder) / PROVENANCE_FILE).write_text(json.dumps(record, indent=2) + "\n")
+        return record
+
+
+def read_provenance(folder: Path) -> dict | None:
+    path = Path(folder) / PROVENANCE_FILE
+    return json.loads(path.read_text()) if path.is_file() else None
