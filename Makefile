@@ -1,11 +1,12 @@
 # Two commands on a fresh clone (Python 3.11 and the package registries only):
 #   make demo   set up .venv and run the main job
-#   make test   set up .venv and run the default test suite
+#   make test   set up .venv and run the quick tests (not marked integration or slow: about 3 minutes)
+#   make test-all  the whole default suite (what CI runs: .ci/run)
 PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-slow bench
+.PHONY: setup demo test test-all test-slow bench
 
 setup: $(STAMP)
 
@@ -19,6 +20,9 @@ demo: setup
 	$(VENV)/bin/phmarl cosim
 
 test: setup
+	$(VENV)/bin/python -m pytest -m 'not slow and not integration'
+
+test-all: setup
 	$(VENV)/bin/python -m pytest
 
 test-slow: setup

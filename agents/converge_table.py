@@ -29,9 +29,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TextIO
 
-from agents.provenance import ProvenanceClock, machine
+from agents.provenance import ProvenanceClock
 from agents.scheduler import run_jobs
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
+from configuration.machine import describe_machine
 from configuration.progress import Progress
 from configuration.toml_files import parse_toml
 
@@ -251,7 +252,7 @@ def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, ou
         baselines["navigation"] = pd_baseline("navigation", out_dir / "baselines", sizes, study.episodes, study.eval_seed,
                                               study.episode_steps)
     report = {"study": to_mapping(study), "trainings": done, "evaluations": evaluations, "baselines": baselines,
-              "wall_minutes": (time.perf_counter() - started) / 60, "machine": machine()}
+              "wall_minutes": (time.perf_counter() - started) / 60, "machine": describe_machine()}
     (out_dir / "table.json").write_text(json.dumps(report, indent=2) + "\n")
     (out_dir / "table.md").write_text(markdown_table(study, report))
     plot_scalability(study, report, out_dir / "scalability.png")

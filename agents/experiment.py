@@ -13,7 +13,7 @@
     backend = "pybullet"                            # or "kinematic", or "external": a driver of real robots joins
     mode = "lockstep"
     ticks = 900
-    [bus]                                           # several hosts (README "Several hosts and real robots")
+    [bus]                                           # several hosts (docs/hosts.md)
     router = "tls/10.0.0.1:7447"                    # where every member connects; empty: a loopback router of the run's own
     listen = ["tls/0.0.0.0:7447"]                   # what the router listens on (empty: router)
     credentials = "bus-credentials"                 # phmarl bus-credentials' folder: passwords, and certificates for tls/

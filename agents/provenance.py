@@ -12,6 +12,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from configuration.machine import describe_machine
+
 PROVENANCE_FILE = "provenance.json"
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,12 +30,6 @@ def project_commit(root: Path = PROJECT_ROOT) -> str:
     return f"{commit} + local changes" if changed else commit
 
 
-def machine() -> str:
-    from benchmarks.machine import describe_machine
-
-    return describe_machine()
-
-
 class ProvenanceClock:
     """Started when a study starts; ``write`` records it when the study finishes."""
 
@@ -43,7 +39,7 @@ class ProvenanceClock:
         self._started = time.perf_counter()
 
     def write(self, folder: Path, **extra) -> dict:
-        record = {"command": self.command, "commit": project_commit(), "machine": machine(),
+        record = {"command": self.command, "commit": project_commit(), "machine": describe_machine(),
                   "started_utc": self.started_utc.isoformat(timespec="seconds"),
                   "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "wall_s": round(time.perf_counter() - self._started, 1), **extra}

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from robotarium_bridge.stress import hostile_run  # noqa: E402
 
 

@@ -31,7 +31,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from bus import codec  # noqa: E402
 from bus.admission import Admission  # noqa: E402
 from bus.signing import RunKeyPairs, install_signer, take_key_from_stdin  # noqa: E402

@@ -22,7 +22,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from robotarium_bridge.server_env import find_python  # noqa: E402
 
 TARGETS = {"core-3.10": ("3.10", ""), "core-3.11": ("3.11", ""), "core-3.12": ("3.12", ""),

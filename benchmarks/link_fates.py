@@ -21,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from bus import codec  # noqa: E402
 from bus.impairment.profile_files import load_profile  # noqa: E402
 from bus.recording import read_recording  # noqa: E402

@@ -21,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.launcher import run_cosim  # noqa: E402
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from tests.busy_loops import BusyLoops  # noqa: E402
 
 IGNORED = ("run_dir", "agents", "network")

@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.launcher import run_cosim  # noqa: E402
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from bus.keys import RunKeys  # noqa: E402
 from bus.session import declare_publisher  # noqa: E402
 from tests.intruder import Intruder  # noqa: E402

@@ -26,7 +26,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from configuration import from_mapping  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
 from training.loop import TRAINING_STATE_FILE, policy_architecture  # noqa: E402

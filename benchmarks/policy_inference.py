@@ -25,7 +25,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
 from controllers.architecture import PolicyArchitecture  # noqa: E402
 from controllers.checkpoint import WEIGHTS_FILE, save_checkpoint  # noqa: E402

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mcap.writer import CompressionType  # noqa: E402
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from bus.recorder import McapRecording  # noqa: E402
 from bus.recording import read_recording  # noqa: E402
 

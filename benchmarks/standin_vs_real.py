@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from robotarium_bridge.export import export_package  # noqa: E402
 from robotarium_bridge.rehearse import rehearse_package  # noqa: E402
 from robotarium_bridge.server_env import server_environment  # noqa: E402

@@ -17,7 +17,7 @@ REFERENCE.md section 1: the authors' update costs 0.60 s with the pH-MARL actor 
 actor on this kind of machine (batch 1024, n = 4, 2 threads).
 
 The trainer before the written dH/dx (autograd's double backward, eager) was measured beside these paths in
-one run, then deleted (README, "Training speed"); to measure it again, run this file's version of commit
+one run, then deleted (docs/findings/training-speed.md); to measure it again, run this file's version of commit
 9e988d9 (which still has that path, as ``before``) from a worktree of that commit.
 
 Usage: python benchmarks/train_throughput.py [--threads 2] [--robots 4] [--repeats 20] [--actors phmarl mlp msa gsa]
@@ -38,7 +38,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
 from training.replay_buffer import ReplayBuffer, Transitions  # noqa: E402
 from training.sac import SoftActorCritic  # noqa: E402

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.machine import describe_machine  # noqa: E402
+from configuration.machine import describe_machine  # noqa: E402
 from world.contract import separated_points  # noqa: E402
 from world.gternal import CONTROL_PERIOD_S, scale_to_wheel_limit  # noqa: E402
 from world.kinematic import KinematicWorld  # noqa: E402

@@ -2,7 +2,7 @@
 
 The router's access control already makes a key say which member sent a sample (bus/access.py). What it cannot
 tell apart is two processes holding that member's password: a process that read robot 1's environment can write
-robot 1's slots ahead of robot 1's agent (README, "What parsing cannot do"). With ``[bus] signed = true``:
+robot 1's slots ahead of robot 1's agent (docs/bus.md, "What parsing cannot do"). With ``[bus] signed = true``:
 
 - the launcher makes an Ed25519 key pair per member for the run;
 - each member's private key reaches its process on its standard input, once, at start, and stays in its memory

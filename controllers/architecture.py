@@ -95,14 +95,14 @@ class PolicyArchitecture:
     thinned graph is undirected and each of i, j decides it alone from what it hears in round 1 (a witness
     near both is heard by both), so the protocol is unchanged. It drops the neighbours screened by a nearer
     robot (even a robot's nearest one, when a witness is nearer to that neighbour), so the number of
-    neighbours stays near the 0-3 of an n = 4 training as the team grows (README, "third session")."""
+    neighbours stays near the 0-3 of an n = 4 training as the team grows (docs/findings/training-at-robotarium-scale.md, "A graph that does not grow with the team")."""
     interconnection: str = field(default="coupled", metadata=choices(*INTERCONNECTIONS))
     """Which J_ij enter robot i's law: "coupled", every j in N^i (Eq. Jestimate, the paper); "own", J_ii alone
     (J_ij = 0 for j != i; R keeps its coupling). Why "own": the attention trunk's rows come out nearly alike
     (its sigmoid queries and keys start near 1/2, so its weights start uniform: J_ij = J_ii to 1e-4 at
     initialisation, and the shipped coupled policies keep them within about 2 %, median), so the force on i sees
     the sum of dH/dq^j over N^i, in which every term of H that depends on relative positions alone cancels: such
-    a policy cannot be turned away from another robot by its H (README, "Fourth session")."""
+    a policy cannot be turned away from another robot by its H (docs/findings/keeping-apart.md, "Why the policy could not keep apart by its messages")."""
     separation_gain: float = field(default=0.0, metadata=bounds(0.0, 1e6))
     """k_s of the separation energy added to H_theta, H_sep = k_s sum over the pairs within r_comm of
     max(0, d_s - |q^i - q^j|)^2 (policy units, J per m^2): a known repulsion that the law turns into force

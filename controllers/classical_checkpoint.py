@@ -20,7 +20,7 @@ def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation
                                separation_distance_m: float = 0.3, time_scale: float = 2.64, r_comm_m: float | None = 0.75,
                                interaction_graph: str = "disk", deployable: bool = True) -> Path:
     """A PD (``separation_gain`` 0) or PD + separation controller for ``scenario``'s robots, deployed like the shipped
-    policies (``time_scale`` 2.64 and r_comm 0.75 m: the Robotarium's speed limit, README); returns the folder.
+    policies (``time_scale`` 2.64 and r_comm 0.75 m: the Robotarium's speed limit, docs/training.md); returns the folder.
     ``deployable=False``: a baseline for ``scenario``'s own evaluation only (``phmarl eval``, the paper's tables), whose
     step need not be a whole number of the world's ticks (VMAS navigation's 0.1 s is not)."""
     values = {"kind": "classical", **scenario_dynamics(scenario), "goal_stiffness_n_per_m": goal_stiffness_n_per_m,

@@ -10,7 +10,7 @@ robot sizes: with 0.15 / 0.11 it sees the Robotarium robots as big as the ones i
 The interaction radius scales with it: the navigation policy's 0.45 m becomes 0.45 / length_scale.
 A transfer may also change how the weights are used (``controllers.architecture.STAGE_CHANGEABLE_FIELDS``):
 another interaction graph (``interaction_graph``, e.g. "thinned" for teams larger than the one it was trained
-with), or a stiffer separation energy (``separation_gain``: README, "Fourth session").
+with), or a stiffer separation energy (``separation_gain``: docs/findings/keeping-apart.md, "Why the policy could not keep apart by its messages").
 
 ``phmarl transfer`` writes such a checkpoint; training can evaluate one as it goes (``[transfer]``).
 """

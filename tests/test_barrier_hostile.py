@@ -10,6 +10,8 @@ import pytest
 
 from robotarium_bridge.stress import hostile_run
 
+pytestmark = pytest.mark.integration  # hundreds of hostile runs through the certificates: make test-all
+
 RUNS = 100
 TICKS = 250
 

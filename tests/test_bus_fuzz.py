@@ -27,6 +27,8 @@ from bus.keys import RunKeys
 from bus.session import declare_publisher
 from tests.intruder import Intruder
 
+pytestmark = pytest.mark.integration  # a fuzzed run: make test-all
+
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINT = ROOT / "checkpoints" / "robotarium_navigation"
 KINDS = ("random", "mutated", "oversized", "spoofed", "replayed")

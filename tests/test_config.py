@@ -84,7 +84,7 @@ def test_every_registered_scenario_can_be_configured_for_training_and_no_other()
 
 @pytest.mark.parametrize("recipe", sorted(str(p.relative_to(ROOT / "experiments" / "train")) for p in (ROOT / "experiments" / "train").rglob("*.toml")))
 def test_every_shipped_training_recipe_is_a_valid_config(recipe):
-    """A recipe the README points to must load as phmarl train reads it: no unknown key, no value out of range."""
+    """A recipe the docs point to must load as phmarl train reads it: no unknown key, no value out of range."""
     from training.training_config import SCENARIO_NAMES, TrainConfig
     config = load_toml(TrainConfig, ROOT / "experiments" / "train" / recipe)
     assert config.scenario.name in SCENARIO_NAMES and config.sac.total_steps > 0

@@ -14,6 +14,8 @@ from agents.converge_table import (PAPER_TABLE, TABLE_KINDS, TABLE_SCENARIOS, Co
                                    shipped_checkpoint)
 from configuration import ConfigError, from_mapping
 
+pytestmark = pytest.mark.integration  # twelve trainings end to end: make test-all
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "experiments" / "converge_table_tiny.toml"
 

@@ -63,6 +63,7 @@ def test_multi_process_run_reproduces_the_in_process_team_tick_by_tick(tmp_path,
     assert all(not agent["torch_loaded"] and agent["max_rss_mb"] < 150 for agent in metrics["agents"])
 
 
+@pytest.mark.integration
 def test_paper_profile_runs_repeat_exactly_with_the_same_seed(tmp_path, checkpoint):
     first = cosim(tmp_path / "a", checkpoint, profile="paper", ticks=60, run="repeat")
     second = cosim(tmp_path / "b", checkpoint, profile="paper", ticks=60, run="repeat")
@@ -72,6 +73,7 @@ def test_paper_profile_runs_repeat_exactly_with_the_same_seed(tmp_path, checkpoi
     assert first["link_fates"].get("dropped", 0) > 0 and first["link_fates"].get("delayed", 0) > 0
 
 
+@pytest.mark.integration
 def test_replay_recomputes_the_metrics_from_the_recording_alone(tmp_path, checkpoint):
     metrics = cosim(tmp_path, checkpoint, profile="paper", ticks=40, run="replayed")
     completed = subprocess.run([sys.executable, "-m", "agents.cli", "replay", str(Path(metrics["run_dir"]) / "run.mcap"),
@@ -83,6 +85,7 @@ def test_replay_recomputes_the_metrics_from_the_recording_alone(tmp_path, checkp
         assert replayed[key] == pytest.approx(metrics[key]), key
 
 
+@pytest.mark.integration
 def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_path, checkpoint):
     result = {}
 
@@ -111,6 +114,7 @@ def test_an_agent_killed_mid_run_is_reported_failed_and_the_others_finish(tmp_pa
     assert np.abs(world["commands"][-1, 2]).max() == 0.0
 
 
+@pytest.mark.integration
 def test_a_robot_that_never_joins_is_failed_alone_and_the_others_wait_for_the_world(tmp_path, checkpoint):
     """The world waits start_deadline_s for its robots, then starts without the missing one; the robots that joined
     wait for it as long as the world is up, however long their own start took (a busy machine)."""
@@ -139,6 +143,7 @@ def test_a_robot_that_never_joins_is_failed_alone_and_the_others_wait_for_the_wo
     assert world["alive"][-1, [0, 1, 3]].all()
 
 
+@pytest.mark.integration
 def test_a_lockstep_run_beside_three_busy_loops_gives_its_idle_twins_metrics(tmp_path, checkpoint):
     """Default deadlines, the paper's impairments: a starved machine (3 spinning processes on 2 cores) slows the run
     but changes nothing it computes, and blames no robot."""
@@ -151,6 +156,7 @@ def test_a_lockstep_run_beside_three_busy_loops_gives_its_idle_twins_metrics(tmp
         assert busy[key] == idle[key], key
 
 
+@pytest.mark.integration
 def test_garbage_and_foreign_messages_on_the_run_keys_are_counted_and_survived(tmp_path, checkpoint):
     def garbage(session, stop):  # robot 1's credentials: it may speak on its own keys only
         keys = RunKeys("garbage")
@@ -174,6 +180,7 @@ def test_garbage_and_foreign_messages_on_the_run_keys_are_counted_and_survived(t
     assert all(d > 0 for d in drops), drops
 
 
+@pytest.mark.integration
 def test_ctrl_c_stops_every_process_within_5_s_and_leaves_a_readable_recording(tmp_path, checkpoint):
     process = subprocess.Popen([sys.executable, "-m", "agents.cli", "cosim", "--checkpoint", str(checkpoint), "--robots",
                                 "3", "--backend", "kinematic", "--ticks", "100000", "--run", "ctrlc"], cwd=ROOT,
@@ -229,6 +236,7 @@ goals = [0.6, 0.0, -0.6, 0.0, 0.0, 0.6, 0.0, -0.6]
 """
 
 
+@pytest.mark.integration
 def test_agents_behind_their_barrier_certificate_never_come_too_close(tmp_path):
     """Four robots of the shipped policy cross the arena's centre at once, head-on in pairs."""
     results = {}

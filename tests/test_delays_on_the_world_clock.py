@@ -31,6 +31,8 @@ from robotarium_bridge.rehearse import rehearse_package
 from tests.conftest import random_actor
 from world.contract import initial_layout
 
+pytestmark = pytest.mark.integration  # four implementations of a run, per delay: make test-all
+
 ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
 PERIOD_TICKS = 3
 TICKS = 43

@@ -110,6 +110,7 @@ def compiled_sac() -> SoftActorCritic:
     return SoftActorCritic(SquashedGaussianActor(PolicyArchitecture()), 4, SACConfig(critic_hidden=(32, 32)), compiled=True)
 
 
+@pytest.mark.integration
 def test_the_compiled_actor_samples_what_the_eager_one_does(compiled_sac):
     batch = team_batch(64, seed=1)
     torch.manual_seed(3)

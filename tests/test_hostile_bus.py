@@ -27,6 +27,8 @@ from bus.recording import read_recording
 from bus.session import client_config, declare_publisher, open_session
 from tests.intruder import Intruder, find_agent
 
+pytestmark = pytest.mark.integration  # hostile members against real runs: many processes: make test-all
+
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINT = ROOT / "checkpoints" / "robotarium_navigation"
 TICKS = 240

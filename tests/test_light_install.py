@@ -22,6 +22,8 @@ from tests.light_install import REPO, checkout_environment, core_venv
 from tests.test_ros2_driver import drive_ros2_robots
 from tests.test_several_hosts import Hosts, assert_equal_to_one_host, namespaces_unavailable, write_experiments
 
+pytestmark = pytest.mark.integration  # venvs of other Python versions: make test-all
+
 VERSIONS = ("3.10", "3.12", "3.13")
 HEAVY = ("torch", "vmas", "pybullet", "matplotlib", "scipy", "distributed", "tensorboard", "casadi")
 

@@ -14,7 +14,7 @@ from controllers.model_card import catalogue, read_card, shipped_checkpoints
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINTS = ROOT / "checkpoints"
-NOT_A_CHECKPOINT = {"appendix_b.toml": "the paper's Appendix B values, as they are", "navigation.toml": "the README's first training"}
+NOT_A_CHECKPOINT = {"appendix_b.toml": "the paper's Appendix B values, as they are", "navigation.toml": "a first VMAS training (docs/training.md)"}
 """Top-level recipes that build no shipped checkpoint (the paper table's are in experiments/train/converge/)."""
 
 

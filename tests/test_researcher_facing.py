@@ -25,7 +25,18 @@ def subcommands() -> dict[str, argparse.ArgumentParser]:
 
 def test_every_subcommand_is_listed():
     assert set(subcommands()) == {"rollout", "train", "eval", "transfer", "cosim", "host", "bus-credentials", "ros2-driver",
-                                  "replay", "sweep", "reproduce", "export", "rehearse", "classical", "checkpoints"}
+                                  "replay", "sweep", "reproduce", "report", "export", "rehearse", "classical", "checkpoints"}
+
+
+def test_the_readmes_tour_names_every_subcommand_and_links_a_page_that_exists():
+    readme = (ROOT / "README.md").read_text()
+    tour = readme[readme.index("## A tour of the commands"):readme.index("## Layout")]
+    rows = [line for line in tour.splitlines() if line.startswith("| `")]
+    for name in subcommands():
+        assert any(row.startswith(f"| `phmarl {name}") for row in rows), f"phmarl {name} is not in the README's tour"
+    for row in rows:
+        link = row.rsplit("](", 1)[1].split(")", 1)[0].split("#")[0]
+        assert (ROOT / link).is_file(), f"{row[:40]}...: {link} does not exist"
 
 
 @pytest.mark.parametrize("name", sorted(subcommands()))

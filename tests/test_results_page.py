@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from agents.provenance import machine, project_commit
+from agents.provenance import project_commit
 from agents.report import write_results_page
-from agents.sweep import load_study, run_study
 from configuration import ConfigError
+from configuration.machine import describe_machine
 from controllers.checkpoint import save_checkpoint
 from tests.conftest import random_actor
 
 ROOT = Path(__file__).resolve().parents[1]
+PHMARL = Path(sys.executable).parent / "phmarl"
 DESCRIPTION = "A tiny study of two profiles, for the results page."
 
 
@@ -30,8 +30,9 @@ def study_run(tmp_path_factory) -> Path:
     study_file.write_text(f'# {DESCRIPTION}\n#   .venv/bin/phmarl sweep tiny_study.toml\nname = "tiny"\n'
                           f'checkpoints = ["{checkpoint}"]\nrobots = [2, 3]\nprofiles = ["perfect", "paper"]\nseeds = 2\n'
                           f'workers = 1\n[world]\nbackend = "kinematic"\nticks = 30\n')
-    study, text = load_study(study_file)
-    run_study(study, text, folder / "out", out=open(os.devnull, "w"), command=f"phmarl sweep {study_file}")
+    done = subprocess.run([str(PHMARL), "-q", "sweep", str(study_file), "--out", str(folder / "out")], cwd=folder,
+                          capture_output=True, text=True, timeout=600)  # the installed command, from outside the checkout
+    assert done.returncode == 0, done.stderr[-3000:]
     return folder
 
 
@@ -41,8 +42,8 @@ def test_the_page_holds_the_studys_table_and_how_it_was_made(study_run, tmp_path
     for row in (study_run / "out" / "summary.md").read_text().splitlines():
         assert row in text, row
     provenance = json.loads((study_run / "out" / "provenance.json").read_text())
-    assert f"- Command: `phmarl sweep {study_run / 'tiny_study.toml'}`" in text
-    assert f"- Commit: `{project_commit()}`" in text and f"- Machine: {machine()}" in text
+    assert f"- Command: `phmarl sweep {study_run / 'tiny_study.toml'} --out {study_run / 'out'}`" in text
+    assert f"- Commit: `{project_commit()}`" in text and f"- Machine: {describe_machine()}" in text
     assert provenance["started_utc"] in text and provenance["finished_utc"] in text
     assert text.splitlines()[4] == DESCRIPTION
     assert "```bash\n.venv/bin/phmarl sweep tiny_study.toml\n```" in text

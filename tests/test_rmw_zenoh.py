@@ -106,6 +106,7 @@ def rmw_run(tmp_path_factory):
     return drive_ros2_robots(tmp_path_factory.mktemp("rmw_zenoh"), transport="rmw_zenoh", domain_id=DOMAIN)
 
 
+@pytest.mark.integration
 def test_the_driver_drives_rmw_zenoh_robots_towards_their_goals(rmw_run):
     final = np.array(rmw_run["ros_side"]["final_poses"])[:, :2]
     start_distance = np.linalg.norm(np.array(STARTS)[:, :2] - np.array(GOALS), axis=1)

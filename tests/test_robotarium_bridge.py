@@ -117,6 +117,7 @@ def test_rehearsed_package_is_accepted_without_errors(package):
     assert report["duration_s"] == pytest.approx(report["total_iterations"] * 0.033)
 
 
+@pytest.mark.integration
 @needs_server_python
 def test_the_rehearsal_runs_the_package_in_the_servers_python_with_their_libraries(package):
     report = rehearse_package(package)
@@ -125,6 +126,7 @@ def test_the_rehearsal_runs_the_package_in_the_servers_python_with_their_librari
     assert report["accepted"], report
 
 
+@pytest.mark.integration
 def test_the_project_environment_rehearses_with_this_python(package):
     report = rehearse_package(package, environment="project")
     assert report["python"] == ".".join(map(str, sys.version_info[:3])) and report["environment"] == "project"
@@ -137,6 +139,7 @@ def test_a_package_that_needs_python_3_11_fails_its_rehearsal(tmp_path):
     assert not report["accepted"] and "tomllib" in report["error"]
 
 
+@pytest.mark.integration
 def test_the_same_seed_rehearses_the_same_way_and_another_seed_differently(package):
     first, again, other = (rehearse_package(package, seed=seed) for seed in (3, 3, 4))
     assert first["initialization_iterations"] == again["initialization_iterations"]
@@ -160,6 +163,7 @@ def test_rehearse_command_fails_for_a_package_the_robotarium_would_reject(tmp_pa
     assert report["iterations"] == 60
 
 
+@pytest.mark.integration
 def test_rehearsal_in_the_pybullet_world_runs_the_same_package_with_physics(package):
     kinematic, physical = rehearse_package(package), rehearse_package(package, backend="pybullet")
     assert physical["accepted"], physical

@@ -168,6 +168,7 @@ def driven_run(tmp_path_factory):
     return drive_ros2_robots(tmp_path_factory.mktemp("ros2"))
 
 
+@pytest.mark.integration
 def test_the_driver_drives_the_ros2_robots_towards_their_goals(driven_run):
     final = np.array(driven_run["ros_side"]["final_poses"])[:, :2]
     start_distance = np.linalg.norm(np.array(STARTS)[:, :2] - np.array(GOALS), axis=1)

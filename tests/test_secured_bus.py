@@ -19,6 +19,8 @@ from bus.keys import RunKeys
 from bus.session import BusConfig, free_tcp_endpoint, open_session, router_config, zenoh_config
 from configuration import ConfigError
 
+pytestmark = pytest.mark.integration  # runs over mutual TLS: make test-all
+
 RUN, ROBOTS = "secured", 2
 
 

@@ -27,6 +27,8 @@ from agents.launcher import run_cosim
 from bus.credentials import make_credentials
 from bus.recording import read_recording
 
+pytestmark = pytest.mark.integration  # runs over several hosts in network namespaces: make test-all
+
 RELAY_DELAY_MS = 20.0
 RELAY_LOSS = 0.02
 ROBOTS, TICKS = 4, 150

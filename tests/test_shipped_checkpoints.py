@@ -74,13 +74,13 @@ def interconnection_spread(runtime: PolicyRuntime, layouts: int = 20, seed: int 
 @pytest.mark.parametrize("name", ["navigation", "robotarium_navigation", "robotarium_team_thinned"])
 def test_a_shipped_coupled_policy_gives_its_neighbours_nearly_its_own_interconnection(name):
     """The finding behind architecture.interconnection = "own": J_ij = J_ii to a few per cent, so the force on i
-    follows the neighbourhood's summed dH/dq^j, blind to the relative positions in H (README, "Fourth session")."""
+    follows the neighbourhood's summed dH/dq^j, blind to the relative positions in H (docs/findings/keeping-apart.md, "Why the policy could not keep apart by its messages")."""
     assert load_checkpoint(ROOT / "checkpoints" / name).architecture.interconnection == "coupled"
     assert interconnection_spread(PolicyRuntime.load(ROOT / "checkpoints" / name / "weights.npz")) < 0.05
 
 
 def test_the_default_policy_is_trained_from_scratch_and_deployed_with_a_stiffer_separation_than_it_trained_with():
-    """README, "Fifth session": one stage from scratch (no training state, no checkpoint to start from), its own
+    """docs/findings/keeping-apart.md, "A robot's own interconnection": one stage from scratch (no training state, no checkpoint to start from), its own
     interconnection, and the separation gain raised from the trained 100 to 1000 J/m^2 at transfer."""
     checkpoint = load_checkpoint(ROOT / "checkpoints" / "robotarium_separation")
     trained = checkpoint.config["derived_from"]["config"]["train"]

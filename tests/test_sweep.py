@@ -40,9 +40,9 @@ def assert_same_metrics(fast: dict, full: dict, tolerance: float) -> None:
         assert a["time_to_goal_s"] == b["time_to_goal_s"] and a["success"] == b["success"]
 
 
-@pytest.mark.parametrize("robots", [4, 8])
-@pytest.mark.parametrize("profile", ["perfect", "paper"])
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("robots", [4, pytest.param(8, marks=pytest.mark.integration)])
+@pytest.mark.parametrize("profile", ["perfect", pytest.param("paper", marks=pytest.mark.integration)])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.integration), pytest.param(2, marks=pytest.mark.integration)])
 def test_fast_mode_equals_the_multi_process_run_in_the_kinematic_world(tmp_path, checkpoint, robots, profile, seed):
     settings = {"checkpoint": str(checkpoint), "robots": robots, "profile": profile, "seed": seed, "backend": "kinematic",
                 "ticks": 60, "record": False}
@@ -51,6 +51,7 @@ def test_fast_mode_equals_the_multi_process_run_in_the_kinematic_world(tmp_path,
     assert_same_metrics(run_fast(config), full, tolerance=1e-6)
 
 
+@pytest.mark.integration
 def test_fast_mode_equals_the_multi_process_run_with_pybullet(tmp_path, checkpoint):
     settings = {"checkpoint": str(checkpoint), "robots": 4, "profile": "paper", "seed": 3, "backend": "pybullet",
                 "ticks": 60, "record": False}
@@ -126,6 +127,7 @@ def test_interrupted_study_resumes_without_rerunning_finished_cells(tmp_path, ch
     assert_resumes_without_rerunning(study, text, tmp_path, kept=5)
 
 
+@pytest.mark.integration
 def test_parameter_sweep_writes_its_profiles_and_plot(tmp_path, checkpoint):
     extra = 'r_comm_m = 4.0\n[parameter]\nprofile = "paper"\nmodel = "bernoulli_loss"\nname = "probability"\nvalues = [0.0, 0.6]\n'
     study, text = load_study(write_study(tmp_path, checkpoint, extra))

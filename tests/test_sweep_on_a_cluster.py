@@ -16,6 +16,8 @@ from bus.session import free_tcp_endpoint
 from configuration import ConfigError
 from tests.test_sweep import assert_resumes_without_rerunning, checkpoint, write_study  # noqa: F401  (the policy fixture)
 
+pytestmark = pytest.mark.integration  # a real Dask scheduler and workers: make test-all
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -35,7 +35,8 @@ def finite_losses(run_dir) -> list[dict]:
     return rows
 
 
-@pytest.mark.parametrize("scenario", SCENARIO_NAMES)
+@pytest.mark.parametrize("scenario", [s if s == "navigation" else pytest.param(s, marks=pytest.mark.integration)
+                                      for s in SCENARIO_NAMES])
 @pytest.mark.parametrize("kind", ["phmarl", "mlp", "msa", "gsa"])
 def test_short_training_has_finite_losses_and_its_checkpoint_round_trips(tmp_path, scenario, kind):
     result = Trainer(tiny_config(scenario, kind), tmp_path, out=open("/dev/null", "w")).run()
@@ -97,6 +98,7 @@ def test_conflicting_dynamics_name_the_key(tmp_path):
         Trainer(from_mapping(TrainConfig, data), tmp_path, out=open("/dev/null", "w"))
 
 
+@pytest.mark.integration
 def test_train_and_eval_commands_write_the_run_and_the_json(tmp_path, capsys):
     config = tmp_path / "tiny.toml"
     config.write_text('[scenario]\nname = "navigation"\nn_robots = 3\nepisode_steps = 15\n'
@@ -123,6 +125,7 @@ def test_malformed_training_config_names_the_key(tmp_path, capsys):
     assert "sac.gamma" in capsys.readouterr().err
 
 
+@pytest.mark.integration
 def test_resuming_may_change_how_the_run_is_run_but_not_what_it_learns(tmp_path):
     Trainer(tiny_config(), tmp_path, out=open("/dev/null", "w")).run()
     data = json.loads(json.dumps(TINY))
@@ -172,6 +175,7 @@ def test_a_later_stage_starts_from_the_given_policy(tmp_path):
         assert torch.equal(second.actor.state_dict()[name], tensor), name
 
 
+@pytest.mark.integration
 def test_a_later_stage_may_start_from_a_policy_of_other_dynamics(tmp_path):
     first = Trainer(tiny_config("navigation"), tmp_path / "stage1", out=open("/dev/null", "w"))
     first.run()
@@ -200,6 +204,7 @@ def test_a_stage_from_a_training_state_takes_its_networks_and_this_runs_learning
     assert second.step == 0 and second.buffer.size == 0
 
 
+@pytest.mark.integration
 def test_a_stage_from_a_training_state_refuses_another_architecture_of_the_same_shapes(tmp_path):
     Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
     data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))
@@ -208,6 +213,7 @@ def test_a_stage_from_a_training_state_refuses_another_architecture_of_the_same_
         Trainer(from_mapping(TrainConfig, data), tmp_path / "stage2", out=open("/dev/null", "w"))
 
 
+@pytest.mark.integration
 def test_a_run_recorded_before_an_architecture_field_existed_continues_as_that_fields_default(tmp_path):
     """A config.json without architecture.interaction_graph ran on the disk graph: its state seeds a stage, its folder
     resumes (both were refused as another architecture when the field was added)."""
@@ -225,6 +231,7 @@ def test_a_run_recorded_before_an_architecture_field_existed_continues_as_that_f
         Trainer(from_mapping(TrainConfig, data), tmp_path / "stage3", out=open("/dev/null", "w"))
 
 
+@pytest.mark.integration
 def test_a_stage_may_change_the_architecture_fields_it_names_and_no_others(tmp_path):
     Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
     data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))
@@ -243,6 +250,7 @@ def test_a_stage_may_change_the_architecture_fields_it_names_and_no_others(tmp_p
         from_mapping(TrainConfig, data)
 
 
+@pytest.mark.integration
 def test_a_refused_stage_leaves_its_run_folder_free_for_the_corrected_one(tmp_path):
     Trainer(tiny_config(), tmp_path / "stage1", out=open("/dev/null", "w")).run()
     data = to_mapping(tiny_config(init_training_state=str(tmp_path / "stage1" / "training_state.pt")))

@@ -87,6 +87,7 @@ def test_transfer_refuses_the_thinned_graph_for_a_policy_that_sees_the_whole_tea
     assert code == 2 and "interaction_graph: 'thinned' needs a kind that runs on the graph" in capsys.readouterr().err
 
 
+@pytest.mark.integration
 def test_training_with_a_transfer_table_evaluates_and_keeps_the_deployed_policy(tmp_path):
     data = json.loads(json.dumps(TINY))
     data["scenario"] = {"name": "navigation", "n_robots": 3, "episode_steps": 15}

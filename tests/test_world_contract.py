@@ -91,6 +91,7 @@ def test_ticks_carry_the_state_and_the_world_steps_with_the_commands(router, bac
     assert result.accounting["deadline_misses"] == 0
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_a_silent_robot_keeps_its_last_command_and_misses_are_counted(router, backend):
     robots = [FakeRobot(router[0], f"silent-{backend}", 0, (0.1, 0.0), silent_from=10)]
@@ -122,6 +123,7 @@ def test_over_limit_commands_are_scaled_and_counted(router, backend):
     assert 12.5 * (1 - 1e-5) <= max(abs(v - w * 0.055), abs(v + w * 0.055)) / 0.016 <= 12.5  # just under the limit
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_realtime_mode_ticks_on_the_wall_clock(router, backend):
     import time

@@ -33,7 +33,7 @@ class RobotariumNavigationTeam(RobotariumNavigationNative):
 
     as navigation gives every robot the team's coverage (world/scenarios/navigation.py); the critic's team
     reward, summed over the robots, is then n times the progress term, the scale at which navigation
-    learns (README, "Why direct training on robotarium_navigation stalls"). Overlaps stay each robot's own.
+    learns (docs/findings/training-at-robotarium-scale.md, "Why direct training on robotarium_navigation stalls"). Overlaps stay each robot's own.
     """
 
     def team_reward(self) -> torch.Tensor:
@@ -50,7 +50,7 @@ class RobotariumNavigationTeamNoContact(RobotariumNavigationTeam):
     (0.11 m across), so deployed nothing separates them until 0.11 m, past the Robotarium's too-close
     0.135 m. Policies trained with VMAS's contacts lean on them: deployed at n = 4, the same weights
     were too close 22 pair-ticks per run in the kinematic world and 274 in PyBullet, where bodies jam
-    (README). Here the overlap penalty alone keeps robots apart, so the separation is the policy's own.
+    (docs/findings/keeping-apart.md). Here the overlap penalty alone keeps robots apart, so the separation is the policy's own.
     """
 
     robots_collide = False
@@ -62,10 +62,10 @@ class RobotariumNavigationTeamKeepApart(RobotariumNavigationTeam):
         r^i = (robotarium_navigation_team's r^i)  -  k * sum_{j != i} max(0, d_safe - ||q^i - q^j||)
 
     with d_safe = 0.25 m (the goals' separation, so robots on their goals pay nothing) and k = 60 per m
-    (20 per m was tried too: README).
+    (20 per m was tried too: docs/findings/keeping-apart.md).
     The overlap penalty alone is paid only inside 0.22 m, where VMAS's contact forces already push the
     robots apart; this charge grows before that, so the policy learns to keep its distance instead of
-    relying on the contact (README, "Attempts of 2026-12-16").
+    relying on the contact (docs/findings/training-at-robotarium-scale.md, "What the neighbours cost").
     """
 
     safe_distance_m = 0.25
@@ -90,7 +90,7 @@ class CrossingGoals:
     arena's centre, g^i = -q^i (the antipodal swap of the multi-robot collision-avoidance literature, in a box).
 
     Every straight path then passes through the centre, so even 4 robots in the 3.2 x 2 m arena meet in every such
-    episode, where with uniform goals they meet about once in an episode (README, "Learned avoidance"): the encounters an
+    episode, where with uniform goals they meet about once in an episode (docs/findings/keeping-apart.md, "Learned avoidance"): the encounters an
     inter-robot term learns from. The mirrored starts keep the starts' 0.3 m separation (>= the goals' 0.25 m) and stay
     in the goal box (the start and goal boxes are the same). The other episodes are the parent's uniform draw, so the
     policy still sees the task it is deployed on. Mix in front of a :class:`GoalTeamScenario` subclass.

@@ -1,4 +1,4 @@
-"""One line saying which machine a benchmark figure comes from."""
+"""One line saying which machine a figure comes from (benchmarks, studies, results pages)."""
 
 from __future__ import annotations
 
