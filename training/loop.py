@@ -301,8 +301,14 @@ class Trainer:
             return self.wall_s_before + time.perf_counter() - started
 
         def stop_on_sigterm(signum, frame):
-            raise KeyboardInterrupt
+            # Asked, not raised: an exception raised in the middle of a compiled update or an autograd pass can be
+            # swallowed there (the training then runs on, unsaved). The loop stops at the next step; a second SIGTERM
+            # stops at once.
+            if self.sigterm_received:
+                raise KeyboardInterrupt
+            self.sigterm_received = True
 
+        self.sigterm_received = False
         previous = signal.signal(signal.SIGTERM, stop_on_sigterm) if threading.current_thread() is threading.main_thread() else None
         self.bar = Progress(self.config.sac.total_steps, f"train {self.config.scenario.name}", "step", stream=self.out,
                             initial=self.step)
@@ -327,6 +333,8 @@ class Trainer:
         stopped = "total_steps reached"
         evaluations = []
         while self.step < sac_config.total_steps:
+            if self.sigterm_received:
+                raise KeyboardInterrupt
             if self.step < sac_config.random_steps:
                 scale = self.architecture.action_scale
                 actions = (torch.rand(sac_config.num_envs, self.config.scenario.n_robots, 2) * 2 - 1) * scale
