@@ -325,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--episodes", type=_positive_int, default=10, help="episodes per team size")
     evaluation.add_argument("--seed", type=int, default=20_251_212, help="seeds the episodes' starts and goals")
     evaluation.add_argument("--scenario", default=None, help="scenario (None: the checkpoint's training scenario)")
-    evaluation.add_argument("--out", type=Path, default=None, help="folder for eval.json and eval.png")
+    evaluation.add_argument("--out", type=Path, default=None, help="folder for eval.json and eval.png (None: runs/eval/<checkpoint, 'run_latest' for a run's weights, and the scenario, masking, flat pair energy asked for>)")
     evaluation.add_argument("--mask-neighbours", action="store_true",
                             help="every robot's neighbourhood is itself alone: what the policy does without its "
                                  "inter-robot terms")

@@ -272,3 +272,4 @@ def test_a_configured_radius_replaces_the_scenarios_in_training_and_evaluation(t
     q = batch.states[..., :2]
     far = torch.cdist(q, q) >= 0.3
     assert not (batch.adjacency & far).any()
+

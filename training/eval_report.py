@@ -28,6 +28,22 @@ def checkpoint_scenario(config: dict, path: Path) -> str:
     return name
 
 
+RUN_CHECKPOINTS = ("latest", "best", "transfer_best")
+"""The checkpoints a training run keeps in its ``checkpoints/`` folder (training/loop.py)."""
+
+
+def default_eval_folder(path: Path, scenario: str | None, mask_neighbours: bool, flat_pair_energy: bool) -> Path:
+    """``runs/eval/<name>``, where the name says which checkpoint and which evaluation: a run's ``checkpoints/latest``
+    (or ``best``) is named after the run, so that two runs' evaluations never overwrite each other, and the scenario,
+    masking and flat pair energy are part of the name."""
+    path = Path(path).resolve()
+    in_a_run = path.parent.name == "checkpoints" and path.name in RUN_CHECKPOINTS
+    name = f"{path.parent.parent.name}_{path.name}" if in_a_run else path.name
+    parts = [name, *([scenario] if scenario else []), *(["masked"] if mask_neighbours else []),
+             *(["flat_pair_energy"] if flat_pair_energy else [])]
+    return Path("runs") / "eval" / "_".join(parts)
+
+
 def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int = EVAL_SEED, scenario: str | None = None,
                         out_dir: Path | None = None, out: TextIO = sys.stdout, mask_neighbours: bool = False,
                         flat_pair_energy: bool = False) -> dict:
@@ -40,6 +56,7 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
             raise ValueError(f"--flat-pair-energy: {path} has no learned pair energy (architecture.pair_energy)")
         with torch.no_grad():
             pair_energy.layers[-1].weight.zero_()
+    scenario_asked = scenario
     scenario = scenario or checkpoint_scenario(checkpoint.config, path)
     if scenario not in SCENARIOS:
         raise ValueError(f"--scenario: {scenario!r} is not one of {', '.join(sorted(SCENARIOS))}")
@@ -67,7 +84,8 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
     report = {"checkpoint": str(path), "scenario": scenario, "rbar_definition": RBAR_DEFINITION, "seed": seed,
               "r_comm_m": r_comm_m, "mask_neighbours": mask_neighbours, "flat_pair_energy": flat_pair_energy,
               "results": results}
-    out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "eval" / Path(path).name
+    out_dir = Path(out_dir) if out_dir is not None else default_eval_folder(path, scenario_asked, mask_neighbours,
+                                                                                           flat_pair_energy)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
     plot_evaluation(results, out_dir / "eval.png", f"{Path(path).name} ({scenario})")
