@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TextIO
 
-from agents.provenance import ProvenanceClock
+from configuration.provenance import ProvenanceClock
 from agents.scheduler import run_jobs
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
 from configuration.machine import describe_machine

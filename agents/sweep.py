@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from agents.provenance import ProvenanceClock
+from configuration.provenance import ProvenanceClock
 from agents.scheduler import run_jobs
 from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.provenance import project_commit
+from configuration.provenance import project_commit
 from agents.report import write_results_page
 from configuration import ConfigError
 from configuration.machine import describe_machine
@@ -74,3 +74,17 @@ def test_the_command_line_writes_the_page(study_run, tmp_path):
 def test_a_folder_that_is_no_run_is_a_clear_error(tmp_path):
     with pytest.raises(ConfigError, match="not a study folder .summary.md and study.json."):
         write_results_page(tmp_path, tmp_path / "page.md")
+
+
+def test_an_evaluation_folder_becomes_a_page_with_its_table(tmp_path):
+    from training.eval_report import evaluate_checkpoint
+
+    checkpoint = tmp_path / "checkpoint"
+    save_checkpoint(checkpoint, random_actor(seed=4))
+    report = evaluate_checkpoint(checkpoint, [2, 3], 2, scenario="navigation", out_dir=tmp_path / "eval",
+                                 out=open("/dev/null", "w"))
+    text = write_results_page(tmp_path / "eval", tmp_path / "page.md").read_text()
+    assert f"- Command: `phmarl eval {checkpoint} --robots 2,3 --episodes 2 --scenario navigation --out {tmp_path / 'eval'}`" in text
+    for result in report["results"]:
+        assert f"| {result['robots']} | {result['rbar_mean']:.1f} | {result['rbar_std']:.1f} |" in text
+    assert "![" in text and (tmp_path / "page.png").is_file()

@@ -9,6 +9,7 @@ from typing import TextIO
 
 import torch
 
+from configuration.provenance import ProvenanceClock
 from controllers.checkpoint import CheckpointError, load_checkpoint
 from training.evaluation import RBAR_DEFINITION, evaluate
 from controllers.robot_runtime import GOAL_REACHED_M
@@ -49,6 +50,10 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
                         flat_pair_energy: bool = False) -> dict:
     """``flat_pair_energy``: the learned pair energy's last layer zeroed (phi constant, so it pushes nobody), every
     other weight and every neighbour kept: what the policy does without its learned inter-robot energy."""
+    command = " ".join(["phmarl eval", str(path), "--robots", ",".join(map(str, robots)), "--episodes", str(episodes),
+                        *([] if seed == EVAL_SEED else ["--seed", str(seed)]), *(["--scenario", scenario] if scenario else []),
+                        *(["--mask-neighbours"] if mask_neighbours else []), *(["--flat-pair-energy"] if flat_pair_energy else [])])
+    clock = ProvenanceClock(command if out_dir is None else f"{command} --out {out_dir}")
     checkpoint = load_checkpoint(path)
     if flat_pair_energy:
         pair_energy = getattr(checkpoint.actor.mean, "pair_energy", None)
@@ -89,6 +94,7 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
     plot_evaluation(results, out_dir / "eval.png", f"{Path(path).name} ({scenario})")
+    clock.write(out_dir)
     report["plot"] = str(out_dir / "eval.png")
     print(f"wrote {out_dir / 'eval.json'} and {out_dir / 'eval.png'}", file=out)
     return report
