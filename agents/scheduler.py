@@ -44,23 +44,36 @@ PARENT_POLL_S = 0.2
 _JOB_RUNNING = threading.Lock()
 
 
+_PARENT_PID: int | None = None
+
+
 def _start_pool_worker(parent_pid: int) -> None:
     """A pool worker's start: SIGTERM when the study's process dies (a training then saves its state and returns), and
-    a watcher that ends the worker once its job has returned: its queues stay open in the other workers, so waiting
-    for the next job would wait for ever."""
+    a watcher that ends an idle worker then: its queues stay open in the other workers, so waiting for the next job
+    would wait for ever."""
+    global _PARENT_PID
+    _PARENT_PID = parent_pid
     terminate_with_parent()
-    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), name="orphan-watch", daemon=True).start()
+    threading.Thread(target=_exit_when_orphaned, name="orphan-watch", daemon=True).start()
 
 
-def _exit_when_orphaned(parent_pid: int) -> None:
-    while os.getppid() == parent_pid:
+def _orphaned() -> bool:
+    return os.getppid() != _PARENT_PID
+
+
+def _exit_when_orphaned() -> None:
+    while not _orphaned():
         time.sleep(PARENT_POLL_S)
     with _JOB_RUNNING:  # the job that got SIGTERM finishes first
         os._exit(1)
 
 
 def _pool_job(job: Callable[..., Any], *args: Any) -> Any:
+    """``job(*args)``, unless the study's process has died: then the worker ends instead of taking the next job queued
+    (it would run unheard, and the watcher would wait for it)."""
     with _JOB_RUNNING:
+        if _orphaned():
+            os._exit(1)
         return job(*args)
 
 

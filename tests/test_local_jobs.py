@@ -32,7 +32,7 @@ def _wait_for(condition, what) -> None:
         time.sleep(0.05)
 
 
-def test_pool_workers_get_sigterm_when_the_study_process_is_killed(tmp_path):
+def test_pool_workers_get_sigterm_and_take_no_queued_job_when_the_study_process_is_killed(tmp_path):
     study = tmp_path / "study.py"
     study.write_text(textwrap.dedent(f"""
         import os, signal, sys, threading
@@ -48,7 +48,7 @@ def test_pool_workers_get_sigterm_when_the_study_process_is_killed(tmp_path):
             Path(folder, f"{{os.getpid()}}.sigterm").touch()
 
         if __name__ == "__main__":
-            run_jobs(job, [({str(tmp_path)!r},), ({str(tmp_path)!r},)], lambda _: None, workers=2)
+            run_jobs(job, [({str(tmp_path)!r},)] * 4, lambda _: None, workers=2)  # two jobs queued behind
     """))
     parent = subprocess.Popen([sys.executable, str(study)], cwd=tmp_path)
     try:
@@ -58,6 +58,7 @@ def test_pool_workers_get_sigterm_when_the_study_process_is_killed(tmp_path):
         parent.wait()
         _wait_for(lambda: len(list(tmp_path.glob("*.sigterm"))) == 2, "both workers to get SIGTERM")
         _wait_for(lambda: not any(_alive(pid) for pid in workers), lambda: f"both workers to exit: {[_state(pid) for pid in workers]}")
+        assert len(list(tmp_path.glob("*.started"))) == 2, "a worker took a queued job after the study died"
     finally:
         if parent.poll() is None:
             parent.kill()
