@@ -81,10 +81,15 @@ class PolicyArchitecture:
     that the spacing it learned to keep is measured in robot sizes (1: the training scale)."""
     potential: str = field(default="plain", metadata=choices(*POTENTIALS))
     """How U^i enters H^i (Eq. Hestimate): "plain", the paper's sum of the Z^U outputs over the neighbourhood;
-    "goal_gated", each neighbour j's outputs times g(e^j) = |e^j|^2 / (1 + |e^j|^2), which is 0 with a zero
-    gradient at e^j = 0, so that the team at rest on its goals is an equilibrium of the closed loop by
-    construction (a plain U's gradient need not vanish there: robots settle off their goals), and which
-    keeps the bound H^i >= -0.2785 u_outputs |N^i| (g < 1)."""
+    "goal_gated", each neighbour j's outputs times g(e^j) = |e^j|^2 / (c^2 + |e^j|^2) (c: ``goal_gate_length``),
+    which is 0 with a zero gradient at e^j = 0, so that the team at rest on its goals is an equilibrium of the
+    closed loop by construction (a plain U's gradient need not vanish there: robots settle off their goals), and
+    which keeps the bound H^i >= -0.2785 u_outputs |N^i| (g < 1)."""
+    goal_gate_length: float = field(default=1.0, metadata=bounds(1e-3, 1e3))
+    """c of the goal gate g(e) = |e|^2 / (c^2 + |e|^2) (``potential = "goal_gated"``, ``pair_energy_gate = "goal"``),
+    in policy units (m, and kg m/s for the momentum part of e): the gate is half open at |e| = c. With c = 1 the
+    learned U fades within about a metre of the goal, which leaves a weak pull on the last decimetres
+    (docs/findings/keeping-apart.md, "Why the learned team is slow"); a smaller c keeps U whole until nearer."""
     time_scale: float = field(default=1.0, metadata=bounds(1e-3, 1e3))
     """Deployed, one policy step lasts time_scale * dt_s of the world's time and the velocity the policy
     integrates is sent divided by time_scale: robots trained fast run slower, along the same paths (positions,
@@ -117,7 +122,7 @@ class PolicyArchitecture:
     the law like the rest of H (with ``interconnection = "own"``, through J_ii). (): none, the paper's H."""
     pair_energy_gate: str = field(default="none", metadata=choices(*PAIR_ENERGY_GATES))
     """How robot i's pair energy enters H^i: "none", as it is; "goal", times robot i's own goal gate
-    g(e^i) = |e^i|^2 / (1 + |e^i|^2) (the gate of ``potential = "goal_gated"``): robots on their way push each
+    g(e^i) = |e^i|^2 / (c^2 + |e^i|^2) (the gate of ``potential = "goal_gated"``): robots on their way push each
     other, and the team at rest on its goals stays an equilibrium, which an ungated pair energy breaks wherever
     two goals are nearer than its reach (robots then settle off their goals)."""
     goal_stiffness_n_per_m: float = field(default=8.0, metadata=bounds(0.0, 1e4))

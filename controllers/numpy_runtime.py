@@ -85,6 +85,13 @@ class RuntimeWeightsError(ValueError):
     """The weights file does not hold a pH-MARL policy this runtime can run."""
 
 
+def goal_gate(squared_norm, c2: float):
+    """g = s / (c^2 + s) of s = |e|^2 and dg/ds = c^2 / (c^2 + s)^2 (``goal_gate_length`` c; the torch policy's
+    ``controllers.phmarl_policy.goal_gate``, held equal by the tests)."""
+    shifted = c2 + squared_norm
+    return squared_norm / shifted, c2 / shifted ** 2
+
+
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh(0.5 * x))
 
@@ -235,6 +242,7 @@ class PolicyRuntime:
         self.time_scale = float(architecture.get("time_scale", 1.0))
         self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
         self.pair_energy_goal_gated = architecture.get("pair_energy_gate", "none") == "goal"
+        self.goal_gate_c2 = float(architecture.get("goal_gate_length", 1.0)) ** 2
         self.thinned_graph = architecture.get("interaction_graph", "disk") == "thinned"
         self.own_interconnection = architecture.get("interconnection", "coupled") == "own"
         self.separation_gain = float(architecture.get("separation_gain", 0.0))
@@ -354,7 +362,7 @@ class PolicyRuntime:
         gate, d_gate = np.ones(len(ids)), np.zeros(len(ids))  # the weight of j's potential, and its d/d|e^j|^2
         if self.goal_gated:
             squared_norm = squared_error.sum(axis=1)
-            gate, d_gate = squared_norm / (1.0 + squared_norm), 1.0 / (1.0 + squared_norm) ** 2
+            gate, d_gate = goal_gate(squared_norm, self.goal_gate_c2)
         hamiltonian = float((z_m * squared_error).sum() + (gate * potentials).sum())
         # Reverse pass: H^i depends on (q, p) through the tokens (H trunk) and the error state.
         d_tokens = self.trunks["trunk_H"].backward(tape_h, np.concatenate([squared_error * dz_m, gate[:, None] * dz_u],
@@ -365,8 +373,8 @@ class PolicyRuntime:
             pair_sum, own_gate = float(pair.sum()), 1.0
             if self.pair_energy_goal_gated:
                 own_norm = float(squared_error[0].sum())
-                own_gate = own_norm / (1.0 + own_norm)
-                d_own_error = 2.0 * pair_sum / (1.0 + own_norm) ** 2 * error[0]
+                own_gate, d_own_gate = goal_gate(own_norm, self.goal_gate_c2)
+                d_own_error = 2.0 * pair_sum * d_own_gate * error[0]
             hamiltonian += own_gate * pair_sum
             d_tokens[1:, :POSITION_DIM] += own_gate * d_pair
         d_error = 2.0 * (z_m + (potentials * d_gate)[:, None]) * error

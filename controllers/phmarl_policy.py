@@ -18,7 +18,8 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   Appendix A sizes H as one trunk with d_W = 25: its first 4 outputs per token are diag Z^M (softplus,
   > 0, so the quadratic form is PSD) and the other 21 are Z^U (swish, bounded below), whence
   H^i >= -0.2785 * 21 |N^i|. With ``architecture.potential = "goal_gated"`` neighbour j's Z^U outputs are
-  weighted by |e^j|^2 / (1 + |e^j|^2): the goals are then an equilibrium by construction.
+  weighted by |e^j|^2 / (c^2 + |e^j|^2) (c: ``architecture.goal_gate_length``): the goals are then an equilibrium
+  by construction.
 - dH/dx^i = sum_{j in N^i} dH^j/dx^i (Eq. partial_partial), by the written reverse pass of
   :meth:`PHMARLPolicy.hamiltonian_gradient` (the H trunk's :meth:`~controllers.attention.AttentionTrunk.input_gradient`,
   then the tokens' and error states' chain rule back to (q, p)), plus, with
@@ -53,6 +54,12 @@ SWISH_MINIMUM = -0.2784645427610738
 """min_x x sigmoid(x): the lower bound of every U output, hence of H^i per output and neighbour."""
 
 
+def goal_gate(squared_norm: torch.Tensor, c2: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """g = s / (c^2 + s) of s = |e|^2 and dg/ds = c^2 / (c^2 + s)^2 (``architecture.goal_gate_length`` c)."""
+    shifted = c2 + squared_norm
+    return squared_norm / shifted, c2 / shifted.square()
+
+
 @dataclass
 class PolicyOutput:
     """A mean policy's output: the pre-tanh mean action mu (..., n, 2), and for pH-MARL its port terms."""
@@ -62,6 +69,13 @@ class PolicyOutput:
     """dH_theta/dx^i with respect to (q^i, p^i), (..., n, 4)."""
     hamiltonians: torch.Tensor | None = None
     """H^i_theta per robot, (..., n): the learned terms (the separation energy is in dH_dx, not here)."""
+
+
+
+def goal_gate(squared_norm: torch.Tensor, c2: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """g = s / (c^2 + s) of s = |e|^2 and dg/ds = c^2 / (c^2 + s)^2 (``architecture.goal_gate_length`` c)."""
+    shifted = c2 + squared_norm
+    return squared_norm / shifted, c2 / shifted.square()
 
 
 @dataclass
@@ -127,9 +141,10 @@ class PHMARLPolicy(nn.Module):
         squared_error = error.square()
         potentials = z_u.sum(dim=-1)
         gate = d_gate = None  # the goal gate g(e^j) and dg/d|e^j|^2
+        c2 = self.architecture.goal_gate_length ** 2
         if self.architecture.potential == "goal_gated":
             squared_norm = squared_error.sum(dim=-1)
-            gate, d_gate = squared_norm / (1.0 + squared_norm), (1.0 + squared_norm).reciprocal().square()
+            gate, d_gate = goal_gate(squared_norm, c2)
         gated = potentials if gate is None else potentials * gate
         hamiltonians = (z_m * squared_error).sum(dim=(-1, -2)) + gated.sum(dim=-1)
         d_pair = None  # d H^i_pair / d (q^j - q^i) per slot
@@ -141,8 +156,8 @@ class PHMARLPolicy(nn.Module):
             d_pair = d_pair * others.unsqueeze(-1)
             if self.architecture.pair_energy_gate == "goal":  # g(e^i), e^i in slot 0 (robot i itself)
                 own_norm = squared_error[..., 0, :].sum(dim=-1)
-                own_gate = own_norm / (1.0 + own_norm)
-                d_own_error = (2.0 * pair_sum / (1.0 + own_norm).square()).unsqueeze(-1) * error[..., 0, :]
+                own_gate, d_own_gate = goal_gate(own_norm, c2)
+                d_own_error = (2.0 * pair_sum * d_own_gate).unsqueeze(-1) * error[..., 0, :]
                 pair_sum, d_pair = own_gate * pair_sum, d_pair * own_gate[..., None, None]
             hamiltonians = hamiltonians + pair_sum
         terms = PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)

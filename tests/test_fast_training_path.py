@@ -16,6 +16,7 @@ from training.training_config import SACConfig
 from tests.conftest import random_actor, random_graph, random_states
 
 VARIANTS = {"paper": {}, "goal_gated": {"potential": "goal_gated"},
+            "goal_gated_short_gate": {"potential": "goal_gated", "goal_gate_length": 0.1},
             "own_with_separation": {"interconnection": "own", "separation_gain": 50.0, "separation_distance_m": 0.6},
             "thinned": {"interaction_graph": "thinned"},
             "own_with_pair_energy": {"interconnection": "own", "potential": "goal_gated", "pair_energy": (8, 8)}}

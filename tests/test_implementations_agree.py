@@ -119,7 +119,9 @@ def test_a_malformed_message_is_dropped_and_recorded_like_a_lost_one(runtime, ro
     assert set(corrupted.rejected) == {0} and not lost.rejected
 
 
-@pytest.mark.parametrize("variant", [{"length_scale": 1.364}, {"potential": "goal_gated"}], ids=["length_scaled", "goal_gated"])
+@pytest.mark.parametrize("variant", [{"length_scale": 1.364}, {"potential": "goal_gated"},
+                                     {"potential": "goal_gated", "goal_gate_length": 0.1}],
+                         ids=["length_scaled", "goal_gated", "goal_gated_short_gate"])
 @pytest.mark.parametrize("n_robots,isolated,seed", CASES[::3])
 def test_an_architecture_variant_agrees_across_implementations(tmp_path, variant, n_robots, isolated, seed):
     actor = random_actor(seed=seed, **variant)
@@ -148,8 +150,8 @@ def test_a_goal_gated_team_at_rest_on_its_goals_is_an_equilibrium_and_a_plain_on
     states[..., 2:4] = 0.0  # at rest
     states[..., 0:2] = states[..., 4:6]  # on the goals
     adjacency = random_graph(6, seed=9, edge_probability=0.7)
-    for potential, at_rest in (("goal_gated", True), ("plain", False)):
-        actor = random_actor(potential=potential, seed=2)
+    for potential, gate_length, at_rest in (("goal_gated", 1.0, True), ("goal_gated", 0.1, True), ("plain", 1.0, False)):
+        actor = random_actor(potential=potential, goal_gate_length=gate_length, seed=2)
         output = actor.mean(states, adjacency)
         assert (output.dH_dx.abs().max().item() < 1e-12) == at_rest, potential
         assert (actor(states, adjacency, deterministic=True).policy.mean.abs().max().item() < 1e-12) == at_rest

@@ -57,9 +57,10 @@ def test_an_untrained_pair_energy_is_flat_and_changes_no_action(float64):
     assert not torch.allclose(with_pair.hamiltonians, without.hamiltonians)  # it is there, constant
 
 
+@pytest.mark.parametrize("gate_length", [1.0, 0.1])
 @pytest.mark.parametrize("gate", GATES)
-def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, monkeypatch, gate):
-    actor = trained_like(random_actor(**LEARNED, pair_energy_gate=gate))
+def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, monkeypatch, gate, gate_length):
+    actor = trained_like(random_actor(**LEARNED, pair_energy_gate=gate, goal_gate_length=gate_length))
     states = random_states(7, batch=3, seed=5, half_width_m=0.4)
     adjacency = adjacency_from_positions(states[..., :2], 0.75)
     written = actor.mean(states, adjacency)
@@ -75,7 +76,9 @@ def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, m
 @pytest.mark.parametrize("graph", ["disk", "thinned"])
 @pytest.mark.parametrize("n_robots,seed", [(5, 0), (9, 1), (16, 2)])
 def test_a_policy_with_a_pair_energy_agrees_across_implementations(tmp_path, graph, n_robots, seed, gate):
-    actor = trained_like(random_actor(seed=seed, interaction_graph=graph, pair_energy_gate=gate, **LEARNED), seed=seed)
+    gate_length = 0.1 if seed == 1 else 1.0  # a short goal gate in one case of each graph and gate
+    actor = trained_like(random_actor(seed=seed, interaction_graph=graph, pair_energy_gate=gate, goal_gate_length=gate_length,
+                                      **LEARNED), seed=seed)
     save_checkpoint(tmp_path / "pair", actor)
     runtime = PolicyRuntime.load(tmp_path / "pair" / "weights.npz")
     states = random_states(n_robots, seed=10 * n_robots + seed + 600, half_width_m=0.6)
@@ -142,3 +145,17 @@ def test_eval_with_a_flat_pair_energy_is_the_policy_without_one(tmp_path):
     actor.mean.pair_energy = None
     without = evaluate(actor, "robotarium_navigation_native", 4, 2, seed=EVAL_SEED + 4).as_dict()["rbar_episodes"]
     assert flat == pytest.approx(without, rel=1e-5) and flat != pytest.approx(trained, rel=1e-3)
+
+
+
+@pytest.mark.parametrize("length", [1.0, 0.1])
+def test_the_goal_gate_is_half_open_at_its_length_in_both_implementations(length):
+    from controllers.numpy_runtime import goal_gate as numpy_gate
+    from controllers.phmarl_policy import goal_gate as torch_gate
+
+    c2 = length ** 2
+    for gate, slope in (torch_gate(torch.tensor(c2, dtype=torch.float64), c2), numpy_gate(np.float64(c2), c2)):
+        assert float(gate) == pytest.approx(0.5) and float(slope) == pytest.approx(1.0 / (4.0 * c2))
+    s, h = 0.3 * c2, 1e-7 * c2
+    numeric = (numpy_gate(s + h, c2)[0] - numpy_gate(s - h, c2)[0]) / (2 * h)
+    assert numpy_gate(s, c2)[1] == pytest.approx(numeric, rel=1e-6)
