@@ -215,10 +215,14 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from agents.converge_table import load_study, run_converge_table
+    from agents.converge_table import load_study, run_converge_table, ship_trainings
 
     study, text = load_study(args.study)
     folder = args.out or Path(os.environ.get("PHMARL_RUNS", "runs")) / "reproduce" / study.name
+    if args.ship:
+        written = ship_trainings(study, folder)
+        print("\n".join(f"shipped {path}" for path in written) or f"nothing to ship from {folder}")
+        return 0
     command = " ".join(["phmarl reproduce converge-table", *([str(args.study)] if args.study else []),
                          *(["--out", str(args.out)] if args.out else [])])
     report = run_converge_table(study, text, folder, out=sys.stderr, command=command)
@@ -467,6 +471,9 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--out", type=Path, default=None,
                            help="its folder, resumed when it exists (None: runs/reproduce/<name>)")
     reproduce.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
+    reproduce.add_argument("--ship", action="store_true",
+                           help="copy the finished trainings of --out into the study's checkpoints folder, each with a "
+                                "model card, and stop (the next run takes them instead of training)")
     reproduce.set_defaults(handler=_reproduce)
 
     report = _command(commands, "report", "write a study's (or a reproduced table's) run folder as its results page: "

@@ -22,6 +22,7 @@ navigation the overlap pair-steps per episode; the paper's numbers in the same c
 from __future__ import annotations
 
 import json
+import shutil
 import statistics
 import sys
 import time
@@ -151,6 +152,38 @@ def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
     trained = json.loads(record.read_text()).get("config", {}).get("train")
     wanted = json_mapping(recipe(study, training))
     return folder if trained is not None and learning_part(trained) == learning_part(wanted) else None
+
+
+def ship_trainings(study: ConvergeStudy, out_dir: Path) -> list[Path]:
+    """Copies every finished training of ``out_dir`` that is not shipped yet into the study's ``checkpoints`` folder,
+    ``<scenario>_<kind>_seed<k>/``, with its final weights and a model card (``card.toml``): what
+    ``shipped_checkpoint`` takes instead of training again. Returns the folders written."""
+    if not study.checkpoints:
+        raise ConfigError("checkpoints: empty, so there is no folder to ship the trainings to")
+    written = []
+    for training in (Training(s, k, seed) for s in study.scenarios for k in study.kinds for seed in study.seeds):
+        record = Path(out_dir) / "train" / f"{training.key}.json"
+        if not record.is_file() or shipped_checkpoint(study, training) is not None:
+            continue
+        summary = json.loads(record.read_text())
+        if summary.get("shipped"):
+            continue
+        folder = project_path(study.checkpoints) / training.key
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in ("weights.npz", "checkpoint.json"):
+            shutil.copyfile(Path(summary["checkpoint"]) / name, folder / name)
+        card = {"role": "comparison",
+                "purpose": f"Table converge_R: {training.kind} on {training.scenario}, training seed {training.seed}; "
+                           f"phmarl reproduce converge-table takes it instead of training it again.",
+                "recipe": [f"{study.recipes}/{training.scenario}_{training.kind}.toml"],
+                "trained": f"{summary['steps']} steps, {summary['updates']} updates in {summary['wall_minutes']:.1f} "
+                           f"minutes ({summary['stopped_because']}); shipped from {describe_machine()}, "
+                           f"{time.strftime('%Y-%m-%d')}.",
+                "deployment": "None: evaluated in VMAS as trained, at n = 4 and the scalability figure's team sizes.",
+                "evaluation": "phmarl reproduce converge-table: its table.json and table.md (docs/reproduce.md)."}
+        (folder / "card.toml").write_text("".join(f"{key} = {json.dumps(value)}\n" for key, value in card.items()))
+        written.append(folder)
+    return written
 
 
 def train(study_data: dict, training: Training, folder: str) -> tuple[Training, dict]:

@@ -81,6 +81,21 @@ def test_a_shipped_checkpoint_counts_only_when_its_recipe_matches(tiny_run, tmp_
     assert shipped_checkpoint(same, Training("sampling", "gsa", 1)) is None  # another seed
 
 
+def test_finished_trainings_ship_with_model_cards_and_are_then_taken_instead_of_trained(tiny_run, tmp_path):
+    from agents.converge_table import ship_trainings
+    from controllers.model_card import read_card
+
+    out, _ = tiny_run
+    study, _ = load_study(TINY)
+    into = from_mapping(ConvergeStudy, {**_plain(study), "checkpoints": str(tmp_path / "converge")})
+    written = ship_trainings(into, out)
+    assert sorted(p.name for p in written) == sorted(f"{s}_{k}_seed0" for s in TABLE_SCENARIOS for k in TABLE_KINDS)
+    card = read_card(tmp_path / "converge" / "sampling_gsa_seed0")
+    assert card.recipe == (f"{study.recipes}/sampling_gsa.toml",) and "150 steps" in card.trained
+    assert shipped_checkpoint(into, Training("sampling", "gsa", 0)) == tmp_path / "converge" / "sampling_gsa_seed0"
+    assert ship_trainings(into, out) == []  # shipped once
+
+
 def test_every_cell_has_a_recipe_with_one_budget_per_scenario():
     study = ConvergeStudy()
     for scenario in TABLE_SCENARIOS:
