@@ -188,8 +188,12 @@ def ship_trainings(study: ConvergeStudy, out_dir: Path) -> list[Path]:
 
 def train(study_data: dict, training: Training, folder: str) -> tuple[Training, dict]:
     """One training (resumed when its folder holds an interrupted one): its final checkpoint and how it ended."""
+    import torch
+
     from training.loop import Trainer
 
+    torch._dynamo.reset()  # trainings one after another in one process: each compiles its own graphs, and none
+    # inherits the last one's (eight of them reach torch.compile's recompile limit, and the rest would run eager)
     study = from_mapping(ConvergeStudy, study_data)
     config = recipe(study, training)
     run_dir = Path(folder) / "train" / training.key
