@@ -27,7 +27,8 @@ def run_jobs(job: Callable[..., Any], arguments: Sequence[tuple], record: Callab
     """``record(job(*a))`` for every ``a`` in ``arguments``: on the Dask scheduler at ``scheduler`` when one is named,
     else here (``workers`` 1: one after the other in this process; more: that many spawned processes, which get
     SIGTERM when this process dies, however it dies, so that a killed study stops its jobs: a training saves its
-    state and the next run resumes it)."""
+    state and the next run resumes it. Not yet understood: with two trainings stopped at once, one sometimes exits
+    without that save, and resumes from its last periodic one)."""
     if scheduler:
         _run_on_scheduler(scheduler, job, arguments, record)
     elif workers == 1:
