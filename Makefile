@@ -1,6 +1,6 @@
 # Two commands on a fresh clone (Python 3.11 and the package registries only):
 #   make demo   set up .venv and run the main job
-#   make test   set up .venv and run the quick tests (not marked integration or slow: about 3 minutes)
+#   make test   set up .venv and run the quick tests (not marked integration or slow: about 2 minutes)
 #   make test-all  the whole default suite (what CI runs: .ci/run)
 PYTHON ?= python3.11
 VENV := .venv
