@@ -476,7 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 "model card, and stop (the next run takes them instead of training)")
     reproduce.set_defaults(handler=_reproduce)
 
-    report = _command(commands, "report", "write a study's (or a reproduced table's) run folder as its results page: "
+    report = _command(commands, "report", "write a study's, a reproduced table's or an evaluation's run folder as its results page: "
                                           "table, plots, the exact command, commit, machine and date",
                       ["phmarl report runs/sweep/paper_comm_study --out docs/results/paper_comm_study.md"])
     report.add_argument("run_dir", type=Path, help="the folder of phmarl sweep or phmarl reproduce")
