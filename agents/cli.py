@@ -479,7 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     report = _command(commands, "report", "write a study's, a reproduced table's or an evaluation's run folder as its results page: "
                                           "table, plots, the exact command, commit, machine and date",
                       ["phmarl report runs/sweep/paper_comm_study --out docs/results/paper_comm_study.md"])
-    report.add_argument("run_dir", type=Path, help="the folder of phmarl sweep or phmarl reproduce")
+    report.add_argument("run_dir", type=Path, help="the folder of phmarl sweep, phmarl reproduce or phmarl eval")
     report.add_argument("--out", type=Path, required=True, help="the page (its plots are written beside it)")
     report.add_argument("--title", default=None, help="the page's title (None: the study's name)")
     report.set_defaults(handler=_report)

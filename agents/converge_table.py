@@ -30,11 +30,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TextIO
 
-from configuration.provenance import ProvenanceClock
 from agents.scheduler import run_jobs
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
 from configuration.machine import describe_machine
 from configuration.progress import Progress
+from configuration.provenance import ProvenanceClock
 from configuration.toml_files import parse_toml
 
 TABLE_SCENARIOS = ("reverse_transport", "sampling", "navigation")
@@ -166,8 +166,6 @@ def ship_trainings(study: ConvergeStudy, out_dir: Path) -> list[Path]:
         if not record.is_file() or shipped_checkpoint(study, training) is not None:
             continue
         summary = json.loads(record.read_text())
-        if summary.get("shipped"):
-            continue
         folder = project_path(study.checkpoints) / training.key
         folder.mkdir(parents=True, exist_ok=True)
         for name in ("weights.npz", "checkpoint.json"):
@@ -254,7 +252,6 @@ def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, ou
     trainings = [Training(s, k, seed) for s in study.scenarios for k in study.kinds for seed in study.seeds]
     for training in trainings:
         recipe(study, training)  # every recipe readable before anything runs
-    started = time.perf_counter()
     done: dict[str, dict] = {}
     for training in trainings:
         record = out_dir / "train" / f"{training.key}.json"
@@ -289,7 +286,7 @@ def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, ou
         baselines["navigation"] = pd_baseline("navigation", out_dir / "baselines", sizes, study.episodes, study.eval_seed,
                                               study.episode_steps)
     report = {"study": to_mapping(study), "trainings": done, "evaluations": evaluations, "baselines": baselines,
-              "wall_minutes": (time.perf_counter() - started) / 60, "machine": describe_machine()}
+              "wall_minutes": clock.elapsed_s() / 60, "machine": describe_machine()}
     (out_dir / "table.json").write_text(json.dumps(report, indent=2) + "\n")
     (out_dir / "table.md").write_text(markdown_table(study, report))
     plot_scalability(study, report, out_dir / "scalability.png")

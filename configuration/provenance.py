@@ -38,11 +38,14 @@ class ProvenanceClock:
         self.started_utc = datetime.now(timezone.utc)
         self._started = time.perf_counter()
 
+    def elapsed_s(self) -> float:
+        return time.perf_counter() - self._started
+
     def write(self, folder: Path, **extra) -> dict:
         record = {"command": self.command, "commit": project_commit(), "machine": describe_machine(),
                   "started_utc": self.started_utc.isoformat(timespec="seconds"),
                   "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                  "wall_s": round(time.perf_counter() - self._started, 1), **extra}
+                  "wall_s": round(self.elapsed_s(), 1), **extra}
         (Path(folder) / PROVENANCE_FILE).write_text(json.dumps(record, indent=2) + "\n")
         return record
 
