@@ -28,13 +28,13 @@ test-all: setup
 test-slow: setup
 	$(VENV)/bin/python -m pytest -m slow
 
+BENCHES ?= policy_inference world_step pybullet_rest_drift bus_latency barrier_qp train_throughput padding_bound \
+	robotarium_rehearsal member_flood load_tolerance recorder_write link_fates
+# make bench: measure each (on an idle machine), keep its run folder in runs/bench/ and make its page in docs/results/;
+# make bench BENCHES=world_step: one of them. recorder_write and link_fates read the newest co-simulation (make demo).
 bench: setup
-	$(VENV)/bin/python benchmarks/policy_inference.py
-	$(VENV)/bin/python benchmarks/train_throughput.py
-	$(VENV)/bin/python benchmarks/world_step.py
-	$(VENV)/bin/python benchmarks/bus_latency.py
-	$(VENV)/bin/python benchmarks/robotarium_rehearsal.py
-	$(VENV)/bin/python benchmarks/barrier_qp.py
-	$(VENV)/bin/python benchmarks/member_flood.py
-	$(VENV)/bin/python benchmarks/load_tolerance.py
-	$(VENV)/bin/phmarl cosim > /dev/null && $(VENV)/bin/python benchmarks/link_fates.py
+	@ls runs/cosim/*/run.mcap > /dev/null 2>&1 || $(VENV)/bin/phmarl cosim > /dev/null
+	@for b in $(BENCHES); do \
+	  $(VENV)/bin/python benchmarks/$$b.py --out runs/bench/$$b && \
+	  $(VENV)/bin/phmarl report runs/bench/$$b --out docs/results/bench_$$b.md || exit 1; \
+	done

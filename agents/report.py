@@ -9,7 +9,9 @@ The page is made from the folder alone, so that every results table in the docs 
   the page as ``<page>.png`` (and ``<page>_vs_parameter.png`` for a parameter sweep).
 
 A folder of ``phmarl reproduce converge-table`` (``table.md``, ``table.json``, ``scalability.png``) or of ``phmarl eval``
-(``eval.json``, ``eval.png``: a checkpoint in VMAS at several team sizes) makes its page the same way. A folder that is neither is an error naming what is missing. The page says that it is generated; editing it
+(``eval.json``, ``eval.png``: a checkpoint in VMAS at several team sizes) makes its page the same way, and so does a
+benchmark's (``benchmark.json``, written by ``python benchmarks/<script>.py --out RUN_DIR``:
+configuration/benchmark_record.py). A folder that is neither is an error naming what is missing. The page says that it is generated; editing it
 by hand is undone by the next ``phmarl report``.
 """
 
@@ -19,6 +21,7 @@ import json
 import shutil
 from pathlib import Path
 
+from configuration.benchmark_record import BENCHMARK_FILE, read_benchmark
 from configuration.provenance import read_provenance
 from configuration import ConfigError
 
@@ -31,11 +34,13 @@ def write_results_page(run_dir: Path, page: Path, title: str | None = None) -> P
     is_study = (run_dir / "summary.md").is_file() and (run_dir / "study.json").is_file()
     is_table = (run_dir / "table.md").is_file() and (run_dir / "table.json").is_file()
     is_eval = (run_dir / "eval.json").is_file()
-    if not (is_study or is_table or is_eval):
+    is_benchmark = (run_dir / BENCHMARK_FILE).is_file()
+    if not (is_study or is_table or is_eval or is_benchmark):
         raise ConfigError(f"{run_dir}: not a study folder (summary.md and study.json), a converge-table folder "
-                          f"(table.md and table.json) nor an evaluation folder (eval.json)")
+                          f"(table.md and table.json), an evaluation folder (eval.json) nor a benchmark folder "
+                          f"({BENCHMARK_FILE})")
     page.parent.mkdir(parents=True, exist_ok=True)
-    make = _study_page if is_study else _table_page if is_table else _eval_page
+    make = (_study_page if is_study else _table_page if is_table else _eval_page if is_eval else _benchmark_page)
     text = make(run_dir, page, title)
     page.write_text(text)
     return page
@@ -106,6 +111,23 @@ def _eval_page(run_dir: Path, page: Path, title: str | None) -> str:
         shutil.copyfile(run_dir / "eval.png", image)
         lines += [f"![{name}: success, contacts and R-bar against team size]({image.name})", ""]
     return "\n".join(lines)
+
+
+def _benchmark_page(run_dir: Path, page: Path, title: str | None) -> str:
+    record = read_benchmark(run_dir)
+    lines = [_generated_note(run_dir, page, title), "", f"# {title or Path(record['script']).stem}", "",
+             f"`{record['script']}`: {record['description']}", "", "## How these figures were made", "",
+             *_provenance_lines(run_dir), "", "## Results", ""]
+    for table in record["tables"]:
+        lines += [f"{table['title']}:", "", "| " + " | ".join(_cell(c) for c in table["columns"]) + " |",
+                  "|" + "---|" * len(table["columns"])]
+        lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in table["rows"]]
+        lines += [""] + [f"{note}" for note in table["notes"]] + ([""] if table["notes"] else [])
+    return "\n".join(lines)
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|")
 
 
 def _generated_note(run_dir: Path, page: Path, title: str | None) -> str:

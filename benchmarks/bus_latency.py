@@ -13,7 +13,7 @@ Prints, with the machine it ran on:
   live agent's does (bus/admission.py), without and with every sample signed by its sender and verified.
 
 Agents are client sessions of one router (a Python session in router mode), as in the co-simulation.
-Usage: python benchmarks/bus_latency.py [--ticks 200] [--pings 500]
+Usage: python benchmarks/bus_latency.py [--ticks 200] [--pings 500] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from bus import codec  # noqa: E402
 from bus.admission import Admission  # noqa: E402
 from bus.signing import RunKeyPairs, install_signer, take_key_from_stdin  # noqa: E402
@@ -249,28 +249,32 @@ def process_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def describe(samples: list[float]) -> str:
+def median_p99_ms(samples: list[float]) -> tuple[str, str]:
     ms = np.array(samples) * 1000
-    return f"median {statistics.median(ms):.3f} ms, p99 {np.percentile(ms, 99):.3f} ms over {len(ms)}"
+    return f"{statistics.median(ms):.3f}", f"{np.percentile(ms, 99):.3f}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=200)
     parser.add_argument("--pings", type=int, default=500)
+    add_out_argument(parser)
     args = parser.parse_args()
-    print(f"machine: {describe_machine()}")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
     endpoint = free_tcp_endpoint()
     with open_session(router_config(endpoint)) as session:
-        print(f"one-way latency of a round-2 message (half round trip via the router): "
-              f"{describe(one_way_latency(endpoint, session, args.pings))}", flush=True)
-        for receiver, what in (("inbox", "agents' inbox"), ("headers", "floor: headers only"),
+        latency = record.table(f"One-way latency of a round-2 message, half the round trip via the router, "
+                               f"{args.pings} pings", ["median ms", "p99 ms"])
+        latency.row(*median_p99_ms(one_way_latency(endpoint, session, args.pings)))
+        rounds = record.table(f"Three rounds of one tick, every agent hears every other, {args.ticks} ticks",
+                              ["agents", "agent processes", "median ms", "p99 ms", "agents' CPU per tick (ms)"])
+        for receiver, what in (("inbox", "the agents' inbox"), ("headers", "the floor: headers only"),
                                ("admitted", "admitted, unsigned"), ("signed", "admitted, signed and verified")):
             for n in (4, 16):
                 durations, cpu_s = three_rounds(endpoint, session, n, args.ticks, receiver)
-                print(f"three rounds, {n} agent processes, all neighbours ({what}): {describe(durations)}; "
-                      f"agents' CPU {cpu_s * 1000:.1f} ms per tick", flush=True)
-
+                rounds.row(what, n, *median_p99_ms(durations), f"{cpu_s * 1000:.1f}")
+        rounds.note("Target: 16 agents under 5 ms median.")
+    record.finish()
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "agent":

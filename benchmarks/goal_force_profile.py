@@ -6,7 +6,7 @@ double-integrator scenarios), split into the part along the goal direction (the 
 turn that J's skew part gives dH/dq). A strong pull near the goal is what makes a team settle fast; a large turn makes
 a robot curve on its way. The classical PD is the reference: its pull is k_p d, squashed.
 
-Usage: python benchmarks/goal_force_profile.py CHECKPOINT [CHECKPOINT ...]
+Usage: python benchmarks/goal_force_profile.py CHECKPOINT [CHECKPOINT ...] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from controllers.architecture import STATE_BASE_DIM  # noqa: E402
 from controllers.checkpoint import load_checkpoint  # noqa: E402
 
@@ -39,12 +39,15 @@ def goal_force_profile(checkpoint: Path) -> list[tuple[float, float, float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("checkpoints", type=Path, nargs="+")
+    add_out_argument(parser)
     args = parser.parse_args()
-    print(describe_machine())
-    print(f"{'checkpoint':<50} " + " ".join(f"{d:>12.3f}" for d in DISTANCES_M) + "   (d in m: pull / turn)")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
+    table = record.table("Mean action of a lone robot at rest, d m from its goal: pull along / turn across the goal "
+                         "direction (N)", ["checkpoint", *(f"{d:g} m" for d in DISTANCES_M)])
     for checkpoint in args.checkpoints:
         profile = goal_force_profile(checkpoint)
-        print(f"{str(checkpoint):<50} " + " ".join(f"{pull:>+6.2f}/{turn:>+5.2f}" for _, pull, turn in profile))
+        table.row(str(checkpoint), *(f"{pull:+.2f} / {turn:+.2f}" for _, pull, turn in profile))
+    record.finish()
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
     python -m benchmarks.install_size            # every Python found (pyenv, python3.X on the PATH)
     python -m benchmarks.install_size --only core-3.12 all-3.11
+    python -m benchmarks.install_size --out RUN_DIR  # and its folder for `phmarl report`
 
 Each target is a fresh venv in a temporary folder and one ``pip install <checkout>[extra]`` from the registries
 pip is configured with (no pip cache, so each install fetches what it needs as a new machine would); the figure is
@@ -22,7 +23,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from robotarium_bridge.server_env import find_python  # noqa: E402
 
 TARGETS = {"core-3.10": ("3.10", ""), "core-3.11": ("3.11", ""), "core-3.12": ("3.12", ""),
@@ -55,25 +56,25 @@ def measure(version: str, extra: str, work: Path) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(TARGETS), default=sorted(TARGETS))
+    add_out_argument(parser)
     args = parser.parse_args(argv)
-    print(f"machine: {describe_machine()}", flush=True)
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out, argv)
+    table = record.table("One pip install of the checkout into a fresh venv, no pip cache",
+                         ["install", "Python", "size (MB)", "of it the empty venv (MB)", "pip install (s)",
+                          "smaller than all-3.11"])
     rows = {}
     with tempfile.TemporaryDirectory(prefix="install-size-") as work:
-        for name in args.only:
+        for name in sorted(args.only, key=lambda name: name != "all-3.11"):  # the reference first
             version, extra = TARGETS[name]
-            rows[name] = measure(version, extra, Path(work))
-            row = rows[name]
-            print(f"{name}: " + (row["missing"] if "missing" in row else
-                                 f"{row['mb']:.0f} MB ({row['empty_mb']:.0f} MB of it the empty venv), "
-                                 f"{row['seconds']:.0f} s"), flush=True)
-    print("\n| install | Python | size (MB) | pip install (s) |\n|---|---|---|---|")
-    for name, row in rows.items():
-        if "missing" not in row:
-            print(f"| {name.split('-')[0]} | {name.split('-')[1]} | {row['mb']:.0f} | {row['seconds']:.0f} |")
-    full = rows.get("all-3.11", {})
-    for name, row in rows.items():
-        if name.startswith("core") and "mb" in row and "mb" in full:
-            print(f"{name}: {full['mb'] / row['mb']:.1f}x smaller than all-3.11")
+            rows[name] = row = measure(version, extra, Path(work))
+            if "missing" in row:
+                table.note(f"{name}: {row['missing']}")
+                continue
+            full = rows.get("all-3.11", {})
+            smaller = f"{full['mb'] / row['mb']:.1f}x" if name.startswith("core") and "mb" in full else "-"
+            table.row(name.split("-")[0], name.split("-")[1], f"{row['mb']:.0f}", f"{row['empty_mb']:.0f}",
+                      f"{row['seconds']:.0f}", smaller)
+    record.finish()
     return 0
 
 

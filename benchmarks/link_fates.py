@@ -1,6 +1,6 @@
 """The link fates of a co-simulation against what its impairment profile makes one expect.
 
-    .venv/bin/python benchmarks/link_fates.py [runs/cosim/<run>]     # default: the newest run folder
+    .venv/bin/python benchmarks/link_fates.py [runs/cosim/<run>] [--out RUN_DIR]     # default: the newest run folder
 
 Reads the run's ``run.mcap`` (every link decision of every agent) and ``experiment.json``. With the
 paper profile a link is lost for a whole policy step in both directions (one draw per pair and
@@ -13,6 +13,7 @@ prints the expected count with its standard deviation and the observed one.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -21,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from bus import codec  # noqa: E402
 from bus.impairment.profile_files import load_profile  # noqa: E402
 from bus.recording import read_recording  # noqa: E402
@@ -32,8 +33,12 @@ def model_parameter(profile, kind: str, name: str, default: float = 0.0) -> floa
 
 
 def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", nargs="?", type=Path, default=None, help="a co-simulation's run folder (default: the newest)")
+    add_out_argument(parser)
+    args = parser.parse_args(argv)
     runs = sorted(Path("runs/cosim").glob("*/run.mcap"), key=lambda p: p.stat().st_mtime)
-    run_dir = Path(argv[0]) if argv else (runs[-1].parent if runs else None)
+    run_dir = args.run if args.run is not None else (runs[-1].parent if runs else None)
     if run_dir is None or not (run_dir / "run.mcap").is_file():
         print("no run folder with run.mcap (run `make demo` first or pass a folder)", file=sys.stderr)
         return 2
@@ -51,16 +56,18 @@ def main(argv: list[str]) -> int:
     kept = len(decisions) - fates["dropped"]
     delayed = fates["delayed"] + fates["delayed_disturbed"] + fates["stale"]
     noisy = fates["disturbed"] + fates["delayed_disturbed"]
-    print(f"{describe_machine()}\nrun {run_dir} ({experiment['robots']} robots, profile {profile.name}, "
-          f"{experiment['world']['ticks']} ticks): {len(decisions)} link decisions {dict(sorted(fates.items()))}")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out, argv)
+    table = record.table(f"run {run_dir} ({experiment['robots']} robots, profile {profile.name}, "
+                         f"{experiment['world']['ticks']} ticks): {len(decisions)} link decisions",
+                         ["count", "of", "expected", "std", "observed"])
     rows = [("lost pair-steps", len(pair_steps), p_loss, len(lost_pair_steps)),
             ("delayed messages (delayed + delayed_disturbed + stale), of those not lost", kept, p_delay, delayed),
             ("disturbed messages (disturbed + delayed_disturbed), of those used", kept - fates["stale"], p_noise, noisy)]
     for label, trials, p, observed in rows:
-        print(f"{label}: expected {trials * p:.1f} +/- {math.sqrt(trials * p * (1 - p)):.1f} of {trials}, "
-              f"observed {observed}")
-    print(f"decisions with fate dropped: {fates['dropped']}; 4 per lost pair-step (rounds 1 and 3, both directions; "
-          f"no round 2 on a lost link): {4 * len(lost_pair_steps)}")
+        table.row(label, trials, f"{trials * p:.1f}", f"{math.sqrt(trials * p * (1 - p)):.1f}", observed)
+    table.note(f"Fates: {dict(sorted(fates.items()))}. Decisions with fate dropped: {fates['dropped']}; 4 per lost "
+               f"pair-step (rounds 1 and 3, both directions; no round 2 on a lost link): {4 * len(lost_pair_steps)}.")
+    record.finish()
     return 0
 
 

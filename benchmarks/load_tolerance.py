@@ -6,7 +6,7 @@ profile, PyBullet, the default deadlines) twice with the same seed: once on the 
 during each run, its ticks per second, its deadline misses, and whether every metric (per robot and the link
 fates included) equals the idle twin's (issue: a run that no one can stall, item 6).
 
-Usage: python benchmarks/load_tolerance.py [--loops 3] [--ticks 600] [--robots 8] [experiment.toml]
+Usage: python benchmarks/load_tolerance.py [--loops 3] [--ticks 600] [--robots 8] [--out RUN_DIR] [experiment.toml]
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.launcher import run_cosim  # noqa: E402
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from tests.busy_loops import BusyLoops  # noqa: E402
 
 IGNORED = ("run_dir", "agents", "network")
@@ -49,8 +49,9 @@ def main() -> None:
     parser.add_argument("--loops", type=int, default=3)
     parser.add_argument("--ticks", type=int, default=600)
     parser.add_argument("--robots", type=int, default=None)
+    add_out_argument(parser)
     args = parser.parse_args()
-    print(f"machine: {describe_machine()}")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
     settings = {"ticks": args.ticks, **({"robots": args.robots} if args.robots else {})}
     with tempfile.TemporaryDirectory() as root:
         idle, idle_s, idle_load = timed_run(args.experiment, {**settings, "run": "idle"}, Path(root))
@@ -58,12 +59,14 @@ def main() -> None:
             busy, busy_s, busy_load = timed_run(args.experiment, {**settings, "run": "busy"}, Path(root))
     idle_kept, busy_kept = comparable(idle), comparable(busy)
     differing = sorted(k for k in idle_kept if idle_kept[k] != busy_kept.get(k))
-    print(f"{'run':>12} {'load (1 min)':>13} {'ticks/s':>8} {'deadline misses':>16} {'success':>8}")
+    table = record.table(f"The same co-simulation ({args.experiment or 'experiments/cosim_default.toml'}, "
+                         f"{args.ticks} ticks) idle and beside {args.loops} busy loops",
+                         ["run", "load (1 min)", "ticks/s", "deadline misses", "success"])
     for name, metrics, wall_s, load in (("idle", idle, idle_s, idle_load), (f"{args.loops} loops", busy, busy_s, busy_load)):
-        print(f"{name:>12} {load:>13.1f} {metrics['ticks'] / wall_s:>8.1f} {metrics['deadline_misses']:>16} "
-              f"{metrics['success_rate']:>8.3f}")
-    print("metrics equal to the idle twin's: " + ("yes" if not differing else f"no, they differ in {differing}"))
-
+        table.row(name, f"{load:.1f}", f"{metrics['ticks'] / wall_s:.1f}", metrics["deadline_misses"],
+                  f"{metrics['success_rate']:.3f}")
+    table.note("Metrics equal to the idle twin's: " + ("yes." if not differing else f"no, they differ in {differing}."))
+    record.finish()
 
 if __name__ == "__main__":
     main()

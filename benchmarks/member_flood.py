@@ -7,7 +7,7 @@ with its own credentials (read from its agent's environment, as an attacker on i
 process (the run's router) and of the recorder during each run, run.mcap's size against the twin's, and whether
 the metrics equal the twin's (issue: a run that no one can stall, must-show 3: each under 300 MB, under 2x).
 
-Usage: python benchmarks/member_flood.py [--flood-s 30] [--ticks 3000]
+Usage: python benchmarks/member_flood.py [--flood-s 30] [--ticks 3000] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.launcher import run_cosim  # noqa: E402
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from bus.keys import RunKeys  # noqa: E402
 from bus.session import declare_publisher  # noqa: E402
 from tests.intruder import Intruder  # noqa: E402
@@ -88,8 +88,9 @@ def main() -> None:
     parser.add_argument("--flood-s", type=float, default=30.0)
     parser.add_argument("--ticks", type=int, default=3000)
     parser.add_argument("--sample-bytes", type=int, default=60_000)
+    add_out_argument(parser)
     args = parser.parse_args()
-    print(f"machine: {describe_machine()}")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
     with tempfile.TemporaryDirectory() as scratch:
         twin, twin_memory = run_once(Path(scratch) / "twin", "flood", args.ticks)
         sent = {"samples": 0}
@@ -108,14 +109,18 @@ def main() -> None:
         twin_size = Path(twin["run_dir"], "run.mcap").stat().st_size
         size = Path(flooded["run_dir"], "run.mcap").stat().st_size
     same = all(flooded[key] == twin[key] for key in COMPARED)
-    print(f"flood: {sent['samples']} samples of {args.sample_bytes} B in {sent.get('seconds', 0):.1f} s "
-          f"({sent['samples'] * args.sample_bytes / 1e9:.2f} GB) by robot 1 on its own round-1 key")
-    print(f"peak resident memory, twin -> flooded: launcher (router) {twin_memory.launcher_mb:.0f} -> {memory.launcher_mb:.0f} MB, "
-          f"recorder {twin_memory.recorder_mb:.0f} -> {memory.recorder_mb:.0f} MB")
-    print(f"run.mcap: {size / 1e6:.1f} MB against the twin's {twin_size / 1e6:.1f} MB ({size / twin_size:.2f}x)")
-    print(f"metrics equal to the twin's: {same}; problems: {flooded['problems']}; recorder refused: "
-          f"{flooded['recording']['recorder'].get('not_decoded')}")
-
+    table = record.table(f"A 4-robot kinematic run of {args.ticks} ticks, and its twin flooded by robot 1 on its own "
+                         f"round-1 key: {sent['samples']} samples of {args.sample_bytes} B in "
+                         f"{sent.get('seconds', 0):.1f} s ({sent['samples'] * args.sample_bytes / 1e9:.2f} GB)",
+                         ["figure", "twin", "flooded", "flooded / twin"])
+    table.row("peak resident memory of the launcher (router), MB", f"{twin_memory.launcher_mb:.0f}",
+              f"{memory.launcher_mb:.0f}", f"{memory.launcher_mb / twin_memory.launcher_mb:.2f}x")
+    table.row("peak resident memory of the recorder, MB", f"{twin_memory.recorder_mb:.0f}", f"{memory.recorder_mb:.0f}",
+              f"{memory.recorder_mb / twin_memory.recorder_mb:.2f}x")
+    table.row("run.mcap, MB", f"{twin_size / 1e6:.1f}", f"{size / 1e6:.1f}", f"{size / twin_size:.2f}x")
+    table.note(f"Metrics equal to the twin's: {same}; problems: {flooded['problems']}; recorder refused: "
+               f"{flooded['recording']['recorder'].get('not_decoded')}. Target: each under 300 MB, under 2x.")
+    record.finish()
 
 if __name__ == "__main__":
     main()

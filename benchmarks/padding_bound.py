@@ -10,7 +10,7 @@ robotarium_navigation trainer, n = 4, on the same replay batches three ways, int
 - the same pairs padded to K = 4: whether the graph's content (rather than K) changes the time.
 Prints the machine, the mean filled slots of the real graph and the median update time of each (ms).
 
-Usage: python benchmarks/padding_bound.py [--threads 2] [--repeats 15]
+Usage: python benchmarks/padding_bound.py [--threads 2] [--repeats 15] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from benchmarks.train_throughput import SCENARIO, fill  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
 from training.replay_buffer import ReplayBuffer, Transitions  # noqa: E402
@@ -54,9 +54,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=15)
+    add_out_argument(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"machine: {describe_machine()}; torch {torch.__version__} with {torch.get_num_threads()} threads")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
+    table = record.table(f"One SAC update on {SCENARIO}, n = {ROBOTS}, by neighbourhood layout, torch {torch.__version__} "
+                         f"with {torch.get_num_threads()} threads, median of {args.repeats}",
+                         ["batch", "mean filled slots of the real graph", "real graph, K = 4 (ms)", "pairs, K = 2 (ms)",
+                          "pairs, K = 4 (ms)"])
     for num_envs, batch_size in ((96, 1024), (32, 256)):
         config = TrainConfig(scenario=ScenarioConfig(name=SCENARIO, n_robots=ROBOTS),
                              sac=SACConfig(num_envs=num_envs, batch_size=batch_size))
@@ -83,8 +88,8 @@ def main() -> None:
                 if repeat >= 2:
                     times[name].append(seconds)
         filled = float(buffer.sample(batch_size).adjacency.sum(dim=-1).float().mean())
-        print(f"batch {batch_size}: mean filled slots of the real graph {filled:.2f}; "
-              + "; ".join(f"{name}: {1000 * statistics.median(t):.1f} ms" for name, t in times.items()), flush=True)
+        table.row(batch_size, f"{filled:.2f}", *(f"{1000 * statistics.median(t):.1f}" for t in times.values()))
+    record.finish()
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ its ``training_state.pt`` (actor, critics, temperature and replay buffer as the 
   ``checkpoints/latest`` on its training scenario, 32 environments, 200 steps, mean actions).
 Prints the machine first.
 
-Usage: python benchmarks/pair_energy_signal.py RUN_DIR [RUN_DIR ...] [--batches 40] [--seed 0]
+Usage: python benchmarks/pair_energy_signal.py RUN_DIR [RUN_DIR ...] [--batches 40] [--seed 0] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from configuration import from_mapping  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
 from training.loop import TRAINING_STATE_FILE, policy_architecture  # noqa: E402
@@ -112,26 +112,29 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--batches", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0)
+    add_out_argument(parser)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    print(f"machine: {describe_machine()}; torch {torch.__version__}; {args.batches} batches of {BATCH_SIZE}")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
     for run_dir in args.runs:
         torch.manual_seed(args.seed)
         config = run_config(run_dir)
         sac, buffer = restored_learner(run_dir, config)
         phi, slope = pair_energy_profile(sac)
-        print(f"{run_dir} (step of the state: {sac.updates} updates)")
-        print("  d (m):          " + " ".join(f"{d:7.2f}" for d in DISTANCES_M))
-        print("  phi (J):        " + " ".join(f"{v:7.1f}" for v in phi))
-        print("  d phi/d d (J/m):" + " ".join(f"{v:7.1f}" for v in slope))
+        profile = record.table(f"{run_dir} (its state after {sac.updates} updates): the pair energy against the "
+                               f"distance", ["", *(f"{d:.2f} m" for d in DISTANCES_M)])
+        profile.row("phi (J)", *(f"{v:.1f}" for v in phi))
+        profile.row("d phi / d d (J/m)", *(f"{v:.1f}" for v in slope))
+        gradients = record.table(f"{run_dir}: the actor loss's gradient, {args.batches} replay batches of {BATCH_SIZE}",
+                                 ["weights", "|g| per batch", "|mean g|", "median t", "share t > 3"])
         for name, row in gradient_statistics(sac, buffer, args.batches).items():
-            print(f"  {name:12s} |g| per batch {row['norm_per_batch']:.2e}, |mean g| {row['norm_of_mean']:.2e}, "
-                  f"median t {row['median_t']:.2f}, share t > 3 {row['share_t_over_3']:.2f}")
+            gradients.row(name, f"{row['norm_per_batch']:.2e}", f"{row['norm_of_mean']:.2e}", f"{row['median_t']:.2f}",
+                          f"{row['share_t_over_3']:.2f}")
         saturation = action_saturation(run_dir, config)
-        print(f"  tanh'(mu) mean: all {saturation['all']:.2f}, where robots meet {saturation['meeting']:.2f} "
-              f"({saturation['meeting_robot_steps']} robot-steps); axes under 0.1: all {saturation['all_under_0.1']:.2f}, "
-              f"meeting {saturation['meeting_under_0.1']:.2f}")
-
+        gradients.note(f"tanh'(mu) mean: all {saturation['all']:.2f}, where robots meet {saturation['meeting']:.2f} "
+                       f"({saturation['meeting_robot_steps']} robot-steps); axes under 0.1: all "
+                       f"{saturation['all_under_0.1']:.2f}, meeting {saturation['meeting_under_0.1']:.2f}.")
+    record.finish()
 
 if __name__ == "__main__":
     main()

@@ -8,7 +8,7 @@ Prints, with the machine it ran on:
   positions uniform in [-1, 1]^2), for inference (no graph) and for training (create_graph=True);
   target: inference under 5 ms for 96 x 4.
 
-Usage: python benchmarks/policy_inference.py [--threads 2] [--repeats 200]
+Usage: python benchmarks/policy_inference.py [--threads 2] [--repeats 200] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
 from controllers.architecture import PolicyArchitecture  # noqa: E402
 from controllers.checkpoint import WEIGHTS_FILE, save_checkpoint  # noqa: E402
@@ -73,6 +73,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2, help="torch intra-op threads")
     parser.add_argument("--repeats", type=int, default=200)
+    add_out_argument(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -81,27 +82,26 @@ def main() -> None:
         save_checkpoint(folder, actor)
         runtime = PolicyRuntime.load(Path(folder) / WEIGHTS_FILE)
 
-    print(f"machine: {describe_machine()}")
-    print(f"torch {torch.__version__} ({args.threads} threads), numpy {np.__version__}, default architecture (Appendix A)")
-    print("numpy runtime, one robot, all three rounds (median):")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
+    numpy_table = record.table(f"numpy runtime {np.__version__}, one robot, all three rounds, default architecture "
+                               f"(Appendix A), median", ["|N|", "ms per robot per tick", "target < 0.5 ms"])
     for neighbourhood in (1, 2, 4, 8, 16):
         ms = 1e3 * numpy_per_robot_tick(runtime, neighbourhood, args.repeats)
-        verdict = "" if neighbourhood > 8 else ("  (target < 0.5 ms: met)" if ms < 0.5 else "  (target < 0.5 ms: MISSED)")
-        print(f"  |N| = {neighbourhood:2d}: {ms:.3f} ms per robot per tick{verdict}")
+        numpy_table.row(neighbourhood, f"{ms:.3f}", "-" if neighbourhood > 8 else ("met" if ms < 0.5 else "MISSED"))
 
-    print("batched torch policy, forward + dH/dx, 96 environments (median, float32):")
+    torch_table = record.table(f"batched torch {torch.__version__} policy ({args.threads} threads), forward + dH/dx, "
+                               f"96 environments, r_comm 0.45 m in [-1, 1]^2, float32, median",
+                               ["robots", "inference ms", "training (create_graph) ms", "target < 5 ms"])
     for n_robots in (4, 16, 64):
         positions = torch.rand(96, n_robots, 2) * 2 - 1
         states = torch.cat([positions, 0.3 * torch.randn(96, n_robots, 2), torch.rand(96, n_robots, 2) * 2 - 1], dim=-1)
         adjacency = adjacency_from_positions(positions, 0.45)
         repeats = max(3, args.repeats // (10 if n_robots <= 4 else 40 if n_robots <= 16 else 200))
-        for create_graph, mode in ((False, "inference"), (True, "training (create_graph)")):
-            ms = 1e3 * median_seconds(lambda: actor.mean(states, adjacency, create_graph=create_graph), repeats, warmup=2)
-            verdict = ""
-            if n_robots == 4 and not create_graph:
-                verdict = "  (target < 5 ms: met)" if ms < 5 else "  (target < 5 ms: MISSED)"
-            print(f"  96 x {n_robots:2d} robots, {mode}: {ms:.2f} ms{verdict}")
-
+        ms = {create_graph: 1e3 * median_seconds(lambda: actor.mean(states, adjacency, create_graph=create_graph),
+                                                 repeats, warmup=2) for create_graph in (False, True)}
+        verdict = "-" if n_robots != 4 else ("met" if ms[False] < 5 else "MISSED")
+        torch_table.row(n_robots, f"{ms[False]:.2f}", f"{ms[True]:.2f}", verdict)
+    record.finish()
 
 if __name__ == "__main__":
     main()

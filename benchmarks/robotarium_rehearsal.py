@@ -9,7 +9,7 @@ Every package runs in the server-like environment (robotarium_bridge/server_env.
 the servers' libraries) against the stand-in of the real V2 simulator. Target: every package
 accepted, zero errors everywhere, success >= 0.95 at every size.
 
-Usage: python benchmarks/robotarium_rehearsal.py [--seeds 10] [--robots 4 8 12 16 20] [--checkpoint DIR] [--workers 2]
+Usage: python benchmarks/robotarium_rehearsal.py [--seeds 10] [--robots 4 8 12 16 20] [--checkpoint DIR] [--workers 2] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from configuration.progress import Progress  # noqa: E402
 from robotarium_bridge.export import export_package  # noqa: E402
 from robotarium_bridge.rehearse import rehearse_package  # noqa: E402
@@ -37,12 +37,13 @@ def main() -> None:
     parser.add_argument("--profile", default="paper")
     parser.add_argument("--robots", type=int, nargs="*", default=[4, 8, 12, 16, 20])
     parser.add_argument("--workers", type=int, default=2, help="packages rehearsed at once (each its own process)")
+    add_out_argument(parser)
     args = parser.parse_args()
-    print(f"machine: {describe_machine()}")
-    print(f"environment: {server_environment().note}")
-    print(f"{args.checkpoint}, profile {args.profile}, {args.seeds} goal sets per team size")
-    print(f"{'robots':>6} {'accepted':>9} {'too close':>10} {'outside':>8} {'actuator':>9} {'success mean':>13} "
-          f"{'min..max':>12} {'init mean':>10} {'init max':>9} {'python':>8}", flush=True)
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
+    table = record.table(f"Packages of {args.checkpoint}, profile {args.profile}, {args.seeds} goal sets per team size, "
+                         f"rehearsed in {server_environment().note}",
+                         ["robots", "accepted", "too close", "outside", "actuator", "success mean", "min..max",
+                          "init mean", "init max", "python", "elapsed s"])
     started = time.monotonic()
     bar = Progress(args.seeds * len(args.robots), "rehearsals", "package", interval_s=30.0)
 
@@ -61,14 +62,16 @@ def main() -> None:
         success = [r.get("success_rate", 0.0) for r in reports]
         initialization = [r.get("initialization_iterations", 0) for r in reports]
         pythons = sorted({r.get("python", "?") for r in reports})
-        print(f"{n:>6} {sum(bool(r.get('accepted')) for r in reports):>6}/{len(reports):<2} "
-              f"{sum(r.get('robots_too_close', 0) for r in reports):>10} {sum(r.get('robots_outside_boundaries', 0) for r in reports):>8} "
-              f"{sum(r.get('exceeded_actuator_limits', 0) for r in reports):>9} {sum(success) / len(success):>13.2f} "
-              f"{min(success):>5.2f}..{max(success):.2f} {sum(initialization) / len(initialization):>10.0f} "
-              f"{max(initialization):>9} {','.join(pythons):>8}   ({time.monotonic() - started:.0f} s)", flush=True)
+        table.row(n, f"{sum(bool(r.get('accepted')) for r in reports)}/{len(reports)}",
+                  sum(r.get("robots_too_close", 0) for r in reports),
+                  sum(r.get("robots_outside_boundaries", 0) for r in reports),
+                  sum(r.get("exceeded_actuator_limits", 0) for r in reports), f"{sum(success) / len(success):.2f}",
+                  f"{min(success):.2f}..{max(success):.2f}", f"{sum(initialization) / len(initialization):.0f}",
+                  max(initialization), ",".join(pythons), f"{time.monotonic() - started:.0f}")
         for line in failed:
-            print(f"       failed: {line}", flush=True)
+            table.note(f"n = {n} failed: {line}")
     bar.close()
+    record.finish()
 
 
 if __name__ == "__main__":

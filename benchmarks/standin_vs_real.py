@@ -7,7 +7,7 @@ in the server-like venv once with the real ``rps`` (its figure off, its global r
 and once with the stand-in, and prints per package: initialization iterations, too-close pairs, boundary
 errors, actuator overruns and the success rate, for both.
 
-Usage: python benchmarks/standin_vs_real.py --real-rps DIR [--robots 4 8] [--seeds 3]
+Usage: python benchmarks/standin_vs_real.py --real-rps DIR [--robots 4 8] [--seeds 3] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from robotarium_bridge.export import export_package  # noqa: E402
 from robotarium_bridge.rehearse import rehearse_package  # noqa: E402
 from robotarium_bridge.server_env import server_environment  # noqa: E402
@@ -65,11 +65,14 @@ def main() -> None:
     parser.add_argument("--robots", type=int, nargs="*", default=[4, 8])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_separation"))
+    add_out_argument(parser)
     args = parser.parse_args()
     environment = server_environment()
-    print(f"machine: {describe_machine()}\nenvironment: {environment.note}")
-    print(f"{'robots':>6} {'seed':>4} | {'init':>5} {'close':>5} {'out':>4} {'act':>4} {'success':>7} (real) | "
-          f"{'init':>5} {'close':>5} {'out':>4} {'act':>4} {'success':>7} (stand-in)")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
+    table = record.table(f"Packages of {args.checkpoint} (paper profile) in the real simulator and in the stand-in, "
+                         f"{environment.note}", ["robots", "seed", "init (real)", "too close", "outside", "actuator",
+                                                 "success", "init (stand-in)", "too close", "outside", "actuator",
+                                                 "success"])
     for n in args.robots:
         for seed in range(args.seeds):
             with tempfile.TemporaryDirectory() as work:
@@ -77,11 +80,12 @@ def main() -> None:
                 real = run_real(package, args.real_rps, environment.python, seed)
                 standin = rehearse_package(package, seed=seed)
             errors = real["errors"]
-            print(f"{n:>6} {seed:>4} | {real['initialization_iterations']:>5} {errors.get('robots_too_close', 0):>5} "
-                  f"{errors.get('robots_outside_boundaries', 0):>4} {errors.get('exceeded_actuator_limits', 0):>4} "
-                  f"{real['success_rate']:>7.2f}        | {standin['initialization_iterations']:>5} "
-                  f"{standin['robots_too_close']:>5} {standin['robots_outside_boundaries']:>4} "
-                  f"{standin['exceeded_actuator_limits']:>4} {standin['success_rate']:>7.2f}", flush=True)
+            table.row(n, seed, real["initialization_iterations"], errors.get("robots_too_close", 0),
+                      errors.get("robots_outside_boundaries", 0), errors.get("exceeded_actuator_limits", 0),
+                      f"{real['success_rate']:.2f}", standin["initialization_iterations"], standin["robots_too_close"],
+                      standin["robots_outside_boundaries"], standin["exceeded_actuator_limits"],
+                      f"{standin['success_rate']:.2f}")
+    record.finish()
 
 
 if __name__ == "__main__":

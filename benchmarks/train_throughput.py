@@ -21,7 +21,7 @@ one run, then deleted (docs/findings/training-speed.md); to measure it again, ru
 9e988d9 (which still has that path, as ``before``) from a worktree of that commit.
 
 Usage: python benchmarks/train_throughput.py [--threads 2] [--robots 4] [--repeats 20] [--actors phmarl mlp msa gsa]
-       [--paths eager compiled new]
+       [--paths eager compiled new] [--out RUN_DIR]
 Run it on an idle machine: a second torch process on the two cores slows both several times over.
 """
 
@@ -38,7 +38,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from controllers.actor import SquashedGaussianActor  # noqa: E402
 from training.replay_buffer import ReplayBuffer, Transitions  # noqa: E402
 from training.sac import SoftActorCritic  # noqa: E402
@@ -87,12 +87,14 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--actors", nargs="+", default=["phmarl", "mlp", "msa", "gsa"], choices=["phmarl", "mlp", "msa", "gsa"])
     parser.add_argument("--paths", nargs="+", default=list(PATHS), choices=list(PATHS))
+    add_out_argument(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"machine: {describe_machine()}; torch {torch.__version__} with {torch.get_num_threads()} threads")
-    print(f"scenario {SCENARIO}, n = {args.robots}; medians over {args.repeats} updates")
-    print(f"{'actor':>7} {'path':>9} {'envs':>5} {'batch':>6} {'env steps/s':>12} {'updates/s':>10} {'critic ms':>10} "
-          f"{'actor ms':>9} {'temp ms':>8} {'warm-up s':>10} {'recompiles':>10}")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
+    table = record.table(f"SAC on {SCENARIO}, n = {args.robots}, torch {torch.__version__} with "
+                         f"{torch.get_num_threads()} threads, medians over {args.repeats} updates",
+                         ["actor", "path", "envs", "batch", "env steps/s", "updates/s", "critic ms", "actor ms",
+                          "temperature ms", "warm-up s (graphs)", "recompiles after warm-up"])
     for kind in args.actors:
         for num_envs, batch_size in ((96, 1024), (32, 256)):
             config = TrainConfig(scenario=ScenarioConfig(name=SCENARIO, n_robots=args.robots),
@@ -127,11 +129,12 @@ def main() -> None:
                 actor_s = statistics.median(r.actor_s for r in runs)
                 temperature = statistics.median(r.temperature_s for r in runs)
                 per_update = statistics.median(r.critic_s + r.actor_s + r.temperature_s for r in runs)
-                warm = f"{warm_up_s:.0f} ({graphs} graphs)" if PATHS[path][0]["compiled"] else "-"
-                print(f"{kind:>7} {path:>9} {num_envs:>5} {batch_size:>6} {steps_per_s:>12.0f} {1 / per_update:>10.1f} "
-                      f"{1000 * critic:>10.1f} {1000 * actor_s:>9.1f} {1000 * temperature:>8.2f} {warm:>10} "
-                      f"{recompiles if PATHS[path][0]['compiled'] else '-':>10}", flush=True)
-    print("(transitions/s = env steps/s x envs)")
+                compiled = PATHS[path][0]["compiled"]
+                table.row(kind, path, num_envs, batch_size, f"{steps_per_s:.0f}", f"{1 / per_update:.1f}",
+                          f"{1000 * critic:.1f}", f"{1000 * actor_s:.1f}", f"{1000 * temperature:.2f}",
+                          f"{warm_up_s:.0f} ({graphs})" if compiled else "-", recompiles if compiled else "-")
+    table.note("Transitions/s = env steps/s x envs.")
+    record.finish()
 
 
 if __name__ == "__main__":

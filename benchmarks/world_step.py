@@ -5,7 +5,7 @@ second (one step = one 0.033 s control period; PyBullet runs 8 physics substeps 
 real-time factor (simulated seconds per wall-clock second). Robots drive random arcs within the
 wheel limits. Target: PyBullet at 16 robots at least 10x real time.
 
-Usage: python benchmarks/world_step.py [--steps 300]
+Usage: python benchmarks/world_step.py [--steps 300] [--out RUN_DIR]
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from configuration.machine import describe_machine  # noqa: E402
+from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
 from world.contract import separated_points  # noqa: E402
 from world.gternal import CONTROL_PERIOD_S, scale_to_wheel_limit  # noqa: E402
 from world.kinematic import KinematicWorld  # noqa: E402
@@ -42,16 +42,19 @@ def measure(world, n: int, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
+    add_out_argument(parser)
     args = parser.parse_args()
-    print(f"machine: {describe_machine()}")
-    print(f"{'backend':>10} {'robots':>6} {'steps/s':>10} {'real-time factor':>17}")
+    record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
+    table = record.table(f"Control steps of {CONTROL_PERIOD_S:.3f} s per second of wall time, robots on random arcs, "
+                         f"{args.steps} steps", ["backend", "robots", "steps/s", "real-time factor"])
     for backend in ("kinematic", "pybullet"):
         for n in (4, 16, 50):
             world = KinematicWorld(n) if backend == "kinematic" else PyBulletWorld(n)
             rate = measure(world, n, args.steps)
             world.close()
-            print(f"{backend:>10} {n:>6} {rate:>10.0f} {rate * CONTROL_PERIOD_S:>16.1f}x", flush=True)
-
+            table.row(backend, n, f"{rate:.0f}", f"{rate * CONTROL_PERIOD_S:.1f}x")
+    table.note("Target: PyBullet at 16 robots at least 10x real time.")
+    record.finish()
 
 if __name__ == "__main__":
     main()

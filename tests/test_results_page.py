@@ -72,7 +72,7 @@ def test_the_command_line_writes_the_page(study_run, tmp_path):
 
 
 def test_a_folder_that_is_no_run_is_a_clear_error(tmp_path):
-    with pytest.raises(ConfigError, match="not a study folder .summary.md and study.json."):
+    with pytest.raises(ConfigError, match="not a study folder .summary.md and study.json.*nor a benchmark folder"):
         write_results_page(tmp_path, tmp_path / "page.md")
 
 
@@ -88,3 +88,35 @@ def test_an_evaluation_folder_becomes_a_page_with_its_table(tmp_path):
     for result in report["results"]:
         assert f"| {result['robots']} | {result['rbar_mean']:.1f} | {result['rbar_std']:.1f} |" in text
     assert "![" in text and (tmp_path / "page.png").is_file()
+
+
+def test_a_benchmark_folder_becomes_a_page_with_its_tables(tmp_path):
+    done = subprocess.run([sys.executable, "benchmarks/goal_force_profile.py", "checkpoints/pd_separation", "--out",
+                           str(tmp_path / "bench")], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert done.returncode == 0, done.stderr
+    record = json.loads((tmp_path / "bench" / "benchmark.json").read_text())
+    (table,) = record["tables"]
+    assert table["rows"][0][0] == "checkpoints/pd_separation" and len(table["rows"][0]) == len(table["columns"])
+    text = write_results_page(tmp_path / "bench", tmp_path / "page.md").read_text()
+    assert f"- Command: `python benchmarks/goal_force_profile.py checkpoints/pd_separation --out {tmp_path / 'bench'}`" in text
+    assert "| " + " | ".join(table["rows"][0]) + " |" in text
+    assert text.splitlines()[2] == "# goal_force_profile"
+    assert "`benchmarks/goal_force_profile.py`: How hard a lone robot is pulled to its goal" in text
+
+
+def test_a_benchmark_row_of_the_wrong_width_is_refused(tmp_path):
+    from configuration.benchmark_record import BenchmarkRecord
+
+    record = BenchmarkRecord("benchmarks/x.py", "X.", tmp_path, "python benchmarks/x.py", stream=open("/dev/null", "w"))
+    with pytest.raises(ValueError, match="a row of 1 cells for 2 columns"):
+        record.table("t", ["a", "b"]).row("only one")
+
+
+def test_a_benchmark_with_no_figures_writes_no_folder(tmp_path):
+    from configuration.benchmark_record import BenchmarkRecord
+
+    record = BenchmarkRecord("benchmarks/x.py", "X.", tmp_path / "out", "python benchmarks/x.py", stream=open("/dev/null", "w"))
+    record.table("t", ["a"])
+    with pytest.raises(ValueError, match="no figures to write"):
+        record.finish()
+    assert not (tmp_path / "out").exists()
