@@ -188,7 +188,7 @@ def train(study_data: dict, training: Training, folder: str) -> tuple[Training, 
     """One training (resumed when its folder holds an interrupted one): its final checkpoint and how it ended."""
     import torch
 
-    from training.loop import Trainer
+    from training.loop import LATEST, Trainer
 
     torch._dynamo.reset()  # trainings one after another in one process: each compiles its own graphs, and none
     # inherits the last one's (eight of them reach torch.compile's recompile limit, and the rest would run eager)
@@ -198,7 +198,7 @@ def train(study_data: dict, training: Training, folder: str) -> tuple[Training, 
     run_dir.parent.mkdir(parents=True, exist_ok=True)
     with open(run_dir.with_suffix(".log"), "a") as log:
         result = Trainer(config, run_dir, out=log).run()
-    return training, {"checkpoint": str(run_dir / "checkpoints" / "latest"), "steps": result.steps,
+    return training, {"checkpoint": str(run_dir / "checkpoints" / LATEST), "steps": result.steps,
                       "updates": result.updates, "wall_minutes": result.wall_minutes, "stopped_because": result.stopped_because,
                       "max_minutes": config.run.max_minutes, "total_steps": config.sac.total_steps}
 

@@ -12,6 +12,7 @@ import torch
 from configuration.provenance import ProvenanceClock
 from controllers.checkpoint import CheckpointError, load_checkpoint
 from training.evaluation import RBAR_DEFINITION, evaluate
+from training.loop import RUN_CHECKPOINTS
 from controllers.robot_runtime import GOAL_REACHED_M
 from world.scenarios import SCENARIOS
 
@@ -27,10 +28,6 @@ def checkpoint_scenario(config: dict, path: Path) -> str:
         raise CheckpointError(f"{path}: its checkpoint.json names no training scenario (config.train.scenario.name); "
                               f"pass --scenario") from None
     return name
-
-
-RUN_CHECKPOINTS = ("latest", "best", "transfer_best")
-"""The checkpoints a training run keeps in its ``checkpoints/`` folder (training/loop.py)."""
 
 
 def default_eval_folder(path: Path, scenario: str | None, mask_neighbours: bool, flat_pair_energy: bool) -> Path:

@@ -47,6 +47,12 @@ from training.sac import SoftActorCritic, UpdateStats
 from training.training_config import TrainConfig
 from controllers.transfer import ROBOT_MODEL_FIELDS, scenario_dynamics, transfer_record, transferred_actor
 
+
+LATEST, BEST, TRANSFER_BEST = "latest", "best", "transfer_best"
+RUN_CHECKPOINTS = (LATEST, BEST, TRANSFER_BEST)
+"""The checkpoints a run keeps in its ``checkpoints/`` folder: the newest weights, the best on the training scenario's
+evaluation, and the best as deployed on ``[transfer].scenario``."""
+
 LOG = logger("train")
 
 TRAINING_STATE_FILE = "training_state.pt"
@@ -288,7 +294,7 @@ class Trainer:
             self.transfer_best = score
             source = {"training": to_mapping(self.config), "step": self.step, "updates": self.sac.updates,
                       "wall_minutes": wall_s / 60}
-            self._save_policy("transfer_best", evaluation, actor,
+            self._save_policy(TRANSFER_BEST, evaluation, actor,
                               transfer_record(transfer.scenario, transfer.r_comm_m, source, actor.architecture))
         goal = "" if evaluation.success_rate is None else f", success {evaluation.success_rate:.3f}"
         self.bar.write(f"transfer eval on {transfer.scenario} (length scale {transfer.length_scale}): "
@@ -396,11 +402,11 @@ class Trainer:
         row = {"step": self.step, "updates": self.sac.updates, "wall_minutes": wall_s / 60, **evaluation.as_dict()}
         self.eval_log.append(row)
         self.tensorboard.append("eval", row, self.step)
-        self._save_policy("latest", evaluation)
+        self._save_policy(LATEST, evaluation)
         score = (evaluation.success_rate or 0.0, evaluation.rbar_mean)
         if self.best is None or score > tuple(self.best):
             self.best = score
-            self._save_policy("best", evaluation)
+            self._save_policy(BEST, evaluation)
         if self.transfer_log is not None:
             self.evaluate_transfer(wall_s)
         plot_training_curve(self.eval_log.rows(), self.run_dir / "training_curve.png", self.config.scenario.name,
