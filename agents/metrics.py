@@ -20,7 +20,7 @@ import numpy as np
 from bus import codec
 from bus.recording import Recording
 from controllers.robot_runtime import GOAL_REACHED_M
-from world.accounting import min_separation_m
+from world.accounting import min_separation_m, settled_steps
 
 
 def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float) -> list[dict]:
@@ -28,14 +28,11 @@ def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float)
     steps = np.linalg.norm(np.diff(poses[:, :, :2], axis=0), axis=-1)
     distance = np.linalg.norm(poses[:, :, :2] - goals[None], axis=-1)
     within = distance < GOAL_REACHED_M
+    settled = settled_steps(within)
     rows = []
     for i in range(poses.shape[1]):
-        settled = None
-        if within[-1, i]:
-            outside = np.flatnonzero(~within[:, i])
-            settled = 0 if len(outside) == 0 else int(outside[-1]) + 1
         rows.append({"robot": i, "travel_distance_m": float(steps[:, i].sum()),
-                     "time_to_goal_s": None if settled is None else settled * control_period_s,
+                     "time_to_goal_s": None if settled[i] < 0 else int(settled[i]) * control_period_s,
                      "final_distance_m": float(distance[-1, i]), "success": bool(within[-1, i])})
     return rows
 

@@ -8,7 +8,11 @@ Per episode, with the deterministic (mean) action and the scenario's time limit:
 - collisions: contacts begun, i.e. robot pairs whose bodies overlap at a step and did not at the
   step before (an episode-long push counts once);
 - overlap pair-steps: pairs whose bodies overlap, summed over the steps (what the paper's -5 per overlap charges);
-- the mean final distance of a robot to its goal (m), None for tasks without goals.
+- the mean final distance of a robot to its goal (m), None for tasks without goals;
+- time to goal (s of the scenario's time): per robot, the end of the first step after which it stays on its goal to the
+  episode's end, as the co-simulation counts it (agents/metrics.py); the mean is censored at the episode's length (a
+  robot that never settles counts the whole episode) and the censored robots are counted beside it. None for tasks
+  without goals, and for episodes that can end early (a terminal state restarts the episode mid-evaluation).
 """
 
 from __future__ import annotations
@@ -17,8 +21,11 @@ from dataclasses import asdict, dataclass
 
 import torch
 
+import numpy as np
+
 from controllers.actor import SquashedGaussianActor
 from training.team_env import TeamEnv
+from world.accounting import settled_steps
 
 RBAR_DEFINITION = "R-bar = (1/n) sum_t sum_i r_i: the team's cumulative reward per robot over one episode"
 
@@ -42,6 +49,10 @@ class EvaluationResult:
     """Overlapping pairs summed over the steps, per episode (mean)."""
     rbar_episodes: list[float] | None = None
     """R-bar of each episode."""
+    time_to_goal_mean_s: float | None = None
+    """Mean over robots and episodes, censored at the episode's length (s of the scenario's time)."""
+    time_to_goal_censored: float | None = None
+    """Fraction of robots that never settled on their goal."""
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -65,6 +76,7 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         contacts = torch.zeros(episodes)
         overlaps = torch.zeros(episodes)
         previous = torch.zeros(episodes, n_robots, n_robots, dtype=torch.bool)
+        within, ended_early = [], False
         for _ in range(env.episode_steps):
             if mask_neighbours:
                 adjacency = torch.eye(n_robots, dtype=torch.bool).expand_as(adjacency)
@@ -77,15 +89,25 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
             contacts += (step.overlapping & ~previous).sum(dim=(-1, -2)).to(contacts.dtype) / 2
             overlaps += step.overlapping.sum(dim=(-1, -2)).to(overlaps.dtype) / 2
             previous = step.overlapping
+            ended_early |= bool(step.terminated.any())
+            if step.reached_goal is not None:
+                within.append(step.reached_goal.numpy())
             final = step
             states, adjacency = step.next_start.states, step.next_start.adjacency
     rbar = returns / n_robots
     reached, distances = final.reached_goal, final.goal_distances_m
+    time_to_goal, censored = None, None
+    if within and not ended_early:
+        settled = settled_steps(np.stack(within))
+        dt_s = env.scenario.robot_model.dt_s
+        time_to_goal = float(np.where(settled < 0, len(within), settled + 1).mean() * dt_s)
+        censored = float((settled < 0).mean())
     return EvaluationResult(
         scenario=scenario, robots=n_robots, episodes=episodes, episode_steps=env.episode_steps,
         rbar_mean=float(rbar.mean()), rbar_std=float(rbar.std(unbiased=False)),
         success_rate=None if reached is None else float(reached.float().mean()),
         team_success_rate=None if reached is None else float(reached.all(dim=-1).float().mean()),
         collisions=float(contacts.mean()), final_distance_mean_m=None if distances is None else float(distances.mean()),
-        overlap_pair_steps=float(overlaps.mean()), rbar_episodes=rbar.tolist())
+        overlap_pair_steps=float(overlaps.mean()), rbar_episodes=rbar.tolist(), time_to_goal_mean_s=time_to_goal,
+        time_to_goal_censored=censored)
 

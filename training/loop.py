@@ -60,7 +60,7 @@ EVAL_SEED_OFFSET = 1_000_003
 TRAIN_LOG_COLUMNS = ("step", "transitions", "updates", "wall_minutes", "steps_per_s", "updates_per_s", "critic_loss",
                      "actor_loss", "alpha", "entropy", "q_mean", "train_rbar_recent")
 EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "rbar_mean", "rbar_std", "success_rate", "team_success_rate",
-                    "collisions", "final_distance_mean_m", "overlap_pair_steps")
+                    "collisions", "final_distance_mean_m", "overlap_pair_steps", "time_to_goal_mean_s", "time_to_goal_censored")
 TRANSFER_EVAL_LOG_COLUMNS = ("step", "updates", "wall_minutes", "scenario", "length_scale", "r_comm_m", "rbar_mean", "rbar_std",
                              "success_rate", "team_success_rate", "collisions", "final_distance_mean_m")
 
@@ -100,7 +100,10 @@ class TrainingResult:
 class _CsvLog:
     def __init__(self, path: Path, columns: tuple[str, ...]):
         self.path, self.columns = path, columns
-        if not path.exists():
+        if path.exists():  # a resumed run keeps the columns its log began with
+            with path.open(newline="") as handle:
+                self.columns = tuple(next(csv.reader(handle), columns))
+        else:
             with path.open("w", newline="") as handle:
                 csv.writer(handle).writerow(columns)
 

@@ -46,6 +46,17 @@ def min_separation_m(poses: np.ndarray) -> float | None:
     return float(np.linalg.norm(poses[:, first, :2] - poses[:, second, :2], axis=-1).min())
 
 
+def settled_steps(within: np.ndarray) -> np.ndarray:
+    """within (T, ...) bool per step (a robot within its goal radius) -> (...) int: the first step from which it stays
+    within to the end, -1 where it is not within at the end (it never settles: a censored time to goal)."""
+    within = np.asarray(within, dtype=bool)
+    steps = within.shape[0]
+    outside_from_end = np.argmax(~within[::-1], axis=0)  # steps within at the end, before the last one outside
+    all_within = within.all(axis=0)
+    settled = np.where(all_within, 0, steps - outside_from_end)
+    return np.where(within[-1], settled, -1)
+
+
 def actuator_overruns(commands: np.ndarray) -> np.ndarray:
     """(n, 2) commands -> (n,) bool: a wheel asked for more than MAX_WHEEL_RAD_S, strictly and with no tolerance,
     as the Robotarium counts."""

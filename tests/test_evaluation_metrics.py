@@ -1,0 +1,42 @@
+"""The VMAS evaluation's time to goal, counted as the co-simulation counts it (training/evaluation.py, agents/metrics.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from controllers.checkpoint import load_checkpoint
+from training.evaluation import evaluate
+from tests.conftest import random_actor
+from world.accounting import settled_steps
+
+
+def test_a_robot_settles_at_the_first_step_from_which_it_stays_on_its_goal():
+    within = np.array([[0, 1, 1, 0], [1, 1, 0, 0], [1, 1, 1, 0]], dtype=bool)  # steps x robots
+    assert settled_steps(within).tolist() == [1, 0, 2, -1]
+
+
+@pytest.mark.parametrize("episode_steps", [12, 200])
+def test_robots_off_their_goal_at_the_end_are_censored_at_the_episodes_length(episode_steps):
+    actor = load_checkpoint("checkpoints/pd_separation").actor
+    result = evaluate(actor, "robotarium_navigation_team", 3, 4, seed=7, episode_steps=episode_steps)
+    dt_s = 0.1  # robotarium_navigation_team's step
+    assert result.time_to_goal_censored == pytest.approx(1.0 - result.success_rate)
+    assert 0.0 < result.time_to_goal_mean_s <= episode_steps * dt_s
+    if result.time_to_goal_censored == 1.0:
+        assert result.time_to_goal_mean_s == pytest.approx(episode_steps * dt_s)
+
+
+def test_a_short_episode_leaves_every_robot_censored_and_a_long_one_none():
+    actor = load_checkpoint("checkpoints/pd_separation").actor
+    short = evaluate(actor, "robotarium_navigation_team", 3, 4, seed=7, episode_steps=3)
+    full = evaluate(actor, "robotarium_navigation_team", 3, 4, seed=7)
+    assert short.time_to_goal_censored == 1.0 and short.time_to_goal_mean_s == pytest.approx(0.3)
+    assert full.time_to_goal_censored == 0.0 and full.time_to_goal_mean_s < 10.0
+
+
+def test_a_task_without_goals_has_no_time_to_goal():
+    actor = random_actor(n_extra=21).to(torch.float32)  # sampling's context: 12 LiDAR rays and 9 cell values
+    result = evaluate(actor, "sampling", 2, 2, seed=0, episode_steps=5)
+    assert result.time_to_goal_mean_s is None and result.time_to_goal_censored is None
