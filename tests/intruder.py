@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bus.access import PASSWORD_VARIABLE, USER_VARIABLE
+from bus.keys import RunKeys
 from bus.session import ENDPOINT_VARIABLE, client_config, open_session
 
 
@@ -63,3 +64,32 @@ class Intruder:
     def __exit__(self, *exc) -> None:
         self.stop.set()
         self.thread.join(10)
+
+
+class WorldClock:
+    """The run's world ticks as a member hears them, so that an attack is paced by the run, not by the wall clock: a
+    flood repeated every k ticks weighs as much per tick on a busy machine as on an idle one, where one repeated
+    every k seconds buries a slowed run under ever more messages per tick."""
+
+    def __init__(self, session, run: str):
+        self.heard = 0
+        self._changed = threading.Condition()
+        self._subscriber = session.declare_subscriber(RunKeys(run).world_tick, self._tick)
+
+    def _tick(self, _sample) -> None:
+        with self._changed:
+            self.heard += 1
+            self._changed.notify_all()
+
+    def wait(self, ticks: int, stop: threading.Event) -> bool:
+        """Block until ``ticks`` more world ticks were heard (True) or ``stop`` is set (False)."""
+        with self._changed:
+            until = self.heard + ticks
+            while self.heard < until:
+                if stop.is_set():
+                    return False
+                self._changed.wait(0.05)
+        return not stop.is_set()
+
+    def close(self) -> None:
+        self._subscriber.undeclare()

@@ -25,7 +25,7 @@ from bus.admission import Admission
 from bus.keys import RunKeys
 from bus.recording import read_recording
 from bus.session import client_config, declare_publisher, open_session
-from tests.intruder import Intruder, find_agent
+from tests.intruder import Intruder, WorldClock, find_agent
 
 pytestmark = pytest.mark.integration  # hostile members against real runs: many processes: make test-all
 
@@ -63,16 +63,20 @@ def assert_unchanged(metrics: dict, baseline: dict) -> None:
     assert metrics["problems"] == [] and metrics["failed_robots"] == []
 
 
-def publish_each(session, key: str, payloads, stop, repeat_s: float = 0.0) -> int:
+def publish_each(session, key: str, payloads, stop, every_ticks: int = 0, run: str = "hostile") -> int:
+    """Publish ``payloads`` on ``key`` once, or with ``every_ticks`` again every that many of the run's world ticks
+    until ``stop`` (paced by the run: a busy machine gets the same flood per tick as an idle one)."""
     publisher = declare_publisher(session, key)
+    clock = WorldClock(session, run) if every_ticks else None
     sent = 0
     while not stop.is_set():
         for payload in payloads:
             publisher.put(payload)
             sent += 1
-        if not repeat_s:
+        if clock is None or not clock.wait(every_ticks, stop):
             break
-        time.sleep(repeat_s)
+    if clock is not None:
+        clock.close()
     return sent
 
 
@@ -104,10 +108,12 @@ def test_a_member_cannot_publish_on_another_members_keys(tmp_path, baseline):
         forged = [(keys.command(0), codec.encode(codec.Command(rid, tick, 0, 0.2, 0.0))) for tick in range(TICKS)]
         forged.append((keys.world_report, codec.encode(codec.Report(rid, 0, codec.WORLD_SENDER, {"final": True, "ticks": 0}))))
         publishers = {key: declare_publisher(session, key) for key, _ in forged}
+        clock = WorldClock(session, "hostile")
         while not stop.is_set():
             for key, payload in forged:
                 publishers[key].put(payload)
-            time.sleep(0.05)
+            clock.wait(5, stop)
+        clock.close()
 
     with Intruder("hostile", impersonate):
         metrics = run(tmp_path, "hostile")
@@ -130,12 +136,14 @@ def test_a_payload_that_claims_another_sender_than_its_key_is_dropped_and_counte
         command = [codec.encode(codec.Command(rid, tick, 3, 0.2, 0.0)) for tick in range(0, TICKS, 2)]
         rounds = [codec.encode(codec.RoundMessage(rid, tick, 1, 3, {codec.EVERYONE: np.zeros(6)})) for tick in range(0, TICKS, 3)]
         commands, round_1 = declare_publisher(session, keys.command(1)), declare_publisher(session, keys.robot_round(1, 1))
+        clock = WorldClock(session, "hostile")
         while not stop.is_set():
             for payload in command:
                 commands.put(payload)
             for payload in rounds:
                 round_1.put(payload)
-            time.sleep(0.1)
+            clock.wait(5, stop)
+        clock.close()
 
     with Intruder("hostile", spoof):
         metrics = run(tmp_path, "hostile")
@@ -151,7 +159,7 @@ def test_oversized_and_future_round_messages_are_dropped_and_memory_stays_bounde
         big = codec.encode(codec.RoundMessage(rid, 3, 1, 1, {codec.EVERYONE: np.zeros(4000)}))  # 32 KiB
         future = [codec.encode(codec.RoundMessage(rid, tick, 1, 1, {codec.EVERYONE: np.zeros(6)}))
                   for tick in range(1000, 2500)]
-        return publish_each(session, keys.robot_round(1, 1), [big] * 50 + future, stop, repeat_s=0.2)
+        return publish_each(session, keys.robot_round(1, 1), [big] * 50 + future, stop, every_ticks=10)
 
     with Intruder("hostile", flood) as intruder:
         metrics = run(tmp_path, "hostile")
@@ -174,7 +182,7 @@ def test_the_recorder_keeps_what_a_receiver_would_refuse_out_of_the_record(tmp_p
                                            np.ones(4, dtype=bool))) for tick in range(TICKS + 1)]
 
     def poison(session, stop):  # robot 1 puts world ticks on its own round key: no receiver takes them
-        return publish_each(session, keys.robot_round(1, 1), forged, stop, repeat_s=0.05)
+        return publish_each(session, keys.robot_round(1, 1), forged, stop, every_ticks=5)
 
     with Intruder("hostile", poison):
         metrics = run(tmp_path, "hostile")
@@ -214,6 +222,7 @@ def test_replayed_and_corrupted_messages_change_nothing(tmp_path, baseline):
         publishers = {key: declare_publisher(session, key) for key in
                       (keys.robot_round(1, 1), keys.robot_round(1, 2), keys.robot_round(1, 3), keys.command(1))}
         rng = np.random.default_rng(0)
+        clock = WorldClock(session, "hostile")
         sent = 0
         while not stop.is_set():
             mine = [(k, p) for k, p in heard[-200:] if k in publishers]
@@ -223,8 +232,9 @@ def test_replayed_and_corrupted_messages_change_nothing(tmp_path, baseline):
                 publishers[key].put(payload)  # replayed as it was
                 publishers[key].put(bytes(corrupted))  # one bit flipped
                 sent += 2
-            time.sleep(0.01)
+            clock.wait(1, stop)
         subscriber.undeclare()
+        clock.close()
         return sent
 
     with Intruder("hostile", replay_and_corrupt) as intruder:
@@ -299,12 +309,10 @@ def broken_checkpoint(tmp_path: Path, how: str) -> Path:
 
 @pytest.mark.parametrize("how", ["truncated", "bit_flipped"])
 def test_a_damaged_checkpoint_fails_before_any_process_starts(tmp_path, how):
-    started = time.monotonic()
     done = cli("cosim", "--checkpoint", str(broken_checkpoint(tmp_path, how)), "--robots", "2", "--backend", "kinematic",
                "--ticks", "30", env={"PHMARL_RUNS": str(tmp_path / "runs")})
     assert done.returncode == 2 and "SHA-256" in done.stderr and done.stderr.count("\n") == 1
-    assert time.monotonic() - started < 15  # interpreter start and imports included; no process was started
-    assert not (tmp_path / "runs").exists()
+    assert not (tmp_path / "runs").exists()  # no process was started: none made the run's folder
 
 
 @pytest.mark.parametrize("profile, says", [("probability = 1.5", "probability"), (None, "neither a built-in")])
@@ -319,7 +327,7 @@ def test_a_bad_or_missing_profile_fails_before_any_process_starts(tmp_path, prof
 
 def test_a_dead_agent_makes_cosim_exit_non_zero_with_its_reason(tmp_path):
     def kill_robot_2(session, stop):
-        time.sleep(1.5)
+        WorldClock(session, "dying").wait(30, stop)  # mid-run: 30 of its 400 ticks
         for pid in subprocess.run(["pgrep", "-f", "agents.agent --run dying .*--robot 2 "], capture_output=True,
                                   text=True).stdout.split():
             os.kill(int(pid), signal.SIGKILL)
@@ -333,7 +341,7 @@ def test_a_dead_agent_makes_cosim_exit_non_zero_with_its_reason(tmp_path):
 
 def test_a_dead_recorder_makes_cosim_exit_non_zero_and_replay_warns(tmp_path):
     def kill_recorder(session, stop):
-        time.sleep(1.5)
+        WorldClock(session, "unrecorded").wait(30, stop)  # mid-run: 30 of its 400 ticks
         for pid in subprocess.run(["pgrep", "-f", "bus.recorder --run unrecorded "], capture_output=True, text=True).stdout.split():
             os.kill(int(pid), signal.SIGKILL)
 
@@ -360,8 +368,7 @@ def test_killing_the_launcher_leaves_no_process_after_5_s_and_a_finished_recordi
     launcher = subprocess.Popen([sys.executable, "-m", "agents.cli", "cosim", "--checkpoint", str(CHECKPOINT), "--robots",
                                  "3", "--backend", "kinematic", "--ticks", "100000", "--run", "orphans"], cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "PHMARL_RUNS": str(tmp_path)})
-    assert find_agent("orphans", 0) is not None
-    time.sleep(2.0)
+    wait_for_world_tick(tmp_path, 100, launcher)  # its PHMARL_RUNS
     launcher.kill()
     launcher.wait()
     killed = time.monotonic()
@@ -471,11 +478,11 @@ def start_cosim(tmp_path: Path, run: str, ticks: int = 600) -> subprocess.Popen:
                             env={**os.environ, "PHMARL_RUNS": str(tmp_path / "runs"), "TMPDIR": str(tmp_path / "tmp")})
 
 
-def wait_for_world_tick(tmp_path: Path, tick: int, launcher: subprocess.Popen) -> Path:
-    """The run folder, once its world's log says it reached ``tick``."""
+def wait_for_world_tick(runs: Path, tick: int, launcher: subprocess.Popen) -> Path:
+    """The run folder under ``runs`` (the launcher's PHMARL_RUNS), once its world's log says it reached ``tick``."""
     line = f"world: tick {tick} of"
     while launcher.poll() is None:
-        logs = list((tmp_path / "runs").rglob("logs/world.log"))
+        logs = list(runs.rglob("logs/world.log"))
         if logs and line in logs[0].read_text():
             return logs[0].parent.parent
         time.sleep(0.05)
@@ -490,7 +497,7 @@ def world_pid(run: str) -> int:
 
 def test_a_killed_world_fails_the_run_with_exit_1_and_metrics_from_the_recording(tmp_path):
     launcher = start_cosim(tmp_path, "world_killed")
-    run_dir = wait_for_world_tick(tmp_path, 100, launcher)
+    run_dir = wait_for_world_tick(tmp_path / "runs", 100, launcher)
     os.kill(world_pid("world_killed"), signal.SIGKILL)
     _, stderr = launcher.communicate(timeout=120)
     assert launcher.returncode == 1, stderr
@@ -503,7 +510,7 @@ def test_a_killed_world_fails_the_run_with_exit_1_and_metrics_from_the_recording
 
 def test_a_killed_launcher_leaves_no_credentials_behind(tmp_path):
     launcher = start_cosim(tmp_path, "launcher_killed")
-    run_dir = wait_for_world_tick(tmp_path, 100, launcher)
+    run_dir = wait_for_world_tick(tmp_path / "runs", 100, launcher)
     assert not list((tmp_path / "tmp").glob("phmarl-bus-*")), "the passwords' file outlived the router's start"
     launcher.kill()
     launcher.wait()
@@ -517,7 +524,7 @@ def test_a_killed_launcher_leaves_no_credentials_behind(tmp_path):
 
 def test_a_killed_recorder_fails_the_run_with_exit_1_and_the_worlds_metrics(tmp_path):
     launcher = start_cosim(tmp_path, "recorder_killed")
-    run_dir = wait_for_world_tick(tmp_path, 100, launcher)
+    run_dir = wait_for_world_tick(tmp_path / "runs", 100, launcher)
     found = subprocess.run(["pgrep", "-f", "bus.recorder --run recorder_killed"], capture_output=True, text=True).stdout.split()
     assert len(found) == 1, found
     os.kill(int(found[0]), signal.SIGKILL)
@@ -565,7 +572,7 @@ def test_idle_connections_before_and_during_start_up_do_not_stall_the_run(tmp_pa
 
 def test_the_routers_port_is_on_no_members_command_line(tmp_path):
     launcher = start_cosim(tmp_path, "port_hidden")
-    wait_for_world_tick(tmp_path, 100, launcher)
+    wait_for_world_tick(tmp_path / "runs", 100, launcher)
     listing = subprocess.run(["pgrep", "-af", "port_hidden"], capture_output=True, text=True).stdout
     launcher.communicate(timeout=120)
     assert listing.count("\n") >= 4 and "127.0.0.1:" not in listing, listing
@@ -596,7 +603,7 @@ def test_link_reports_a_member_makes_up_or_repeats_leave_the_replayed_fates_the_
                 publisher.put(payload)
 
         subscriber = session.declare_subscriber(keys.robot_links(1), resend)
-        sent = publish_each(session, keys.robot_links(1), made_up, stop, repeat_s=0.2)
+        sent = publish_each(session, keys.robot_links(1), made_up, stop, every_ticks=10)
         stop.wait()
         subscriber.undeclare()
         return sent
