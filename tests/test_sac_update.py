@@ -147,3 +147,52 @@ def test_a_critic_with_pair_features_reads_three_more_inputs_per_pair_and_trains
     before = paired.critic(batch.states, batch.actions).detach()
     paired.update(batch)
     assert not torch.allclose(paired.critic(batch.states, batch.actions), before)
+
+
+def test_ordered_pair_features_give_each_robot_every_other_robot_as_it_sees_it():
+    from training.critic import ordered_pair_features
+
+    states = torch.zeros(1, 3, 6)
+    states[0, 1, 0], states[0, 2, 1] = 0.3, 0.4  # robot 1 at (0.3, 0), robot 2 at (0, 0.4)
+    states[0, 1, 2] = 0.1  # robot 1 moves away from robot 0 at 0.1 m/s
+    actions = torch.zeros(1, 3, 2)
+    actions[0, 0, 0] = -1.0  # robot 0 pushes away from robot 1
+    features = ordered_pair_features(states, actions)
+    assert features.shape == (1, 3, 2, 9)
+    # robot 0 sees robot 1: offset, relative velocity, robot 1's action, distance, closing speed, push apart
+    assert features[0, 0, 0].tolist() == pytest.approx([0.3, 0.0, 0.1, 0.0, 0.0, 0.0, 0.3, -0.1, 1.0], abs=1e-6)
+    # robot 1 sees robot 0 (its first other): the same pair from the other side
+    assert features[0, 1, 0].tolist() == pytest.approx([-0.3, 0.0, -0.1, 0.0, -1.0, 0.0, 0.3, -0.1, 1.0], abs=1e-6)
+
+
+def test_the_set_critic_does_not_depend_on_the_order_of_the_robots():
+    sac = make_sac(critic="set")
+    batch = transitions(8)
+    order = torch.tensor([2, 0, 1])
+    assert torch.allclose(sac.critic(batch.states[:, order], batch.actions[:, order]),
+                          sac.critic(batch.states, batch.actions), atol=1e-5)
+
+
+def test_a_set_critic_trained_at_one_team_size_starts_a_stage_at_another():
+    three = make_sac(critic="set")
+    three.update(transitions(32))
+    torch.manual_seed(1)
+    five = SoftActorCritic(SquashedGaussianActor(PolicyArchitecture()), 5, SACConfig(critic_hidden=(32, 32), critic="set"))
+    five.load_state_dict(three.state_dict())
+    states, actions = torch.randn(4, 5, 6), torch.rand(4, 5, 2) * 2 - 1
+    assert torch.equal(five.critic(states, actions), three.critic(states, actions))
+
+
+def test_a_set_critic_trains():
+    sac = make_sac(critic="set")
+    batch = transitions(32)
+    before = sac.critic(batch.states, batch.actions).detach()
+    sac.update(batch)
+    assert not torch.allclose(sac.critic(batch.states, batch.actions), before)
+
+
+def test_pair_features_are_refused_for_the_set_critic_which_has_its_own():
+    from configuration import ConfigError
+
+    with pytest.raises(ConfigError, match="sac.critic_pair_features"):
+        SACConfig(critic="set", critic_pair_features=True).validate()

@@ -40,7 +40,7 @@ import torch
 
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import ACTION_DIM
-from training.critic import TwinCritic
+from training.critic import make_critic
 from training.replay_buffer import Transitions
 from training.training_config import SACConfig
 
@@ -66,7 +66,8 @@ class SoftActorCritic:
         self._act = torch.compile(actor.act, dynamic=False) if compiled else actor.act
         architecture = actor.architecture
         device = next(actor.parameters()).device  # the learner's: critics and temperature go where the actor is
-        self.critic = TwinCritic(n_robots, architecture.token_dim, 2, config.critic_hidden, config.critic_pair_features).to(device)
+        self.critic = make_critic(config.critic, n_robots, architecture.token_dim, 2, config.critic_hidden,
+                                  config.critic_pair_features).to(device)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.log_alpha = torch.tensor(math.log(config.alpha_initial), device=device, requires_grad=True)
         self.target_entropy = config.target_entropy_per_action * n_robots * 2

@@ -17,6 +17,8 @@ SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_
                   "robotarium_navigation_team_no_contact", "robotarium_navigation_team_keep_apart",
                   "robotarium_navigation_team_no_contact_keep_apart", "robotarium_navigation_team_crossing",
                   "robotarium_navigation_team_crossing_keep_apart", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")
+CRITIC_KINDS = ("flat", "set")
+"""training.critic.make_critic's kinds (kept here for the same reason)."""
 
 
 @dataclass(frozen=True)
@@ -71,8 +73,12 @@ class SACConfig:
     """One actor pass per update on the next states s': its sample a' ~ pi(s') makes the critic's target and, with
     its graph, the actor's loss, whose states are then s' (replay states, as s are) instead of s. False: the
     textbook two passes, s' without gradients for the target and s with them for the actor (training/sac.py)."""
+    critic: str = field(default="flat", metadata=choices(*CRITIC_KINDS))
+    """The centralised critics (training/critic.py): "flat", an MLP on all robots' states and actions, for one team
+    size; "set", a sum over robots of a network that hears every other robot through a sum over pairs, for any team
+    size (a stage at another n keeps the critic)."""
     critic_hidden: tuple[int, ...] = field(default=(256, 256), metadata=bounds(1, 8192, min_length=1))
-    """Hidden widths of each centralised critic (an MLP on all robots' states and actions)."""
+    """Hidden widths of each centralised critic (the flat critic's MLP, or the set critic's per-robot network)."""
     critic_pair_features: bool = False
     """Give the critics, beside the raw states and actions, three numbers per pair of robots: their distance, their
     closing speed and their actions' push apart along the line between them (training/critic.py). The critic is
@@ -86,6 +92,9 @@ class SACConfig:
     def validate(self) -> None:
         if self.init_checkpoint and self.init_training_state:
             raise ConfigError("sac.init_training_state: give it or init_checkpoint, not both")
+        if self.critic_pair_features and self.critic != "flat":
+            raise ConfigError(f"sac.critic_pair_features: only for the flat critic; the {self.critic!r} critic has its pair "
+                              f"features built in")
         if not self.alpha_min <= self.alpha_initial <= self.alpha_max:
             raise ConfigError(f"sac.alpha_initial: {self.alpha_initial} must lie in [alpha_min, alpha_max] = "
                               f"[{self.alpha_min}, {self.alpha_max}]")
