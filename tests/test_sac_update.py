@@ -119,6 +119,16 @@ def test_critic_warmup_updates_leave_the_actor_untouched():
     assert any(not torch.equal(a, b) for a, b in zip(actor_before, sac.actor.parameters()))
 
 
+def test_critic_warmup_updates_hold_the_temperature_with_the_actor():
+    sac = make_sac(critic_warmup_updates=2, alpha_lr=0.1)
+    alpha_before = sac.alpha
+    sac.update(transitions(16))
+    sac.update(transitions(16, seed=1))
+    assert sac.alpha == alpha_before
+    sac.update(transitions(16, seed=2))
+    assert sac.alpha != alpha_before
+
+
 def test_the_actor_learns_at_actor_lr_and_the_critics_at_lr():
     sac = make_sac(lr=3e-4, actor_lr=1e-5)
     assert [group["lr"] for group in sac.actor_optimizer.param_groups] == [1e-5]

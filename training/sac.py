@@ -23,8 +23,10 @@ sees a new shape, so nothing recompiles after the first update. pH-MARL's dH/dx 
 (controllers/phmarl_policy.py), which is what makes the actor's graph an ordinary one (autograd's double
 backward, the path before it, is not one that compiles).
 
-With ``critic_warmup_updates`` > 0 the first updates train the critic (and temperature) only: for a
-policy started from a checkpoint, so that a fresh critic does not steer it before it has learned.
+With ``critic_warmup_updates`` > 0 the first updates train the critic only, the actor and the temperature held: for
+a policy started from a checkpoint or a stage at another team size, so that a fresh critic does not steer it before it
+has learned. (A temperature trained beside a held actor drifts, since no change of the policy answers it: at the start
+of a stage at n = 8 it went from 0.2 to 0.95 in 1000 updates, and the actor's first updates then spread it out.)
 
 The time of each part is measured on every update (``UpdateStats``), for the throughput benchmark.
 """
@@ -131,10 +133,11 @@ class SoftActorCritic:
         actor_done = time.perf_counter()
 
         log_prob = sampled.log_prob.detach()
-        alpha_loss = -(self.log_alpha * (log_prob + self.target_entropy)).mean()
-        self.alpha_optimizer.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_optimizer.step()
+        if not warming_up:  # with the actor held, the temperature would drift with nothing to answer it
+            alpha_loss = -(self.log_alpha * (log_prob + self.target_entropy)).mean()
+            self.alpha_optimizer.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_optimizer.step()
         with torch.no_grad():
             self.log_alpha.clamp_(*self.log_alpha_bounds)
             for target_p, p in zip(self.target_critic.parameters(), self.critic.parameters()):

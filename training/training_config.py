@@ -60,7 +60,8 @@ class SACConfig:
     target_entropy_per_action: float = field(default=-1.0, metadata=bounds(None, None))
     """Target entropy per action dimension: the team's target is this times n 2 (SAC's -dim(a))."""
     critic_warmup_updates: int = field(default=0, metadata=bounds(0, None))
-    """Updates at the start that train the critic only (for a policy initialised from a checkpoint)."""
+    """Updates at the start that train the critic only, actor and temperature held (for a policy initialised from a
+    checkpoint, or a stage at another team size)."""
     init_checkpoint: str = ""
     """A policy checkpoint folder to start the actor from (a later training stage); empty: random weights."""
     init_training_state: str = ""
