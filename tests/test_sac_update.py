@@ -136,14 +136,19 @@ def test_the_actor_learns_at_actor_lr_and_the_critics_at_lr():
     assert [group["lr"] for group in make_sac(lr=3e-4).actor_optimizer.param_groups] == [3e-4]
 
 
+def three_robot_scene() -> tuple[torch.Tensor, torch.Tensor]:
+    """Robot 0 at the origin pushing away from robot 1 at (0.3, 0), which moves away at 0.1 m/s; robot 2 at (0, 0.4)."""
+    states = torch.zeros(1, 3, 6)
+    states[0, 1, 0], states[0, 2, 1], states[0, 1, 2] = 0.3, 0.4, 0.1
+    actions = torch.zeros(1, 3, 2)
+    actions[0, 0, 0] = -1.0
+    return states, actions
+
+
 def test_pair_features_are_each_pairs_distance_closing_speed_and_push_apart():
     from training.critic import pair_features
 
-    states = torch.zeros(1, 3, 6)
-    states[0, 1, 0], states[0, 2, 1] = 0.3, 0.4  # robot 1 at (0.3, 0), robot 2 at (0, 0.4)
-    states[0, 1, 2] = 0.1  # robot 1 moves away from robot 0 at 0.1 m/s
-    actions = torch.zeros(1, 3, 2)
-    actions[0, 0, 0] = -1.0  # robot 0 pushes away from robot 1
+    states, actions = three_robot_scene()
     # pairs (0, 1), (0, 2), (1, 2): distances, then closing speeds, then pushes apart
     expected = [0.3, 0.4, 0.5, -0.1, 0.0, -0.06, 1.0, 0.0, 0.0]
     assert pair_features(states, actions)[0].tolist() == pytest.approx(expected, abs=1e-6)
@@ -162,11 +167,7 @@ def test_a_critic_with_pair_features_reads_three_more_inputs_per_pair_and_trains
 def test_ordered_pair_features_give_each_robot_every_other_robot_as_it_sees_it():
     from training.critic import ordered_pair_features
 
-    states = torch.zeros(1, 3, 6)
-    states[0, 1, 0], states[0, 2, 1] = 0.3, 0.4  # robot 1 at (0.3, 0), robot 2 at (0, 0.4)
-    states[0, 1, 2] = 0.1  # robot 1 moves away from robot 0 at 0.1 m/s
-    actions = torch.zeros(1, 3, 2)
-    actions[0, 0, 0] = -1.0  # robot 0 pushes away from robot 1
+    states, actions = three_robot_scene()
     features = ordered_pair_features(states, actions)
     assert features.shape == (1, 3, 2, 9)
     # robot 0 sees robot 1: offset, relative velocity, robot 1's action, distance, closing speed, push apart
