@@ -82,6 +82,13 @@ def test_every_registered_scenario_can_be_configured_for_training_and_no_other()
     assert sorted(SCENARIO_NAMES) == sorted(SCENARIOS)
 
 
+def test_every_critic_kind_can_be_configured_for_training_and_no_other():
+    """training_config keeps its own list (so that reading a config does not import torch); it must not drift."""
+    from training.critic import CRITICS
+    from training.training_config import CRITIC_KINDS
+    assert sorted(CRITIC_KINDS) == sorted(CRITICS)
+
+
 @pytest.mark.parametrize("recipe", sorted(str(p.relative_to(ROOT / "experiments" / "train")) for p in (ROOT / "experiments" / "train").rglob("*.toml")))
 def test_every_shipped_training_recipe_is_a_valid_config(recipe):
     """A recipe the docs point to must load as phmarl train reads it: no unknown key, no value out of range."""

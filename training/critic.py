@@ -126,9 +126,15 @@ class SetCritic(nn.Module):
         return self.robot(robot_input).reshape(N_CRITICS, batch, n).sum(dim=-1)
 
 
+CRITICS = {
+    "flat": lambda n_robots, state_dim, action_dim, hidden, pair_inputs: TwinCritic(n_robots, state_dim, action_dim,
+                                                                                     hidden, pair_inputs),
+    "set": lambda n_robots, state_dim, action_dim, hidden, pair_inputs: SetCritic(state_dim, action_dim, hidden),
+}
+"""The critics ``sac.critic`` names, by kind (training.training_config.CRITIC_KINDS lists the same)."""
+
+
 def make_critic(kind: str, n_robots: int, state_dim: int, action_dim: int, hidden: tuple[int, ...],
                 pair_inputs: bool = False) -> nn.Module:
     """The twin critic ``sac.critic`` names: "flat" (:class:`TwinCritic`) or "set" (:class:`SetCritic`)."""
-    if kind == "set":
-        return SetCritic(state_dim, action_dim, hidden)
-    return TwinCritic(n_robots, state_dim, action_dim, hidden, pair_inputs)
+    return CRITICS[kind](n_robots, state_dim, action_dim, hidden, pair_inputs)

@@ -18,7 +18,7 @@ SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_
                   "robotarium_navigation_team_no_contact_keep_apart", "robotarium_navigation_team_crossing",
                   "robotarium_navigation_team_crossing_keep_apart", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")
 CRITIC_KINDS = ("flat", "set")
-"""training.critic.make_critic's kinds (kept here for the same reason)."""
+"""training.critic.CRITICS' kinds, kept here so that reading a config does not import torch (a test holds them equal)."""
 
 
 @dataclass(frozen=True)
