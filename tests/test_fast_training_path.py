@@ -126,6 +126,7 @@ def test_the_compiled_actor_samples_what_the_eager_one_does(compiled_sac):
         torch.testing.assert_close(new, old, rtol=1e-4, atol=1e-4 * max(1.0, float(old.abs().max())))
 
 
+@pytest.mark.integration
 def test_nothing_recompiles_after_warm_up_while_neighbourhoods_change(compiled_sac):
     from torch._dynamo.utils import counters
 
@@ -192,6 +193,7 @@ def test_a_device_outside_the_choices_is_refused_by_the_config():
         from_mapping(TrainConfig, {"run": {"device": "tpu"}})
 
 
+@pytest.mark.integration
 def test_weights_trained_on_the_compiled_path_run_identically_in_the_numpy_runtime(compiled_sac, tmp_path):
     import numpy as np
 

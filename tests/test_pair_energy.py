@@ -130,6 +130,7 @@ def test_a_gate_without_a_pair_energy_is_refused_naming_the_key():
         from_mapping(PolicyArchitecture, {"pair_energy_gate": "goal"})
 
 
+@pytest.mark.integration
 def test_eval_with_a_flat_pair_energy_is_the_policy_without_one(tmp_path):
     """phmarl eval --flat-pair-energy: the same episodes as the same weights with no pair energy at all, and not those
     of the policy as trained."""

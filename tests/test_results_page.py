@@ -76,6 +76,7 @@ def test_a_folder_that_is_no_run_is_a_clear_error(tmp_path):
         write_results_page(tmp_path, tmp_path / "page.md")
 
 
+@pytest.mark.integration
 def test_an_evaluation_folder_becomes_a_page_with_its_table(tmp_path):
     from training.eval_report import evaluate_checkpoint
 

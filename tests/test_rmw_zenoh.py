@@ -116,21 +116,25 @@ def test_the_driver_drives_rmw_zenoh_robots_towards_their_goals(rmw_run):
     assert min(rmw_run["ros_side"]["twists_received"]) > 50
 
 
+@pytest.mark.integration
 def test_every_twist_carried_an_attachment_the_robots_deserialized(rmw_run):
     assert rmw_run["ros_side"]["twists_refused"] == [0] * ROBOTS
 
 
+@pytest.mark.integration
 def test_a_silent_rmw_zenoh_robot_is_failed_and_the_others_go_on(rmw_run):
     assert rmw_run["driver"]["failed_robots"] == [SILENT_ROBOT]
     assert rmw_run["metrics"]["ticks"] == TICKS
     assert rmw_run["ros_side"]["last_commands"][SILENT_ROBOT] == [0.0, 0.0]
 
 
+@pytest.mark.integration
 def test_every_pose_came_with_an_attachment_and_none_was_lost(rmw_run):
     assert rmw_run["driver"]["undecodable_poses"] == [0] * ROBOTS
     assert set(rmw_run["driver"]["ros2"]["lost_poses"].values()) == {0}
 
 
+@pytest.mark.integration
 def test_the_drivers_node_and_entities_are_in_the_robots_graph(rmw_run):
     entities = [rmw_zenoh.parse_token(key) for key in rmw_run["ros_side"]["driver_tokens"]]
     assert all(entity is not None for entity in entities), rmw_run["ros_side"]["driver_tokens"]
@@ -143,10 +147,12 @@ def test_the_drivers_node_and_entities_are_in_the_robots_graph(rmw_run):
     assert subscriptions == {"/robot0/odom", "/robot1/odom", "/mocap/robot2/pose"}
 
 
+@pytest.mark.integration
 def test_each_robots_command_subscription_matched_the_drivers_publisher(rmw_run):
     assert rmw_run["ros_side"]["matched_publishers"] == [1] * ROBOTS
 
 
+@pytest.mark.integration
 def test_the_driver_reports_which_ros2_nodes_it_was_matched_with(rmw_run):
     rows = {(row["kind"], row["topic"]): row for row in rmw_run["driver"]["ros2"]["entities"]}
     assert rows[("MP", "/robot0/cmd_vel")]["matched"] == ["/robot0/base"]

@@ -178,6 +178,7 @@ def test_the_driver_drives_the_ros2_robots_towards_their_goals(driven_run):
     assert min(driven_run["ros_side"]["twists_received"]) > 50
 
 
+@pytest.mark.integration
 def test_a_robot_whose_poses_stop_is_failed_and_the_others_go_on(driven_run):
     assert driven_run["driver"]["failed_robots"] == [SILENT_ROBOT]
     assert driven_run["metrics"]["failed_robots"] == [SILENT_ROBOT]
@@ -185,10 +186,12 @@ def test_a_robot_whose_poses_stop_is_failed_and_the_others_go_on(driven_run):
     assert driven_run["ros_side"]["last_commands"][SILENT_ROBOT] == [0.0, 0.0]  # stopped, not left driving
 
 
+@pytest.mark.integration
 def test_every_pose_the_robots_sent_decoded(driven_run):
     assert driven_run["driver"]["undecodable_poses"] == [0] * ROBOTS
 
 
+@pytest.mark.integration
 def test_the_recording_holds_the_ros2_traffic_as_ros2msg_that_ros2_tools_decode(driven_run):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory

@@ -139,6 +139,7 @@ def test_resuming_may_change_how_the_run_is_run_but_not_what_it_learns(tmp_path)
     assert resumed.step == 40
 
 
+@pytest.mark.integration
 def test_sigterm_stops_training_with_its_state_saved(tmp_path):
     import signal
     import subprocess
