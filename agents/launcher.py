@@ -37,7 +37,7 @@ from bus.impairment.profile_files import load_profile
 from bus.inbox import Inbox
 from bus.keys import RunKeys
 from bus.liveliness import WorldPresence
-from bus.recorder import DRAIN_S
+from bus.recorder import DRAIN_S, end_the_recording
 from bus.recording import read_recording
 from bus.results import ResultCollector
 from bus.signing import KEYS_FILE, RunKeyPairs
@@ -163,12 +163,17 @@ class Launcher:
         self.processes.append(process)
         return process
 
-    def _stop_all(self) -> None:
+    def _stop_all(self, session) -> None:
         """SIGTERM to every member, SIGKILL to one still there after STOP_GRACE_S; the recorder last, once the others
-        are gone (their last samples are in its queue), with RECORDER_GRACE_S to write them and finish its file."""
+        are gone, with RECORDER_GRACE_S to write their last samples and finish its file. Between the two, this
+        router puts the end-of-run sample (RunKeys.owner_end), behind everything the members sent in its queue to the
+        recorder, which writes until it has come (on a busy machine the last ticks can still be on their way)."""
         members = [p for p in self.processes if p.name != "recorder"]
         self._stop(members, STOP_GRACE_S)
-        self._stop([p for p in self.processes if p.name == "recorder"], RECORDER_GRACE_S)
+        recorders = [p for p in self.processes if p.name == "recorder"]
+        if any(p.popen.poll() is None for p in recorders):
+            end_the_recording(session, self.config.run)
+        self._stop(recorders, RECORDER_GRACE_S)
 
     @staticmethod
     def _stop(processes: list[Process], grace_s: float) -> None:
@@ -213,8 +218,8 @@ class Launcher:
             try:
                 if config.record and share.recorder:
                     ready = self.run_dir / "logs" / "recorder.ready"
-                    recorder = self._start("recorder", commands["recorder"] + ["--ready-file", str(ready)], "recorder",
-                                           die_with_launcher=False)
+                    recorder = self._start("recorder", commands["recorder"] + ["--ready-file", str(ready),
+                                           "--owner-ends-the-run"], "recorder", die_with_launcher=False)
                     self._wait_for(lambda: ready.exists(), recorder, "the recorder")
                 agents = [self._start(f"agent_{i}", commands[f"robot{i}"], f"robot{i}") for i in share.robot_indices(config.robots)]
                 if share.world and world_config.backend != "external":
@@ -230,7 +235,7 @@ class Launcher:
                         pass
                 self._gather_remote_results(share, world_result)
             finally:
-                self._stop_all()
+                self._stop_all(session)
                 ticks_seen.close()
                 world_presence.close()
                 self.results.close()

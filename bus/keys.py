@@ -9,6 +9,7 @@
     phmarl/<run>/robot/<i>/links      robot i's impairment decisions on its receiving end (link reports)
     phmarl/<run>/alive/<role>/<i>     liveliness tokens (role: world, robot, recorder)
     phmarl/<run>/ping                 the run's router answers queries here (round trips, bus/results.py)
+    phmarl/<run>/owner/end            the run's owner (its router) -> the recorder: every member has stopped
     phmarl-results/<run>/<member>     member -> the run's owner: its result at the end (bus/results.py)
 
 A run name is the namespace: two experiments with different run names on one machine never hear
@@ -88,6 +89,12 @@ class RunKeys:
     @property
     def ping(self) -> str:
         return f"{self.prefix}/ping"
+
+    @property
+    def owner_end(self) -> str:
+        """The run's owner puts one sample here once every member has stopped: whatever the members sent is ahead of
+        it in the router's queue to the recorder (no member may publish here: bus/access.py)."""
+        return f"{self.prefix}/owner/end"
 
     def result(self, member: str) -> str:
         """Where ``member`` (world, recorder, robot<i>) leaves its result for the run's owner."""

@@ -16,7 +16,10 @@ does not decode, or names a tick far from the newest one, is logged at the newes
 Chunks are zstd-compressed and small (32 KiB), and the writer flushes at least once a second, so a
 recorder killed with SIGKILL leaves a file whose chunks up to the last second are readable
 (:func:`bus.recording.read_recording` recovers them). SIGINT/SIGTERM finish the file with its index,
-after writing what is still queued (for at most DRAIN_S; the rest is counted as ``unwritten``).
+after writing what is still queued (for at most DRAIN_S; the rest is counted as ``unwritten``). A recorder that
+its launcher stops (``--owner-ends-the-run``) first goes on receiving until the launcher's end-of-run sample
+(``phmarl/<run>/owner/end``, put once every other member has stopped) has come, for at most DRAIN_S: on a busy
+machine the last ticks may still be on their way through the bus when the signal comes.
 
 Only what the run's receivers would admit is recorded (bus/record_admission.py), and it is judged as it
 arrives, on the bus's thread: a refused sample (oversized, spoofed, outside the tick window, a repeat...)
@@ -40,6 +43,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import zenoh
 from mcap.writer import CompressionType, Writer
 
 from bus import codec
@@ -212,14 +216,24 @@ class WriteQueue:
         return self.items.qsize()
 
 
+def end_the_recording(session: zenoh.Session, run: str) -> None:
+    """The run's owner, once every other member has stopped: the end-of-run sample that a recorder started with
+    ``owner_ends_the_run`` waits for, behind everything the members sent."""
+    session.put(RunKeys(run).owner_end, b"end", congestion_control=zenoh.CongestionControl.BLOCK)
+
+
 def record(run: str, endpoint: str, out: Path, seconds: float | None = None, ready_file: Path | None = None,
-           tick_s: float = 0.033, robots: int | None = None, until_world_ends: bool = False) -> dict:
+           tick_s: float = 0.033, robots: int | None = None, until_world_ends: bool = False,
+           owner_ends_the_run: bool = False) -> dict:
     """Record until ``seconds`` pass or SIGINT/SIGTERM; returns counts. ``tick_s``: the world's tick (s).
     ``until_world_ends``: also stop once the world's liveliness token, seen, is gone (a recorder on a host of
-    its own, which no launcher stops). The counts also go to the run's owner (bus/results.py)."""
+    its own, which no launcher stops). ``owner_ends_the_run``: after SIGINT/SIGTERM, go on receiving until the
+    owner's end-of-run sample (RunKeys.owner_end) is here, for at most DRAIN_S. The counts also go to the run's
+    owner (bus/results.py)."""
     keys = RunKeys(run)
     inbox = WriteQueue(QUEUE_BYTES)
     stop = {"now": False}
+    end_of_run = threading.Event()
 
     def on_signal(signum, frame):
         if not stop["now"]:
@@ -231,7 +245,11 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     recording = McapRecording(out, run, tick_s, robots=robots)
 
     def enqueue(sample) -> None:  # on the bus's thread: judged here, so that what is refused never waits
-        key, payload = str(sample.key_expr), sample.payload.to_bytes()
+        key = str(sample.key_expr)
+        if key == keys.owner_end:
+            end_of_run.set()
+            return
+        payload = sample.payload.to_bytes()
         verdict = recording.judge(key, payload)
         if verdict.mirrored or verdict.message is not None or verdict.quarantined:
             inbox.put((key, payload, time.time_ns(), verdict), len(payload))
@@ -258,8 +276,16 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                         recording.flush()
                     continue
                 recording.write(*item)
-            _quietly(subscriber.undeclare)
             draining_until = time.monotonic() + DRAIN_S
+            if stop["now"] and owner_ends_the_run:  # what the members sent last is still on its way
+                while not end_of_run.is_set() and time.monotonic() < draining_until:
+                    item = inbox.get(timeout_s=0.1)
+                    if item is not None:
+                        recording.write(*item)
+                if not end_of_run.is_set():
+                    print(f"recorder: no end-of-run sample from the owner within {DRAIN_S:g} s", file=sys.stderr,
+                          flush=True)
+            _quietly(subscriber.undeclare)
             while len(inbox) and time.monotonic() < draining_until:
                 item = inbox.get(timeout_s=0.0)
                 if item is not None:
@@ -271,7 +297,8 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
             _quietly(token.undeclare)
         counts = {"samples": recording.samples, "ros2_samples": recording.ros2_samples,
                   "not_decoded": dict(recording.not_decoded), "quarantined": recording.quarantined,
-                  "overflow": inbox.overflow, "unwritten": unwritten, "file": str(Path(out).resolve())}
+                  "overflow": inbox.overflow, "unwritten": unwritten, "end_of_run_heard": end_of_run.is_set(),
+                  "file": str(Path(out).resolve())}
         _quietly(lambda: publish_result(session, run, "recorder", json.dumps(counts).encode()))
     return counts
 
@@ -290,9 +317,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robots", type=int, default=None, help="the run's team size (bounds what is decoded)")
     parser.add_argument("--until-world-ends", action="store_true",
                         help="stop once the world has come and gone (a recorder that no launcher stops)")
+    parser.add_argument("--owner-ends-the-run", action="store_true",
+                        help="after SIGTERM, record until the launcher's end-of-run sample is here (at most "
+                             f"{DRAIN_S:g} s)")
     args = parser.parse_args(argv)
     counts = record(args.run, member_endpoint(args.connect), args.out, args.seconds, args.ready_file, args.tick_s,
-                    args.robots, args.until_world_ends)
+                    args.robots, args.until_world_ends, args.owner_ends_the_run)
     print(json.dumps(counts))
     return 0
 

@@ -61,6 +61,7 @@ def test_multi_process_run_reproduces_the_in_process_team_tick_by_tick(tmp_path,
     assert np.abs(reference[-1, :, :2] - reference[0, :, :2]).max() > 0.05  # the robots did move
     assert metrics["deadline_misses"] == 0 and metrics["failed_robots"] == []
     assert all(not agent["torch_loaded"] and agent["max_rss_mb"] < 150 for agent in metrics["agents"])
+    assert metrics["recording"]["recorder"]["end_of_run_heard"]  # the launcher's end-of-run sample passed its ACL
 
 
 @pytest.mark.integration

@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 
 from bus import codec
 from bus.keys import RunKeys
+from bus.recorder import DRAIN_S, end_the_recording
 from bus.recording import read_recording
 from bus.session import declare_publisher
 
@@ -26,10 +27,10 @@ def tick_message(tick: int) -> bytes:
                                         np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([True, True])))
 
 
-def start_recorder(endpoint: str, out: Path) -> subprocess.Popen:
+def start_recorder(endpoint: str, out: Path, *flags: str) -> subprocess.Popen:
     ready = out.with_suffix(".ready")
     process = subprocess.Popen([sys.executable, "-m", "bus.recorder", "--run", RUN, "--connect", endpoint,
-                                "--out", str(out), "--ready-file", str(ready)], cwd=ROOT,
+                                "--out", str(out), "--ready-file", str(ready), *flags], cwd=ROOT,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 20
     while not ready.exists():
@@ -39,7 +40,8 @@ def start_recorder(endpoint: str, out: Path) -> subprocess.Popen:
     return process
 
 
-def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple[int, float]]:
+def publish_ticks(session, seconds: float, rate_hz: float | None = 200.0) -> list[tuple[int, float]]:
+    """World ticks (and every tenth tick a link report) for ``seconds``, at ``rate_hz`` or (None) as fast as they go."""
     publisher = declare_publisher(session, RunKeys(RUN).world_tick)
     links = declare_publisher(session, RunKeys(RUN).robot_links(0))
     deadline = time.monotonic() + 10
@@ -53,7 +55,8 @@ def publish_ticks(session, seconds: float, rate_hz: float = 200.0) -> list[tuple
                 [(1, 0, 1, 0, 0, 0), (1, 0, 2, 1, 0, 0)], dtype=codec.LINK_DECISION))))
         sent.append((tick, time.monotonic()))
         tick += 1
-        time.sleep(1 / rate_hz)
+        if rate_hz is not None:
+            time.sleep(1 / rate_hz)
     return sent
 
 
@@ -72,14 +75,18 @@ def test_recorder_killed_with_sigkill_leaves_every_chunk_but_the_last_second(rou
     assert ticks.tolist() == list(range(len(ticks)))  # in order, none missing before the cut
 
 
-def test_recorder_stopped_with_sigterm_writes_an_indexed_file_with_every_sample(router, tmp_path):
+def test_a_recorder_stopped_by_its_owner_writes_every_sample_sent_before_the_end_of_run_into_an_indexed_file(
+        router, tmp_path):
+    """SIGTERM right after a burst, while samples are still on their way (what a busy machine makes of a run's last
+    ticks), then the owner's end-of-run sample: every one is in the file, in order, and the file has its index."""
     endpoint, session = router
     out = tmp_path / "run.mcap"
-    recorder = start_recorder(endpoint, out)
-    sent = publish_ticks(session, seconds=0.5)
-    time.sleep(0.3)
+    recorder = start_recorder(endpoint, out, "--owner-ends-the-run")
+    sent = publish_ticks(session, seconds=0.5, rate_hz=None)
     recorder.send_signal(signal.SIGTERM)
-    recorder.wait(timeout=10)
+    end_the_recording(session, RUN)
+    _, stderr = recorder.communicate(timeout=DRAIN_S + 30)
+    assert b"no end-of-run sample" not in stderr
     with out.open("rb") as stream:
         summary = make_reader(stream).get_summary()
     assert summary is not None and "/scene/robots" in {c.topic for c in summary.channels.values()}
