@@ -146,7 +146,9 @@ def _provenance_lines(run_dir: Path) -> list[str]:
         if unit in record and record[f"{unit}_run"] != record[unit]:
             ran = (f"; {record[f'{unit}_run']} of its {record[unit]} {unit} ran then, the others earlier or were "
                    f"shipped")
-    return [f"- Command: `{record['command']}`", f"- Commit: `{record['commit']}`", f"- Machine: {record['machine']}",
+    changed = (f" (the checkout was at `{record['commit_at_finish']}` when it finished)" if "commit_at_finish" in record
+               else "")
+    return [f"- Command: `{record['command']}`", f"- Commit: `{record['commit']}`{changed}", f"- Machine: {record['machine']}",
             f"- Date: {record['started_utc']} to {record['finished_utc']} (UTC), {minutes:.1f} minutes{ran}"]
 
 

@@ -31,10 +31,12 @@ def project_commit(root: Path = PROJECT_ROOT) -> str:
 
 
 class ProvenanceClock:
-    """Started when a study starts; ``write`` records it when the study finishes."""
+    """Started when a study starts, with the commit it runs; ``write`` records it when the study finishes, with the
+    commit the checkout has then (``commit_at_finish``) where that is another (the checkout changed while it ran)."""
 
     def __init__(self, command: str):
         self.command = command
+        self.commit = project_commit()
         self.started_utc = datetime.now(timezone.utc)
         self._started = time.perf_counter()
 
@@ -42,7 +44,9 @@ class ProvenanceClock:
         return time.perf_counter() - self._started
 
     def write(self, folder: Path, **extra) -> dict:
-        record = {"command": self.command, "commit": project_commit(), "machine": describe_machine(),
+        at_finish = project_commit()
+        record = {"command": self.command, "commit": self.commit,
+                  **({} if at_finish == self.commit else {"commit_at_finish": at_finish}), "machine": describe_machine(),
                   "started_utc": self.started_utc.isoformat(timespec="seconds"),
                   "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "wall_s": round(self.elapsed_s(), 1), **extra}

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from agents.report import _provenance_lines, write_results_page
+from configuration import ConfigError, provenance
 from configuration.provenance import project_commit
-from agents.report import write_results_page
-from configuration import ConfigError
 from configuration.machine import describe_machine
 from controllers.checkpoint import save_checkpoint
 from tests.conftest import random_actor
@@ -121,3 +121,13 @@ def test_a_benchmark_with_no_figures_writes_no_folder(tmp_path):
     with pytest.raises(ValueError, match="no figures to write"):
         record.finish()
     assert not (tmp_path / "out").exists()
+
+
+def test_a_study_records_the_commit_it_started_on_and_the_one_the_checkout_had_when_it_finished(tmp_path, monkeypatch):
+    commits = iter(["aaaa11112222", "bbbb33334444 + local changes"])
+    monkeypatch.setattr(provenance, "project_commit", lambda: next(commits))
+    clock = provenance.ProvenanceClock("phmarl sweep study.toml")
+    record = clock.write(tmp_path)
+    assert record["commit"] == "aaaa11112222" and record["commit_at_finish"] == "bbbb33334444 + local changes"
+    assert ("- Commit: `aaaa11112222` (the checkout was at `bbbb33334444 + local changes` when it finished)"
+            in _provenance_lines(tmp_path))
