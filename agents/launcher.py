@@ -42,7 +42,7 @@ from bus.recording import read_recording
 from bus.results import ResultCollector
 from bus.signing import KEYS_FILE, RunKeyPairs
 from bus.session import ENDPOINT_VARIABLE, free_tcp_endpoint, open_session, router_config, uses_tls
-from configuration import ConfigError, from_mapping, project_path, to_mapping
+from configuration import from_mapping, project_path, to_mapping
 from configuration.child_processes import terminate_with_parent
 from configuration.progress import Progress
 from configuration.threads import ONE_BLAS_THREAD

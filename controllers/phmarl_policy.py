@@ -71,13 +71,6 @@ class PolicyOutput:
     """H^i_theta per robot, (..., n): the learned terms (the separation energy is in dH_dx, not here)."""
 
 
-
-def goal_gate(squared_norm: torch.Tensor, c2: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """g = s / (c^2 + s) of s = |e|^2 and dg/ds = c^2 / (c^2 + s)^2 (``architecture.goal_gate_length`` c)."""
-    shifted = c2 + squared_norm
-    return squared_norm / shifted, c2 / shifted.square()
-
-
 @dataclass
 class PortTerms:
     """The neighbourhood encodings of paper Eqs. Restimate, Jestimate and Hestimate, per robot i and slot k."""

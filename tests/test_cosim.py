@@ -20,7 +20,7 @@ from agents.team_simulation import simulate_team_batched
 from bus import codec
 from bus.keys import RunKeys
 from bus.recording import read_recording
-from bus.session import client_config, declare_publisher, open_session
+from bus.session import declare_publisher
 from configuration import ConfigError
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime

@@ -10,7 +10,6 @@ fast mode, the Robotarium package in the stand-in and the reference team decide 
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
