@@ -58,7 +58,7 @@ from world.gternal import (ARENA_HALF_EXTENT_M, AXLE_LENGTH_M, CONTROL_PERIOD_S,
 
 __all__ = ["ARENA_HALF_EXTENT_M", "AXLE_LENGTH_M", "BROADCAST", "CONTROL_PERIOD_S", "DEFAULT_R_COMM_M", "Delivery",
            "GOAL_REACHED_M", "BarrierRecord", "MAX_LINEAR_SPEED_M_S", "MAX_ROBOTS", "MAX_WHEEL_RAD_S", "PlanarModel", "ROBOT_RADIUS_M",
-           "RobotRuntime", "TeamRuntime", "WHEEL_RADIUS_M", "deployment_r_comm_m", "pack_round2", "policy_period_ticks",
+           "RobotRuntime", "TeamRuntime", "WHEEL_RADIUS_M", "deployment_r_comm_m", "drive_step", "pack_round2", "policy_period_ticks",
            "unpack_round2"]
 
 DEFAULT_R_COMM_M = 0.75
@@ -87,6 +87,17 @@ def policy_period_ticks(policy_dt_s: float, control_period_s: float = CONTROL_PE
         raise ValueError(f"the policy's step {policy_dt_s} s is not a whole number of control periods of "
                          f"{control_period_s} s")
     return ticks
+
+
+def drive_step(model: PlanarModel, velocity_m_s: np.ndarray, force_n: np.ndarray, poses: np.ndarray, time_scale: float,
+               projection_m: float = DEFAULT_PROJECTION_M) -> tuple[np.ndarray, np.ndarray]:
+    """The end of a policy step for (n,) robots, as a deployed robot drives: the planar velocities (n, 2) integrated with
+    the trained model under the forces (n, 2), and the unicycle commands (n, 2) [v (m/s), w (rad/s)] that move each
+    robot's point ``projection_m`` ahead of its pose (n, 3) with that velocity divided by ``time_scale`` (the world's
+    time). -> (velocities in the policy's time, commands). The one composition :class:`RobotRuntime` and the training
+    scenarios' unicycle drive (training/unicycle_drive.py) both call."""
+    velocity = model.integrate(velocity_m_s, force_n)
+    return velocity, planar_to_unicycle(velocity / time_scale, poses, projection_m)
 
 
 def deployment_r_comm_m(checkpoint: str | Path) -> float:
@@ -215,9 +226,9 @@ class RobotRuntime:
         """End the step: integrate the planar velocity with the trained model under ``force_n`` (2,), map it, in the
         world's time, to (v, w)."""
         self._rounds = None
-        self.velocity_m_s = self.model.integrate(self.velocity_m_s[None], np.asarray(force_n, float)[None])[0]
-        world_velocity = self.velocity_m_s / self.policy.time_scale
-        self.command = planar_to_unicycle(world_velocity[None], self._pose[None], self.projection_m)[0]
+        velocity, command = drive_step(self.model, self.velocity_m_s[None], np.asarray(force_n, float)[None], self._pose[None],
+                                       self.policy.time_scale, self.projection_m)
+        self.velocity_m_s, self.command = velocity[0], command[0]
 
     def policy_step(self, poses: np.ndarray, goal_m: np.ndarray, exchange: Exchange) -> None:
         """The whole step, each round's messages through ``exchange`` (an agent's bus)."""

@@ -16,7 +16,8 @@ from configuration import ConfigError, bounds, choices
 SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_native", "robotarium_navigation_team",
                   "robotarium_navigation_team_no_contact", "robotarium_navigation_team_keep_apart",
                   "robotarium_navigation_team_no_contact_keep_apart", "robotarium_navigation_team_crossing",
-                  "robotarium_navigation_team_crossing_keep_apart", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")
+                  "robotarium_navigation_team_crossing_keep_apart", "robotarium_navigation_team_unicycle",
+                  "robotarium_navigation_team_crossing_unicycle", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")
 CRITIC_KINDS = ("flat", "set")
 """training.critic.CRITICS' kinds, kept here so that reading a config does not import torch (a test holds them equal)."""
 

@@ -11,7 +11,8 @@ from world.scenarios.robotarium_navigation import RobotariumNavigation
 from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNative, RobotariumNavigationTeam,
                                                         RobotariumNavigationTeamCrossing, RobotariumNavigationTeamCrossingKeepApart,
                                                         RobotariumNavigationTeamKeepApart, RobotariumNavigationTeamNoContact,
-                                                        RobotariumNavigationTeamNoContactKeepApart)
+                                                        RobotariumNavigationTeamCrossingUnicycle, RobotariumNavigationTeamNoContactKeepApart,
+                                                        RobotariumNavigationTeamUnicycle)
 from world.scenarios.sampling import Sampling
 from world.scenarios.team_scenario import TeamScenario
 
@@ -25,6 +26,8 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation_team_no_contact_keep_apart": RobotariumNavigationTeamNoContactKeepApart,
     "robotarium_navigation_team_crossing": RobotariumNavigationTeamCrossing,
     "robotarium_navigation_team_crossing_keep_apart": RobotariumNavigationTeamCrossingKeepApart,
+    "robotarium_navigation_team_unicycle": RobotariumNavigationTeamUnicycle,
+    "robotarium_navigation_team_crossing_unicycle": RobotariumNavigationTeamCrossingUnicycle,
     "reverse_transport": ReverseTransport,
     "sampling": Sampling,
     "food_collection": FoodCollection,

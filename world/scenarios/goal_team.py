@@ -95,6 +95,8 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
             robot.set_pos(starts_m[:, i].to(self.world.device), batch_index=None)
             robot.set_vel(torch.zeros_like(starts_m[:, i]), batch_index=None)
             goal.set_pos(goals_m[:, i].to(self.world.device), batch_index=None)
+        if self.drive is not None:
+            self.drive.reset(self, None)
         self._team_state = None
 
     # ----- team quantities --------------------------------------------------------------------

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import torch
 
-from world.scenarios.robotarium_navigation import COLLISION_PENALTY, ON_GOAL_BONUS, RobotariumNavigation
+from world.scenarios.robotarium_navigation import COLLISION_PENALTY, ON_GOAL_BONUS, ROBOTARIUM_DT_S, RobotariumNavigation
 from world.scenarios.team_scenario import GOAL_REACHED_M, RobotModel
 
 
@@ -110,3 +110,26 @@ class RobotariumNavigationTeamCrossing(CrossingGoals, RobotariumNavigationTeam):
 
 class RobotariumNavigationTeamCrossingKeepApart(CrossingGoals, RobotariumNavigationTeamKeepApart):
     """robotarium_navigation_team_keep_apart where half of the episodes mirror every start through the centre."""
+
+
+DEPLOYED_TIME_SCALE = 8 * ROBOTARIUM_DT_S / RobotariumNavigationNative.robot_model.dt_s
+"""2.64: the time scale the native-time policies are deployed with (a policy step of 0.1 s spans 8 Robotarium
+iterations of 0.033 s, and 0.4 m/s becomes 0.15 m/s; docs/training.md)."""
+
+
+class UnicycleRobots:
+    """Robots that move as the deployed GTernals do: unicycles driven through the deployed mapping of a policy with
+    ``DEPLOYED_TIME_SCALE`` (training/unicycle_drive.py; the policy observes what it observes deployed). Deployed, a
+    policy trained on VMAS's double integrator turns before its centre follows and circles near its goal
+    (docs/findings/keeping-apart.md, "The deployed misses are the unicycle mapping's"); here training sees that lag.
+    Mix in front of a native-time scenario."""
+
+    unicycle_time_scale = DEPLOYED_TIME_SCALE
+
+
+class RobotariumNavigationTeamUnicycle(UnicycleRobots, RobotariumNavigationTeam):
+    """robotarium_navigation_team with unicycle robots (:class:`UnicycleRobots`)."""
+
+
+class RobotariumNavigationTeamCrossingUnicycle(UnicycleRobots, RobotariumNavigationTeamCrossing):
+    """robotarium_navigation_team_crossing with unicycle robots (:class:`UnicycleRobots`)."""

@@ -9,12 +9,16 @@ A scenario is a VMAS ``BaseScenario`` subclass (one file each) that also derives
   in VMAS's ``post_step``, and handed to VMAS robot by robot);
 - ``overlapping_pairs()``: (B, n, n) robots whose bodies overlap;
 - ``goal_distances_m()`` and ``reached_goal()``: (B, n) or None when the task has no goal;
-- ``robot_model``, ``r_comm_m``, ``n_extra`` and ``episode_steps`` as class attributes.
+- ``robot_model``, ``r_comm_m``, ``n_extra`` and ``episode_steps`` as class attributes;
+- ``unicycle_time_scale``: None, or the time scale of a deployment whose unicycles the robots move as, through a
+  :class:`RobotDrive` attached to it (training/unicycle_drive.py, which training.team_env.TeamEnv attaches; the world
+  never imports controllers).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import torch
 from vmas.simulator.core import Agent
@@ -37,12 +41,24 @@ class RobotModel:
     u_range_n: float = 1.0
 
 
+class RobotDrive(Protocol):
+    """What moves a scenario's robots after VMAS's step, in place of its double integrator."""
+
+    def reset(self, scenario: TeamScenario, env_index: int | None) -> None: ...
+
+    def after_step(self, scenario: TeamScenario) -> None: ...
+
+
 class TeamScenario:
     robot_model = RobotModel()
     r_comm_m = 0.45
     n_extra = 0
     episode_steps = 400
     """Steps per episode (the time limit: a truncation, never a terminal state)."""
+    unicycle_time_scale: float | None = None
+    """None: the robots are VMAS's double integrators. A time scale: they are unicycles driven as a policy deployed
+    with it drives them, moved by ``drive`` after every step (the scenario refuses to step without one)."""
+    drive: RobotDrive | None = None
 
     @property
     def team(self) -> list[Agent]:
@@ -98,8 +114,15 @@ class TeamScenario:
     def env_reset_world_at(self, env_index: int | None) -> None:
         self._team_state = None
         super().env_reset_world_at(env_index)
+        if self.drive is not None:
+            self.drive.reset(self, env_index)
 
     def post_step(self) -> None:
+        if self.drive is not None:
+            self.drive.after_step(self)
+        elif self.unicycle_time_scale is not None:
+            raise RuntimeError(f"{type(self).__name__} moves its robots as unicycles: give it their drive, "
+                               "training.unicycle_drive.UnicycleDrive (training.team_env.TeamEnv does)")
         self._team_state = None
         self.step_rewards = self.team_reward()
 
