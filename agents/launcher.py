@@ -17,7 +17,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +44,7 @@ from bus.session import ENDPOINT_VARIABLE, free_tcp_endpoint, open_session, rout
 from configuration import from_mapping, project_path, to_mapping
 from configuration.child_processes import terminate_with_parent
 from configuration.progress import Progress
+from configuration.stop_flag import StopFlag
 from configuration.threads import ONE_BLAS_THREAD
 from configuration.toml_files import parse_toml
 
@@ -138,7 +138,7 @@ class Launcher:
         if experiment_text is not None:
             (self.run_dir / "experiment.toml").write_text(experiment_text)
         self.processes: list[Process] = []
-        self.interrupted = threading.Event()
+        self.interrupted = StopFlag()
         self.problems: list[str] = []
         """What went wrong, one line each: a process failed, the recorder died, the recording or the run is short."""
         self.world_failed = False

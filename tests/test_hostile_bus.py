@@ -509,17 +509,18 @@ def test_a_killed_world_fails_the_run_with_exit_1_and_metrics_from_the_recording
 
 
 def test_a_killed_launcher_leaves_no_credentials_behind(tmp_path):
-    launcher = start_cosim(tmp_path, "launcher_killed")
+    run = f"launcher_killed_{os.getpid()}"  # this suite's own: another suite's run beside it is not its member
+    launcher = start_cosim(tmp_path, run)
     run_dir = wait_for_world_tick(tmp_path / "runs", 100, launcher)
     assert not list((tmp_path / "tmp").glob("phmarl-bus-*")), "the passwords' file outlived the router's start"
     launcher.kill()
     launcher.wait()
     assert not list((tmp_path / "tmp").glob("phmarl-bus-*"))
     deadline = time.monotonic() + 60  # the recorder notices, finishes its file and leaves; the others die with it
-    while subprocess.run(["pgrep", "-f", "launcher_killed"], capture_output=True).returncode == 0:
-        assert time.monotonic() < deadline, "a member of the killed launcher's run is still there"
+    while (members := subprocess.run(["pgrep", "-af", run], capture_output=True, text=True).stdout.strip()):
+        assert time.monotonic() < deadline, f"a member of the killed launcher's run is still there: {members[:300]}"
         time.sleep(0.1)
-    assert len(read_recording(run_dir / "run.mcap").ticks(codec.run_id("launcher_killed"))["tick"]) >= 100
+    assert len(read_recording(run_dir / "run.mcap").ticks(codec.run_id(run))["tick"]) >= 100
 
 
 def test_a_killed_recorder_fails_the_run_with_exit_1_and_the_worlds_metrics(tmp_path):

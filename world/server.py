@@ -7,7 +7,6 @@ Usable in-process too (``WorldServer(config, session).run()``), which is how tes
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass
 
@@ -20,6 +19,7 @@ from bus.inbox import Inbox, Slot
 from bus.liveliness import LivenessWatch
 from bus.keys import RunKeys
 from bus.session import declare_publisher
+from configuration.stop_flag import StopFlag
 from world.accounting import Accounting
 from world.backend import BackendStep, WorldBackend
 from world.contract import WorldConfig, initial_layout
@@ -75,7 +75,8 @@ class WorldServer:
         self.rid = codec.run_id(config.run)
         self.backend = backend or make_backend(config)
         self.on_tick = on_tick
-        self.stop_requested = threading.Event()
+        self.stop_requested = StopFlag()
+        """Set by the process's SIGTERM/SIGINT handler (world/__main__.py, agents/hosts.py)."""
 
     def _tick_message(self, tick: int, step, goals, alive) -> bytes:
         return codec.encode(codec.WorldTick(self.rid, tick, tick * self.config.control_period_s, step.poses,
