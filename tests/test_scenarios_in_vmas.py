@@ -11,16 +11,8 @@ import pytest
 import torch
 import vmas
 
-from training.unicycle_drive import UnicycleDrive
+from training.unicycle_drive import open_scenario as opened
 from world.scenarios import SCENARIOS
-
-
-def opened(name: str):
-    """The scenario as a VMAS user makes it: an instance, with its drive where its robots are unicycles."""
-    scenario = SCENARIOS[name]()
-    if scenario.unicycle_time_scale is not None:
-        scenario.drive = UnicycleDrive(scenario, scenario.unicycle_time_scale)
-    return scenario
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))

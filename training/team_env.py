@@ -20,7 +20,7 @@ import torch
 import vmas
 
 from controllers.neighbourhood import adjacency_from_positions
-from training.unicycle_drive import UnicycleDrive
+from training.unicycle_drive import open_scenario
 from world.scenarios import SCENARIOS
 from world.scenarios.team_scenario import TeamScenario
 
@@ -50,9 +50,7 @@ class TeamEnv:
         if scenario not in SCENARIOS:
             raise ValueError(f"scenario: {scenario!r} is not one of {', '.join(map(repr, sorted(SCENARIOS)))}")
         self.scenario_name = scenario
-        self.scenario: TeamScenario = SCENARIOS[scenario]()
-        if self.scenario.unicycle_time_scale is not None:
-            self.scenario.drive = UnicycleDrive(self.scenario, self.scenario.unicycle_time_scale, seed=seed)
+        self.scenario: TeamScenario = open_scenario(scenario, seed=seed)
         self.n_robots, self.num_envs = n_robots, num_envs
         self.episode_steps = episode_steps or self.scenario.episode_steps
         self.env = vmas.make_env(scenario=self.scenario, num_envs=num_envs, device="cpu", continuous_actions=True,

@@ -27,17 +27,20 @@ import torch
 
 from controllers.robot_runtime import CONTROL_PERIOD_S, PlanarModel, drive_step, policy_period_ticks
 from world.kinematic import unicycle_arc
+from world.scenarios import SCENARIOS
 from world.scenarios.team_scenario import TeamScenario
 
 
 class UnicycleDrive:
     """Moves a scenario's robots as unicycles after every VMAS step; see the module docstring."""
 
-    def __init__(self, scenario: TeamScenario, time_scale: float, control_period_s: float = CONTROL_PERIOD_S,
-                 seed: int = 0):
+    def __init__(self, scenario: TeamScenario, control_period_s: float = CONTROL_PERIOD_S, seed: int = 0):
+        """For a scenario whose ``unicycle_time_scale`` is set (the deployment's time scale the robots move with)."""
+        if scenario.unicycle_time_scale is None:
+            raise ValueError(f"{type(scenario).__name__} has no unicycle_time_scale: its robots are double integrators")
         model = scenario.robot_model
         self.model = PlanarModel(model.mass_kg, model.drag_per_step, model.dt_s, model.max_speed_m_s)
-        self.time_scale, self.control_period_s = float(time_scale), float(control_period_s)
+        self.time_scale, self.control_period_s = float(scenario.unicycle_time_scale), float(control_period_s)
         self.ticks = policy_period_ticks(model.dt_s * self.time_scale, control_period_s)
         self.rng = np.random.default_rng(seed)
         self.poses: np.ndarray | None = None
@@ -83,3 +86,12 @@ class UnicycleDrive:
         for i, agent in enumerate(scenario.team):
             agent.set_pos(torch.as_tensor(self.poses[:, i, :2], dtype=torch.float32, device=device), batch_index=None)
             agent.set_vel(torch.as_tensor(self.velocities_m_s[:, i], dtype=torch.float32, device=device), batch_index=None)
+
+
+def open_scenario(name: str, seed: int = 0) -> TeamScenario:
+    """The registered scenario ``name`` as VMAS takes it (``vmas.make_env(scenario=...)``), with its drive attached
+    where its robots are unicycles (``seed``: their headings)."""
+    scenario = SCENARIOS[name]()
+    if scenario.unicycle_time_scale is not None:
+        scenario.drive = UnicycleDrive(scenario, seed=seed)
+    return scenario

@@ -122,7 +122,7 @@ class TeamScenario:
             self.drive.after_step(self)
         elif self.unicycle_time_scale is not None:
             raise RuntimeError(f"{type(self).__name__} moves its robots as unicycles: give it their drive, "
-                               "training.unicycle_drive.UnicycleDrive (training.team_env.TeamEnv does)")
+                               "training.unicycle_drive.UnicycleDrive (open_scenario and training.team_env.TeamEnv attach it)")
         self._team_state = None
         self.step_rewards = self.team_reward()
 
