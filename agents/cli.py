@@ -85,7 +85,8 @@ def _transfer(args: argparse.Namespace) -> int:
 
     changes = {key: value for key, value in (("interaction_graph", args.interaction_graph),
                                              ("separation_gain", args.separation_gain),
-                                             ("separation_distance_m", args.separation_distance)) if value is not None}
+                                             ("separation_distance_m", args.separation_distance),
+                                             ("observed_point_m", args.observed_point)) if value is not None}
     folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm,
                                           args.time_scale, changes)
     print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
@@ -96,7 +97,8 @@ def _classical(args: argparse.Namespace) -> int:
     from controllers.classical_checkpoint import write_classical_checkpoint
 
     folder = write_classical_checkpoint(args.out, args.scenario, args.goal_stiffness, args.goal_damping, args.separation_gain,
-                                        args.separation_distance, args.time_scale, args.r_comm, args.interaction_graph)
+                                        args.separation_distance, args.time_scale, args.r_comm, args.interaction_graph,
+                                        observed_point_m=args.observed_point)
     print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
     return 0
 
@@ -362,6 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
                                "stiffer one) (None: the policy's)")
     transfer.add_argument("--separation-distance", type=_positive_float, default=None,
                           help="d_s of the separation energy, m in the policy's units (None: the policy's)")
+    transfer.add_argument("--observed-point", type=_non_negative_float, default=None,
+                          help="deployed on unicycles, the policy observes the point this far ahead of each robot's centre, m: 0.05, "
+                               "the point its velocity drives; 0, the centre (None: the policy's)")
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     transfer.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     transfer.set_defaults(handler=_transfer)
@@ -383,6 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
     classical.add_argument("--r-comm", type=_positive_float, default=0.75, help="deployment radius, m (default 0.75)")
     classical.add_argument("--interaction-graph", choices=INTERACTION_GRAPHS, default="disk",
                            help="the robots it keeps apart from: disk (all heard, default) or thinned")
+    classical.add_argument("--observed-point", type=_non_negative_float, default=0.0,
+                           help="deployed on unicycles, the policy observes the point this far ahead of each robot's centre, m: 0.05, "
+                                "the point its velocity drives; 0, the centre (default)")
     classical.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     classical.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     classical.set_defaults(handler=_classical)

@@ -36,7 +36,7 @@ POTENTIALS = ("plain", "goal_gated")
 INTERACTION_GRAPHS = ("disk", "thinned")
 INTERCONNECTIONS = ("coupled", "own")
 PAIR_ENERGY_GATES = ("none", "goal")
-STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph")
+STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph", "observed_point_m")
 """Fields that change how trained weights are used, not what they are: a training stage may change them on purpose
 (``sac.init_architecture_changes``)."""
 GRAPH_KINDS = ("phmarl", "gsa", "classical")
@@ -94,6 +94,14 @@ class PolicyArchitecture:
     """Deployed, one policy step lasts time_scale * dt_s of the world's time and the velocity the policy
     integrates is sent divided by time_scale: robots trained fast run slower, along the same paths (positions,
     so every length the policy sees, stay exact; 1: the training time)."""
+    observed_point_m: float = field(default=0.0, metadata=bounds(0.0, 0.2))
+    """Deployed on unicycles, the distance ahead of a robot's centre, along its heading, of the point whose position
+    the policy is given as q (0: the centre). The planar velocity drives the point ``projection_m`` (0.05 m) ahead
+    (controllers/unicycle_mapping.py), so with observed_point_m = 0.05 the policy observes the point it moves, as
+    the Robotarium's ``uni_to_si_states`` gives a single-integrator law the points it drives, and the closed loop is
+    the one it was trained in; with 0 it sees the centre, which moves otherwise whenever the robot turns
+    (docs/findings/keeping-apart.md, "The point the policy drives"). Training ignores it: VMAS's robots are points,
+    and the unicycle scenarios of training/unicycle_drive.py give the policy the centre."""
     interaction_graph: str = field(default="disk", metadata=choices(*INTERACTION_GRAPHS))
     """Which robots within r_comm make N^i: "disk", all of them (paper Sec. III); "thinned", the link i-j only
     where no robot within r_comm of both i and j is nearer to i than j is, or nearer to j than i is. The

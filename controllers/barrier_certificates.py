@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.unicycle_mapping import projected_points
 from world.gternal import ARENA_HALF_EXTENT_M, scale_to_wheel_limit
 
 
@@ -46,11 +47,6 @@ class FilterResult:
     commands: np.ndarray  # (n, 2) safe [v, w]
     ok: bool
     status: str
-
-
-def projected_points(poses: np.ndarray, projection_m: float) -> np.ndarray:
-    """(n, 3) poses -> (n, 2) the points ``projection_m`` ahead of the robots that the certificate keeps apart."""
-    return poses[:, :2] + projection_m * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
 
 
 def constraints(poses: np.ndarray, settings: BarrierSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ from controllers.transfer import check_deployed_step, checked_architecture, scen
 def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation_native", goal_stiffness_n_per_m: float = 8.0,
                                goal_damping_n_s_per_m: float | None = None, separation_gain: float = 0.0,
                                separation_distance_m: float = 0.3, time_scale: float = 2.64, r_comm_m: float | None = 0.75,
-                               interaction_graph: str = "disk", deployable: bool = True) -> Path:
+                               interaction_graph: str = "disk", deployable: bool = True, observed_point_m: float = 0.0) -> Path:
     """A PD (``separation_gain`` 0) or PD + separation controller for ``scenario``'s robots, deployed like the shipped
     policies (``time_scale`` 2.64 and r_comm 0.75 m: the Robotarium's speed limit, docs/training.md); returns the folder.
     ``deployable=False``: a baseline for ``scenario``'s own evaluation only (``phmarl eval``, the paper's tables), whose
@@ -26,7 +26,7 @@ def write_classical_checkpoint(out: Path, scenario: str = "robotarium_navigation
     values = {"kind": "classical", **scenario_dynamics(scenario), "goal_stiffness_n_per_m": goal_stiffness_n_per_m,
               "goal_damping_n_s_per_m": goal_damping_n_s_per_m, "separation_gain": separation_gain,
               "separation_distance_m": separation_distance_m, "time_scale": time_scale,
-              "interconnection": "own", "interaction_graph": interaction_graph}
+              "interconnection": "own", "interaction_graph": interaction_graph, "observed_point_m": observed_point_m}
     architecture = checked_architecture(values)
     if deployable:
         check_deployed_step(architecture)

@@ -240,6 +240,7 @@ class PolicyRuntime:
         self.action_scale = float(architecture["action_scale"])
         self.length_scale = float(architecture.get("length_scale", 1.0))
         self.time_scale = float(architecture.get("time_scale", 1.0))
+        self.observed_point_m = float(architecture.get("observed_point_m", 0.0))
         self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
         self.pair_energy_goal_gated = architecture.get("pair_energy_gate", "none") == "goal"
         self.goal_gate_c2 = float(architecture.get("goal_gate_length", 1.0)) ** 2

@@ -4,7 +4,8 @@ Numpy only (with the barrier math beside it), so that a Robotarium package ships
 what it imports. Per world tick t (0.033 s; world/contract.py), a :class:`RobotRuntime`:
 
 - every ``period_ticks`` ticks (the policy's step, ``time_scale`` x dt, over the world's tick: 3 for
-  robotarium_navigation) runs a **policy step**: its state x^i = [q^i, m v^i, g^i, 0] (q from the tick's pose, v the planar
+  robotarium_navigation) runs a **policy step**: its state x^i = [q^i, m v^i, g^i, 0] (q from the tick's pose: the point
+  ``observed_point_m`` ahead of its centre, controllers/architecture.py; v the planar
   velocity it integrates itself), the three rounds of controllers/three_rounds.py, each round's
   messages through a **delivery** (``Delivery``: the impairment layer's receiving end,
   bus/impairment/receiver.py, passed in so that controllers never imports bus), the mean action
@@ -52,7 +53,7 @@ from controllers.barrier_certificates import (BarrierSettings, QpSolver, filter_
                                              solve_cvxopt)
 from controllers.numpy_runtime import PHYSICAL_DIM, PolicyRuntime, Round2Message
 from controllers.three_rounds import RobotRounds, check_radius
-from controllers.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle
+from controllers.unicycle_mapping import DEFAULT_PROJECTION_M, PlanarModel, planar_to_unicycle, projected_points
 from world.gternal import (ARENA_HALF_EXTENT_M, AXLE_LENGTH_M, CONTROL_PERIOD_S, GOAL_REACHED_M, MAX_LINEAR_SPEED_M_S,
                            MAX_ROBOTS, MAX_WHEEL_RAD_S, ROBOT_RADIUS_M, WHEEL_RADIUS_M)
 
@@ -202,7 +203,8 @@ class RobotRuntime:
         """Start a step on the tick's poses (n, 3) with this robot's goal: the round-1 message x^i."""
         self._pose = np.asarray(poses[self.robot], float)
         self._rounds = RobotRounds(self.policy, self.robot, self.r_comm_m)
-        state = np.concatenate([self._pose[:2], self.model.mass_kg * self.velocity_m_s, np.asarray(goal_m, float),
+        position = projected_points(self._pose[None], self.policy.observed_point_m)[0]
+        state = np.concatenate([position, self.model.mass_kg * self.velocity_m_s, np.asarray(goal_m, float),
                                 np.zeros(self.policy.n_extra)])
         return {BROADCAST: self._rounds.round1_message(state)}
 

@@ -155,3 +155,16 @@ def test_crossing_keeps_the_goals_in_the_arena_and_apart():
     assert bool((goals.abs() <= torch.tensor([1.4, 0.7]) + 1e-6).all())
     gaps = torch.cdist(goals, goals) + torch.eye(4) * 10
     assert float(gaps.min()) >= 0.25 - 1e-6
+
+
+def test_crowded_goals_lie_as_densely_as_sixteen_robots_goals_in_about_two_fifths_of_the_episodes():
+    env = TeamEnv("robotarium_navigation_team_crossing_crowded", n_robots=4, num_envs=400, seed=5)
+    states = env.reset().states
+    starts, goals = states[..., 0:2], states[..., 4:6]
+    mirrored = torch.isclose(goals, -starts, atol=1e-6).all(dim=-1).all(dim=-1)
+    spread = goals.amax(dim=1) - goals.amin(dim=1)  # (B, 2): the goals' bounding box
+    crowded = (spread <= torch.tensor([1.4, 0.7]) + 1e-6).all(dim=-1) & ~mirrored
+    assert 125 <= int(crowded.sum()) <= 205, int(crowded.sum())  # 0.4 of 400 (sd 10), and about 3 % of the uniform ones
+    assert 80 <= int(mirrored.sum()) <= 160, int(mirrored.sum())  # 0.3 of 400
+    assert bool((goals.abs() <= torch.tensor([1.4, 0.7]) + 1e-6).all())
+    assert float((torch.cdist(goals, goals) + torch.eye(4) * 10).min()) >= 0.25 - 1e-6

@@ -107,3 +107,31 @@ def test_transfer_refuses_a_time_scale_that_is_not_a_whole_number_of_ticks(tmp_p
     folder = write_transferred_checkpoint(tmp_path / "source", tmp_path / "good", "robotarium_navigation_native", 1.0,
                                           r_comm_m=0.75, time_scale=2.64)
     assert RobotRuntime(PolicyRuntime.load(folder / "weights.npz"), 0).period_ticks == 8
+
+
+def test_a_robot_observing_its_driven_point_gives_the_policy_that_point_as_q(tmp_path):
+    centre, point = (RobotRuntime(runtime_of(tmp_path, time_scale=2.64, observed_point_m=d, **NATIVE), 0) for d in (0.0, 0.05))
+    poses = np.array([[0.2, -0.1, 0.4], [0.5, 0.3, -1.0]])
+    q_centre, q_point = (robot.round1(poses, np.array([1.0, 0.5]))[BROADCAST][:2] for robot in (centre, point))
+    np.testing.assert_allclose(q_centre, poses[0, :2])
+    np.testing.assert_allclose(q_point, poses[0, :2] + 0.05 * np.array([np.cos(0.4), np.sin(0.4)]))
+
+
+def test_a_pd_robot_settles_on_its_goal_the_point_it_observes(tmp_path):
+    """observed_point_m 0.05: the point its velocity drives ends on the goal; 0: the centre does, 0.05 m behind it."""
+    from controllers.classical_checkpoint import write_classical_checkpoint
+    from controllers.unicycle_mapping import projected_points
+    from world.kinematic import KinematicWorld
+
+    goal = np.array([[0.4, 0.3]])
+    miss_m = {}
+    for observed in (0.0, 0.05):
+        folder = write_classical_checkpoint(tmp_path / f"pd_{observed}", observed_point_m=observed)
+        team = TeamRuntime(PolicyRuntime.load(folder / "weights.npz"), [Perfect()])
+        world = KinematicWorld(1)
+        poses = world.reset(np.array([[-0.5, -0.2, 2.5]])).poses
+        for tick in range(1800):
+            poses = world.step(team.tick(tick, poses, goal)).poses
+        miss_m[observed] = [float(np.linalg.norm(projected_points(poses, d)[0] - goal[0])) for d in (0.0, 0.05)]
+    assert miss_m[0.05][1] < 1e-3 and abs(miss_m[0.05][0] - 0.05) < 1e-3
+    assert miss_m[0.0][0] < 1e-3 and abs(miss_m[0.0][1] - 0.05) < 1e-3

@@ -130,3 +130,15 @@ def test_a_transfer_changes_only_how_the_weights_are_used(tmp_path):
     from controllers.transfer import transferred_architecture
     with pytest.raises(ValueError, match="potential: a transfer changes only interconnection"):
         transferred_architecture(random_actor().architecture, "robotarium_navigation_native", 1.0, changes={"potential": "plain"})
+
+
+def test_the_transfer_command_makes_a_policy_observe_its_driven_point_and_a_later_transfer_keeps_it(tmp_path):
+    save_checkpoint(tmp_path / "source", random_actor())
+    assert main(["transfer", str(tmp_path / "source"), "--scenario", "robotarium_navigation_native", "--time-scale", "2.64",
+                 "--observed-point", "0.05", "--out", str(tmp_path / "point")]) == 0
+    assert main(["transfer", str(tmp_path / "point"), "--scenario", "robotarium_navigation_native",
+                 "--separation-gain", "10", "--out", str(tmp_path / "again")]) == 0
+    for folder in ("point", "again"):
+        assert load_checkpoint(tmp_path / folder).config["derived_from"]["observed_point_m"] == 0.05
+        assert PolicyRuntime.load(tmp_path / folder / "weights.npz").observed_point_m == 0.05
+    assert PolicyRuntime.load(tmp_path / "source" / "weights.npz").observed_point_m == 0.0

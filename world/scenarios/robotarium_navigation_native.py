@@ -18,6 +18,7 @@ from __future__ import annotations
 import torch
 
 from world.scenarios.robotarium_navigation import COLLISION_PENALTY, ON_GOAL_BONUS, ROBOTARIUM_DT_S, RobotariumNavigation
+from world.scenarios.goal_team import sample_separated
 from world.scenarios.team_scenario import GOAL_REACHED_M, RobotModel
 
 
@@ -104,6 +105,28 @@ class CrossingGoals:
         return torch.where(crossing[:, None, None], -starts_m, goals)
 
 
+class CrowdedGoals:
+    """Goals as crowded as a deployed team of 16 in a share of the episodes: drawn apart (the parent's separation) in a
+    box of half the goal box's sides, placed at random inside it, so that 4 robots' goals lie as densely as 16 robots'
+    over the whole arena (nearest goal about 0.3-0.45 m away).
+
+    A robot on its goal then has neighbours on theirs, so an inter-robot term that still pushes at those distances
+    costs reward: the robots settle off their goals. With sparse goals (n = 4 over the arena) that cost is rarely paid
+    (docs/findings/keeping-apart.md, "The point the policy drives"). The other episodes are the parent's draw. Mix in
+    front of :class:`CrossingGoals` or a :class:`GoalTeamScenario` subclass."""
+
+    crowded_share = 0.4
+
+    def sample_goals(self, starts_m: torch.Tensor) -> torch.Tensor:
+        goals = super().sample_goals(starts_m)
+        batch, n = starts_m.shape[:2]
+        half = torch.tensor(self.goal_half_extent_m) / 2
+        centres = (torch.rand(batch, 1, 2) * 2 - 1) * half
+        crowded = centres + sample_separated(batch, n, tuple(half.tolist()), self.goal_separation_m)
+        chosen = torch.rand(batch) < self.crowded_share
+        return torch.where(chosen[:, None, None], crowded, goals)
+
+
 class RobotariumNavigationTeamCrossing(CrossingGoals, RobotariumNavigationTeam):
     """robotarium_navigation_team where half of the episodes mirror every start through the centre (:class:`CrossingGoals`)."""
 
@@ -133,3 +156,8 @@ class RobotariumNavigationTeamUnicycle(UnicycleRobots, RobotariumNavigationTeam)
 
 class RobotariumNavigationTeamCrossingUnicycle(UnicycleRobots, RobotariumNavigationTeamCrossing):
     """robotarium_navigation_team_crossing with unicycle robots (:class:`UnicycleRobots`)."""
+
+
+class RobotariumNavigationTeamCrossingCrowded(CrowdedGoals, CrossingGoals, RobotariumNavigationTeam):
+    """robotarium_navigation_team_crossing where 0.4 of the episodes have crowded goals (:class:`CrowdedGoals`), 0.3
+    mirror every start through the centre and 0.3 draw goals over the whole goal box."""
