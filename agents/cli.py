@@ -190,7 +190,7 @@ def _replay(args: argparse.Namespace) -> int:
               + (f" of {expected}" if expected is not None else "") + "; the figures below cover only those",
               file=sys.stderr)
     if metrics["refused"]:
-        print(f"phmarl replay: warning: the recording holds samples no live receiver would admit, left out of the figures: "
+        print("phmarl replay: warning: the recording holds samples no live receiver would admit, left out of the figures: "
               + ", ".join(f"{count} {reason}" for reason, count in sorted(metrics["refused"].items())), file=sys.stderr)
     if args.json:
         print(json.dumps(metrics))

@@ -168,3 +168,13 @@ def test_crowded_goals_lie_as_densely_as_sixteen_robots_goals_in_about_two_fifth
     assert 80 <= int(mirrored.sum()) <= 160, int(mirrored.sum())  # 0.3 of 400
     assert bool((goals.abs() <= torch.tensor([1.4, 0.7]) + 1e-6).all())
     assert float((torch.cdist(goals, goals) + torch.eye(4) * 10).min()) >= 0.25 - 1e-6
+
+
+def test_a_robot_observed_by_its_driven_point_is_on_its_goal_only_within_the_reach_that_keeps_its_centre_there():
+    starts, goals = [[0.0, 0.0], [1.0, 0.5]], [[0.02, 0.0], [1.0, 0.46]]  # 0.02 m and 0.04 m off
+    plain, point = (placed(name, starts, goals) for name in ("robotarium_navigation_team_crossing_crowded",
+                                                              "robotarium_navigation_team_crossing_crowded_point"))
+    assert plain.scenario.reached_goal()[0].tolist() == [True, True]
+    assert point.scenario.reached_goal()[0].tolist() == [True, False]
+    progress = -0.02 - 0.04 + 1.0
+    assert point.scenario.team_reward()[0].tolist() == pytest.approx([progress, progress], abs=1e-6)

@@ -60,5 +60,5 @@ class RobotariumNavigation(GoalTeamScenario):
     def team_reward(self) -> torch.Tensor:
         overlaps = self.overlapping_pairs().sum(dim=-1).to(torch.float32)
         distance = self.goal_distances_m()
-        on_goal = (distance < GOAL_REACHED_M).to(distance.dtype)
+        on_goal = (distance < self.on_goal_radius_m).to(distance.dtype)
         return -distance + ON_GOAL_BONUS * on_goal - COLLISION_PENALTY * overlaps

@@ -40,7 +40,7 @@ class RobotariumNavigationTeam(RobotariumNavigationNative):
     def team_reward(self) -> torch.Tensor:
         overlaps = self.overlapping_pairs().sum(dim=-1).to(torch.float32)
         distance = self.goal_distances_m()
-        progress = -distance + ON_GOAL_BONUS * (distance < GOAL_REACHED_M).to(distance.dtype)
+        progress = -distance + ON_GOAL_BONUS * (distance < self.on_goal_radius_m).to(distance.dtype)
         return progress.sum(dim=-1, keepdim=True) - COLLISION_PENALTY * overlaps
 
 
@@ -127,6 +127,15 @@ class CrowdedGoals:
         return torch.where(chosen[:, None, None], crowded, goals)
 
 
+class DrivenPointGoals:
+    """On its goal only within 0.025 m, for the reward's bonus and for success: a robot deployed observing the point its
+    velocity drives, 0.05 m ahead of its centre along a heading it does not see (``architecture.observed_point_m``),
+    has its centre within the deployed 0.075 m whatever that heading only when the point is within 0.075 - 0.05 m
+    (docs/findings/keeping-apart.md, "The point the policy drives"). Mix in front of a goal scenario."""
+
+    on_goal_radius_m = GOAL_REACHED_M - 0.05
+
+
 class RobotariumNavigationTeamCrossing(CrossingGoals, RobotariumNavigationTeam):
     """robotarium_navigation_team where half of the episodes mirror every start through the centre (:class:`CrossingGoals`)."""
 
@@ -161,3 +170,8 @@ class RobotariumNavigationTeamCrossingUnicycle(UnicycleRobots, RobotariumNavigat
 class RobotariumNavigationTeamCrossingCrowded(CrowdedGoals, CrossingGoals, RobotariumNavigationTeam):
     """robotarium_navigation_team_crossing where 0.4 of the episodes have crowded goals (:class:`CrowdedGoals`), 0.3
     mirror every start through the centre and 0.3 draw goals over the whole goal box."""
+
+
+class RobotariumNavigationTeamCrossingCrowdedPoint(DrivenPointGoals, RobotariumNavigationTeamCrossingCrowded):
+    """robotarium_navigation_team_crossing_crowded whose robots are on their goals within 0.025 m
+    (:class:`DrivenPointGoals`)."""

@@ -55,6 +55,8 @@ class TeamScenario:
     n_extra = 0
     episode_steps = 400
     """Steps per episode (the time limit: a truncation, never a terminal state)."""
+    on_goal_radius_m = GOAL_REACHED_M
+    """A robot within this of its own goal is on it: for success and, where a reward pays for it, the bonus."""
     unicycle_time_scale: float | None = None
     """None: the robots are VMAS's double integrators. A time scale: they are unicycles driven as a policy deployed
     with it drives them, moved by ``drive`` after every step (the scenario refuses to step without one)."""
@@ -82,7 +84,7 @@ class TeamScenario:
 
     def reached_goal(self) -> torch.Tensor | None:
         distances = self.goal_distances_m()
-        return None if distances is None else distances < GOAL_REACHED_M
+        return None if distances is None else distances < self.on_goal_radius_m
 
     def pair_distances_m(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, n, n) distances between robot centres (exactly symmetric), and the (n, n) bool diagonal."""
