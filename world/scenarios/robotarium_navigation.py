@@ -32,7 +32,7 @@ from __future__ import annotations
 import torch
 
 from world.scenarios.goal_team import GoalTeamScenario
-from world.scenarios.team_scenario import GOAL_REACHED_M, RobotModel
+from world.scenarios.team_scenario import RobotModel
 
 ROBOTARIUM_DT_S = 0.033
 POLICY_PERIOD_LOOPS = 3
