@@ -291,6 +291,10 @@ def _command(commands, name: str, help_text: str, examples: list[str]) -> argpar
     return commands.add_parser(name, help=help_text, description=help_text, epilog=epilog, formatter_class=_HelpFormatter)
 
 
+OBSERVED_POINT_HELP = ("deployed on unicycles, the policy observes the point this far ahead of each robot's centre, m: "
+                       "0.05, the point its velocity drives; 0, the centre (architecture.observed_point_m)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phmarl", description="pH-MARL co-simulation testbed", formatter_class=_HelpFormatter,
                                      epilog="examples:\n  phmarl cosim\n  phmarl sweep experiments/paper_comm_study.toml\n"
@@ -365,8 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     transfer.add_argument("--separation-distance", type=_positive_float, default=None,
                           help="d_s of the separation energy, m in the policy's units (None: the policy's)")
     transfer.add_argument("--observed-point", type=_non_negative_float, default=None,
-                          help="deployed on unicycles, the policy observes the point this far ahead of each robot's centre, m: 0.05, "
-                               "the point its velocity drives; 0, the centre (None: the policy's)")
+                          help=f"{OBSERVED_POINT_HELP} (None: the policy's)")
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     transfer.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     transfer.set_defaults(handler=_transfer)
@@ -389,8 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     classical.add_argument("--interaction-graph", choices=INTERACTION_GRAPHS, default="disk",
                            help="the robots it keeps apart from: disk (all heard, default) or thinned")
     classical.add_argument("--observed-point", type=_non_negative_float, default=0.0,
-                           help="deployed on unicycles, the policy observes the point this far ahead of each robot's centre, m: 0.05, "
-                                "the point its velocity drives; 0, the centre (default)")
+                           help=f"{OBSERVED_POINT_HELP} (default 0)")
     classical.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     classical.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     classical.set_defaults(handler=_classical)

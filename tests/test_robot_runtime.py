@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from controllers.checkpoint import save_checkpoint
+from controllers.classical_checkpoint import write_classical_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
 from controllers.robot_runtime import BROADCAST, RobotRuntime, TeamRuntime, policy_period_ticks
 from controllers.three_rounds import team_rounds
-from controllers.unicycle_mapping import planar_to_unicycle
+from controllers.unicycle_mapping import planar_to_unicycle, projected_points
 from tests.conftest import random_actor
+from world.kinematic import KinematicWorld
 
 NATIVE = {"dt_s": 0.1, "drag_per_step": 0.25, "max_speed_m_s": None}
 
@@ -119,10 +121,6 @@ def test_a_robot_observing_its_driven_point_gives_the_policy_that_point_as_q(tmp
 
 def test_a_pd_robot_settles_on_its_goal_the_point_it_observes(tmp_path):
     """observed_point_m 0.05: the point its velocity drives ends on the goal; 0: the centre does, 0.05 m behind it."""
-    from controllers.classical_checkpoint import write_classical_checkpoint
-    from controllers.unicycle_mapping import projected_points
-    from world.kinematic import KinematicWorld
-
     goal = np.array([[0.4, 0.3]])
     miss_m = {}
     for observed in (0.0, 0.05):

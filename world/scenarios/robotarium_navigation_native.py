@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import torch
 
-from world.scenarios.robotarium_navigation import COLLISION_PENALTY, ON_GOAL_BONUS, ROBOTARIUM_DT_S, RobotariumNavigation
 from world.scenarios.goal_team import sample_separated
+from world.scenarios.robotarium_navigation import COLLISION_PENALTY, ON_GOAL_BONUS, ROBOTARIUM_DT_S, RobotariumNavigation
 from world.scenarios.team_scenario import GOAL_REACHED_M, RobotModel
 
 
