@@ -19,7 +19,9 @@ recorder killed with SIGKILL leaves a file whose chunks up to the last second ar
 after writing what is still queued (for at most DRAIN_S; the rest is counted as ``unwritten``). A recorder that
 its launcher stops (``--owner-ends-the-run``) first goes on receiving until the launcher's end-of-run sample
 (``phmarl/<run>/owner/end``, put once every other member has stopped) has come, for at most DRAIN_S: on a busy
-machine the last ticks may still be on their way through the bus when the signal comes.
+machine the last ticks may still be on their way through the bus when the signal comes. The file is finished
+before the recorder makes any further call into the bus (a call there that never returns cannot cost the file), and
+a recorder not done DRAIN_S + 5 s after the signal writes every thread's stack to its log.
 
 Only what the run's receivers would admit is recorded (bus/record_admission.py), and it is judged as it
 arrives, on the bus's thread: a refused sample (oversized, spoofed, outside the tick window, a repeat...)
@@ -33,8 +35,9 @@ reads them from its log).
 from __future__ import annotations
 
 import argparse
-import os
+import faulthandler
 import json
+import os
 import queue
 import signal
 import sys
@@ -233,11 +236,13 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     keys = RunKeys(run)
     inbox = WriteQueue(QUEUE_BYTES)
     stop = {"now": False}
+    accepting = {"open": True, "late": 0}  # plain values: set from the main thread, read on the bus's
     end_of_run = threading.Event()
 
     def on_signal(signum, frame):
         if not stop["now"]:
             print(f"recorder: signal {signum}, finishing the file", file=sys.stderr, flush=True)
+            faulthandler.dump_traceback_later(DRAIN_S + 5.0)  # a file not finished by then: where each thread is
         stop["now"] = True
 
     signal.signal(signal.SIGINT, on_signal)
@@ -248,6 +253,9 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
         key = str(sample.key_expr)
         if key == keys.owner_end:
             end_of_run.set()
+            return
+        if not accepting["open"]:  # the last drain has begun: what comes now is not written
+            accepting["late"] += 1
             return
         payload = sample.payload.to_bytes()
         verdict = recording.judge(key, payload)
@@ -285,7 +293,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                 if not end_of_run.is_set():
                     print(f"recorder: no end-of-run sample from the owner within {DRAIN_S:g} s", file=sys.stderr,
                           flush=True)
-            _quietly(subscriber.undeclare)
+            accepting["open"] = False  # no bus call here: the queue stops growing, and the file is finished next
             while len(inbox) and time.monotonic() < draining_until:
                 item = inbox.get(timeout_s=0.0)
                 if item is not None:
@@ -293,19 +301,19 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
             unwritten = len(inbox)
         finally:
             recording.close()  # first: whatever the bus does now (its router may be gone), the file is finished
+            _quietly(subscriber.undeclare)
             _quietly(world.close)
             _quietly(token.undeclare)
         counts = {"samples": recording.samples, "ros2_samples": recording.ros2_samples,
                   "not_decoded": dict(recording.not_decoded), "quarantined": recording.quarantined,
-                  "overflow": inbox.overflow, "unwritten": unwritten, "end_of_run_heard": end_of_run.is_set(),
-                  "file": str(Path(out).resolve())}
+                  "overflow": inbox.overflow, "unwritten": unwritten, "after_the_end": accepting["late"],
+                  "end_of_run_heard": end_of_run.is_set(), "file": str(Path(out).resolve())}
         _quietly(lambda: publish_result(session, run, "recorder", json.dumps(counts).encode()))
+    faulthandler.cancel_dump_traceback_later()
     return counts
 
 
 def main(argv: list[str] | None = None) -> int:
-    import faulthandler
-
     faulthandler.enable()  # a crash inside the bus's native code still leaves its trace in the log
     parser = argparse.ArgumentParser(prog="python -m bus.recorder", description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True)

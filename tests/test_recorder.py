@@ -96,3 +96,32 @@ def test_a_recorder_stopped_by_its_owner_writes_every_sample_sent_before_the_end
     decisions = recording.link_decisions()
     assert len(decisions) == 2 * len(range(0, len(sent), 10))
     assert recording.decoded_messages >= len(sent)
+
+
+def test_a_recorder_whose_bus_teardown_never_returns_has_already_finished_its_file(router, tmp_path):
+    """Every bus call after the last drain (undeclaring, leaving the session) made to hang: the file is finished with
+    its index before the first of them, so a recorder its launcher must SIGKILL later loses nothing."""
+    endpoint, session = router
+    out, ready = tmp_path / "run.mcap", tmp_path / "run.ready"
+    hanging = ("import sys, time, bus.recorder as r; r._quietly = lambda call: time.sleep(3600); "
+               "sys.exit(r.main(sys.argv[1:]))")
+    recorder = subprocess.Popen([sys.executable, "-c", hanging, "--run", RUN, "--connect", endpoint, "--out", str(out),
+                                 "--ready-file", str(ready), "--owner-ends-the-run"], cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while not ready.exists() and recorder.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        sent = publish_ticks(session, seconds=0.3)
+        recorder.send_signal(signal.SIGTERM)
+        end_the_recording(session, RUN)
+        deadline = time.monotonic() + DRAIN_S + 30
+        while read_recording(out).truncated and time.monotonic() < deadline:
+            time.sleep(0.1)
+        recording = read_recording(out)
+        assert recorder.poll() is None  # still inside the teardown that never returns
+        assert not recording.truncated
+        assert recording.ticks()["tick"].tolist() == [tick for tick, _ in sent]
+    finally:
+        recorder.kill()
+        recorder.wait()
