@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +37,10 @@ NEAR_M = 0.2
 """A robot that ends within this of its goal but not on it has come and not settled."""
 
 
-def deployed_paths(checkpoint: Path, robots: int, profile: str, seed: int, ticks: int, holonomic: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(poses (ticks + 1, n, 3), goals (n, 2)) of one run, certificate off, kinematic world or ``holonomic`` robots."""
+def deployed_paths(checkpoint: Path, robots: int, profile: str, seed: int, ticks: int, holonomic: bool,
+                   observe: Callable[[int, TeamRuntime], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(poses (ticks + 1, n, 3), goals (n, 2)) of one run, certificate off, kinematic world or ``holonomic`` robots.
+    ``observe(tick, team)``: called after each tick's policy rounds (the team's robots hold their state then)."""
     config, _ = load_experiment(None, {"checkpoint": str(checkpoint), "robots": robots, "profile": profile, "seed": seed,
                                        "backend": "kinematic", "ticks": ticks, "barrier_certificate": False})
     world_config = config.world_config()
@@ -51,6 +54,8 @@ def deployed_paths(checkpoint: Path, robots: int, profile: str, seed: int, ticks
     if holonomic:
         for tick in range(ticks):
             team.tick(tick, poses, goals)
+            if observe is not None:
+                observe(tick, team)
             velocities = np.array([robot.velocity_m_s for robot in team.robots]) / policy.time_scale
             poses[:, :2] += velocities * world_config.control_period_s
             trace.append(poses.copy())
@@ -61,6 +66,8 @@ def deployed_paths(checkpoint: Path, robots: int, profile: str, seed: int, ticks
         trace = [step.poses]
         for tick in range(ticks):
             step, _, _ = advance_world(backend, accounting, team.tick(tick, step.poses, goals), alive)
+            if observe is not None:
+                observe(tick, team)
             trace.append(step.poses)
     finally:
         backend.close()

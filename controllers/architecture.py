@@ -36,6 +36,7 @@ POTENTIALS = ("plain", "goal_gated")
 INTERACTION_GRAPHS = ("disk", "thinned")
 INTERCONNECTIONS = ("coupled", "own")
 PAIR_ENERGY_GATES = ("none", "goal")
+KINETIC_ENERGIES = ("learned", "physical")
 STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph", "observed_point_m")
 """Fields that change how trained weights are used, not what they are: a training stage may change them on purpose
 (``sac.init_architecture_changes``)."""
@@ -133,6 +134,14 @@ class PolicyArchitecture:
     g(e^i) = |e^i|^2 / (c^2 + |e^i|^2) (the gate of ``potential = "goal_gated"``): robots on their way push each
     other, and the team at rest on its goals stays an equilibrium, which an ungated pair energy breaks wherever
     two goals are nearer than its reach (robots then settle off their goals)."""
+    kinetic_energy: str = field(default="learned", metadata=choices(*KINETIC_ENERGIES))
+    """How the momenta enter H: "learned", the paper's, e^j = [q^j - g^j, p^j] in the quadratic form and the goal
+    gates of every H^i that holds j; "physical", e^j = q^j - g^j there, and H^i holds robot i's own kinetic energy
+    |p^i|^2 / 2m once (the IDA-PBC of a closed-loop mass equal to the robot's). With "learned", the damping a robot
+    feels, R_ii times d^2 H / dp^i^2, grows with the square of its neighbour count (every holder adds to both), and at
+    a step dt_s an 8-robot team's comes out near 100 N s/m, ten times what the step can integrate: velocities that
+    flip sign every step, and robots that stop short of their goals (docs/findings/keeping-apart.md, "A damping the
+    step cannot integrate"). With "physical" it is R_ii / m, whatever the neighbourhood."""
     goal_stiffness_n_per_m: float = field(default=8.0, metadata=bounds(0.0, 1e4))
     """kind "classical" (controllers/classical_policy.py): k_p of its hand-set H^i = k_p |q^i - g^i|^2 / 2 + |p^i|^2 / 2m."""
     goal_damping_n_s_per_m: float | None = field(default=None, metadata=bounds(0.0, 1e4))
@@ -161,6 +170,8 @@ class PolicyArchitecture:
                               f"not of {self.kind!r}; leave them at their defaults")
         if self.pair_energy_gate != "none" and not self.pair_energy:
             raise ConfigError("pair_energy_gate: gates the learned pair energy; give pair_energy too, or leave it \"none\"")
+        if self.kind != "phmarl" and self.kinetic_energy != "learned":
+            raise ConfigError(f"kinetic_energy: a choice of kind 'phmarl' (kind {self.kind!r} has its own H); leave it \"learned\"")
         if self.kind != "phmarl" and self.pair_energy:
             raise ConfigError(f"pair_energy: a learned term of kind 'phmarl', not of {self.kind!r}; leave it empty")
         if self.kind in GRAPH_KINDS and self.n_robots is not None:

@@ -18,7 +18,8 @@ g(e^i) with ``pair_energy_gate = "goal"``),
 which enters dH^i/dx through the tokens' relative positions like the rest of H^i. With ``separation_gain`` k_s > 0
 the robot adds its own part of the separation energy's gradient,
 -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it heard in round 1, to
-dH/dx^i (``separation_gradient``); with ``interconnection = "own"`` only [J]_ii enters mu^i.
+dH/dx^i (``separation_gradient``); with ``interconnection = "own"`` only [J]_ii enters mu^i. With
+``kinetic_energy = "physical"`` the error states hold positions only, and H^i holds |p^i|^2 / 2m.
 
 A neighbour whose message is missing in a round is left out of that round's sums. With the architecture's
 ``interaction_graph = "thinned"`` a robot first keeps only the neighbours ``linked_neighbours`` links it to
@@ -244,6 +245,7 @@ class PolicyRuntime:
         self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
         self.pair_energy_goal_gated = architecture.get("pair_energy_gate", "none") == "goal"
         self.goal_gate_c2 = float(architecture.get("goal_gate_length", 1.0)) ** 2
+        self.physical_kinetic = architecture.get("kinetic_energy", "learned") == "physical"
         self.thinned_graph = architecture.get("interaction_graph", "disk") == "thinned"
         self.own_interconnection = architecture.get("interconnection", "coupled") == "own"
         self.separation_gain = float(architecture.get("separation_gain", 0.0))
@@ -358,6 +360,8 @@ class PolicyRuntime:
         z_u, dz_u = _activate("swish", z_h[:, PHYSICAL_DIM:])  # Z^U, bounded below
         error = np.concatenate([states[:, :POSITION_DIM] - states[:, PHYSICAL_DIM:STATE_BASE_DIM],
                                 states[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
+        if self.physical_kinetic:  # e^j = q^j - g^j; the momenta enter as i's own kinetic energy, below
+            error[:, POSITION_DIM:] = 0.0
         squared_error = error * error
         potentials = z_u.sum(axis=1)  # per neighbour
         gate, d_gate = np.ones(len(ids)), np.zeros(len(ids))  # the weight of j's potential, and its d/d|e^j|^2
@@ -385,6 +389,10 @@ class PolicyRuntime:
         dH_dx[:, :POSITION_DIM] = d_tokens[:, :POSITION_DIM] - d_tokens[:, PHYSICAL_DIM:STATE_BASE_DIM] + d_error[:, :POSITION_DIM]
         dH_dx[0, :POSITION_DIM] -= d_tokens[:, :POSITION_DIM].sum(axis=0)  # t^{ij} holds q^j - q^i
         dH_dx[:, POSITION_DIM:] = d_tokens[:, POSITION_DIM:PHYSICAL_DIM] + d_error[:, POSITION_DIM:]
+        if self.physical_kinetic:  # |p^i|^2 / 2m
+            own_momentum = states[0, POSITION_DIM:PHYSICAL_DIM]
+            hamiltonian += float(own_momentum @ own_momentum) / (2.0 * self.mass_kg)
+            dH_dx[0, POSITION_DIM:] += own_momentum / self.mass_kg
         return NeighbourhoodTerms(ids=tuple(ids), z_r=z_r, z_j=z_j.reshape(-1, PHYSICAL_DIM, PHYSICAL_DIM),
                                   hamiltonian=hamiltonian, dH_dx=dH_dx, separation_dH_dx=separation)
 

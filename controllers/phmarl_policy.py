@@ -29,6 +29,8 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
 - With ``architecture.pair_energy``, H^i also holds a learned pairwise energy sum_{j != i} phi_theta(|q^j - q^i|)
   (:mod:`controllers.pair_energy`), whose gradient joins the tokens' relative-position part of the reverse pass;
   with ``pair_energy_gate = "goal"`` that sum is weighted by robot i's own goal gate g(e^i).
+- With ``architecture.kinetic_energy = "physical"``, e^j = q^j - g^j in the quadratic form and the gates, and H^i
+  holds |p^i|^2 / 2m, so that dH/dp^i = p^i / m plus what reaches p^i through the tokens.
 - With ``architecture.interconnection = "own"``, J_ij = 0 for j != i (J_ii stays).
 - mu^i = F^+ ( sum_j (J_ij - R_ij) dH/dx^j - (J^i - R^i) dH^i_open/dx^i )
   (Eq. open_loop_intro_controller_ind_distributed) with the damped double integrator of
@@ -131,6 +133,9 @@ class PHMARLPolicy(nn.Module):
         z_m = F.softplus(raw_m) * keep
         z_u = F.silu(raw_u) * keep
         error = gather_robots(error_state(physical, context), hoods.index)  # e^j in every slot
+        physical_kinetic = self.architecture.kinetic_energy == "physical"
+        if physical_kinetic:  # e^j = q^j - g^j: the momenta enter H^i only as i's own kinetic energy, below
+            error = torch.cat([error[..., Q], torch.zeros_like(error[..., P])], dim=-1)
         squared_error = error.square()
         potentials = z_u.sum(dim=-1)
         gate = d_gate = None  # the goal gate g(e^j) and dg/d|e^j|^2
@@ -153,6 +158,8 @@ class PHMARLPolicy(nn.Module):
                 d_own_error = (2.0 * pair_sum * d_own_gate).unsqueeze(-1) * error[..., 0, :]
                 pair_sum, d_pair = own_gate * pair_sum, d_pair * own_gate[..., None, None]
             hamiltonians = hamiltonians + pair_sum
+        if physical_kinetic:
+            hamiltonians = hamiltonians + physical[..., P].square().sum(dim=-1) / (2.0 * self.architecture.mass_kg)
         terms = PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
         if not with_gradient:
             return terms, None
@@ -171,6 +178,8 @@ class PHMARLPolicy(nn.Module):
         per_slot = torch.cat([d_relative - d_goal + d_error[..., Q], d_momentum + d_error[..., P]], dim=-1)
         own = d_relative.sum(dim=-2)
         dH_dx = scatter_robots(per_slot, hoods.index) - torch.cat([own, torch.zeros_like(own)], dim=-1)
+        if physical_kinetic:
+            dH_dx = dH_dx + torch.cat([torch.zeros_like(own), physical[..., P] / self.architecture.mass_kg], dim=-1)
         return terms, dH_dx
 
     def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
