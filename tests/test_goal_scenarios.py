@@ -49,7 +49,9 @@ def test_robotarium_team_reward_gives_every_robot_the_teams_progress_and_its_own
 
 
 @pytest.mark.parametrize("scenario,pushed_apart", [("robotarium_navigation_team", True),
-                                                   ("robotarium_navigation_team_no_contact", False)])
+                                                   ("robotarium_navigation_team_no_contact", False),
+                                                   ("robotarium_navigation_team_crossing_crowded", True),
+                                                   ("robotarium_navigation_team_crossing_crowded_no_contact", False)])
 def test_overlapping_robots_at_rest_are_pushed_apart_only_where_robots_collide(scenario, pushed_apart):
     env = placed(scenario, [[0.0, 0.0], [0.15, 0.0]], [[0.0, 0.5], [0.15, 0.5]])
     for _ in range(5):

@@ -172,6 +172,12 @@ class RobotariumNavigationTeamCrossingCrowded(CrowdedGoals, CrossingGoals, Robot
     mirror every start through the centre and 0.3 draw goals over the whole goal box."""
 
 
+class RobotariumNavigationTeamCrossingCrowdedNoContact(CrowdedGoals, CrossingGoals, RobotariumNavigationTeamNoContact):
+    """robotarium_navigation_team_crossing_crowded with no contact forces between the robots (as in
+    :class:`RobotariumNavigationTeamNoContact`): the overlap penalty alone keeps them apart, so a knot of robots is
+    held apart by the policy or not at all, as deployed."""
+
+
 class RobotariumNavigationTeamCrossingCrowdedPoint(DrivenPointGoals, RobotariumNavigationTeamCrossingCrowded):
     """robotarium_navigation_team_crossing_crowded whose robots are on their goals within 0.025 m
     (:class:`DrivenPointGoals`)."""
