@@ -20,11 +20,12 @@ SHIPPED = {"robotarium_navigation": ("robotarium_navigation", 0.099, 0.375, 0.28
            "navigation": ("navigation", 0.1, 1.0, 0.45),
            "robotarium_team_thinned": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
            "robotarium_separation": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
-           "robotarium_separation_staged": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
+           "robotarium_separation_staged": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
+           "robotarium_learned_avoidance": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
 """name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_separation is the default (README): its
 own interconnection and a separation energy, on the thinned interaction graph, trained in one stage from scratch;
 robotarium_separation_staged the same law trained in three stages; robotarium_team_thinned the coupled candidate
-before them."""
+before them; robotarium_learned_avoidance the best policy whose keeping apart is learned."""
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -106,3 +107,12 @@ def test_the_shipped_classical_baselines_have_the_tuned_gains_and_run_in_numpy_a
     batched = checkpoint.actor(states, adjacency, deterministic=True).policy.mean[0].numpy()
     rounds = team_rounds(PolicyRuntime.load(folder / "weights.npz"), states[0].numpy(), adjacency[0].numpy(), r_comm_m=0.75)
     np.testing.assert_allclose(rounds.mean, batched, rtol=0, atol=1e-10)
+
+
+def test_the_learned_avoidance_policy_has_no_hand_set_inter_robot_term():
+    """Its inter-robot terms are all learned: no separation energy, a pair energy whose shape training set, R's
+    coupling; and it runs with the physical kinetic energy and observes the point its velocity drives."""
+    architecture = load_checkpoint(ROOT / "checkpoints" / "robotarium_learned_avoidance").architecture
+    assert architecture.separation_gain == 0.0 and architecture.pair_energy and architecture.pair_energy_gate == "goal"
+    assert architecture.kinetic_energy == "physical" and architecture.interconnection == "own"
+    assert architecture.observed_point_m == pytest.approx(0.05)
