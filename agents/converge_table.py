@@ -141,7 +141,7 @@ def recipe(study: ConvergeStudy, training: Training):
 
 def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
     """The shipped checkpoint of ``training`` when one was trained by the same recipe (learning part and seed)."""
-    from training.loop import json_mapping, learning_part
+    from training.loop import json_mapping, learning_part, recorded_config
 
     if not study.checkpoints:
         return None
@@ -151,7 +151,7 @@ def shipped_checkpoint(study: ConvergeStudy, training: Training) -> Path | None:
         return None
     trained = json.loads(record.read_text()).get("config", {}).get("train")
     wanted = json_mapping(recipe(study, training))
-    return folder if trained is not None and learning_part(trained) == learning_part(wanted) else None
+    return folder if trained is not None and learning_part(recorded_config(trained)) == learning_part(wanted) else None
 
 
 def ship_trainings(study: ConvergeStudy, out_dir: Path) -> list[Path]:

@@ -81,6 +81,22 @@ def test_a_shipped_checkpoint_counts_only_when_its_recipe_matches(tiny_run, tmp_
     assert shipped_checkpoint(same, Training("sampling", "gsa", 1)) is None  # another seed
 
 
+def test_a_shipped_checkpoint_recorded_before_a_field_existed_counts_as_trained_with_its_default(tiny_run, tmp_path):
+    """A checkpoint shipped before an architecture field was added ran with that field's default: it still matches
+    today's recipe (every shipped cell of the table predates some field)."""
+    out, _ = tiny_run
+    shipped = tmp_path / "shipped" / "sampling_gsa_seed0"
+    trained = Path(json.loads((out / "table.json").read_text())["trainings"]["sampling_gsa_seed0"]["checkpoint"])
+    shipped.mkdir(parents=True)
+    (shipped / "weights.npz").write_bytes((trained / "weights.npz").read_bytes())
+    record = json.loads((trained / "checkpoint.json").read_text())
+    del record["config"]["train"]["architecture"]["kinetic_energy"], record["config"]["train"]["sac"]["critic"]
+    (shipped / "checkpoint.json").write_text(json.dumps(record))
+    study, _ = load_study(TINY)
+    older = from_mapping(ConvergeStudy, {**_plain(study), "checkpoints": str(tmp_path / "shipped")})
+    assert shipped_checkpoint(older, Training("sampling", "gsa", 0)) == shipped
+
+
 def test_finished_trainings_ship_with_model_cards_and_are_then_taken_instead_of_trained(tiny_run, tmp_path):
     from agents.converge_table import ship_trainings
     from controllers.model_card import read_card

@@ -144,14 +144,19 @@ def json_mapping(config: TrainConfig) -> dict:
     return json.loads(json.dumps(to_mapping(config)))
 
 
-def _recorded_config(path: Path) -> dict:
-    """A run's config.json with the defaults of today's fields filled in (a run recorded before a field existed
-    ran with its default), as ``to_mapping`` writes it; as it is where it no longer reads as a TrainConfig."""
-    recorded = json.loads(path.read_text())
+def recorded_config(recorded: dict) -> dict:
+    """A recorded training config (a run's config.json, a checkpoint's ``config.train``) with the defaults of today's
+    fields filled in (a run recorded before a field existed ran with its default), as ``to_mapping`` writes it; as it
+    is where it no longer reads as a TrainConfig."""
     try:
         return json_mapping(from_mapping(TrainConfig, recorded))
     except ConfigError:
         return recorded
+
+
+def _recorded_config(path: Path) -> dict:
+    """A run's config.json, as :func:`recorded_config` reads it."""
+    return recorded_config(json.loads(path.read_text()))
 
 
 def _format(value) -> str:
