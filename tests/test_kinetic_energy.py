@@ -12,11 +12,9 @@ from controllers.architecture import PolicyArchitecture
 from controllers.checkpoint import save_checkpoint
 from controllers.neighbourhood import adjacency_from_positions
 from controllers.numpy_runtime import PolicyRuntime
-from controllers.phmarl_policy import PHMARLPolicy
 from controllers.three_rounds import team_rounds
 from tests.conftest import random_actor, random_states, to_numpy
-from tests.test_fast_training_path import autograd_hamiltonian_gradient
-from tests.test_pair_energy import trained_like
+from tests.test_pair_energy import trained_like, written_and_autograd
 
 PHYSICAL = {"interconnection": "own", "potential": "goal_gated", "pair_energy": (8, 8), "pair_energy_gate": "goal",
             "goal_gate_length": 0.1, "kinetic_energy": "physical"}
@@ -31,12 +29,7 @@ def team_on_goals(n_robots: int, spacing_m: float, momenta: torch.Tensor) -> tor
 
 
 def test_the_written_reverse_pass_of_a_physical_kinetic_energy_agrees_with_autograd(float64, monkeypatch):
-    actor = trained_like(random_actor(seed=3, **PHYSICAL))
-    states = random_states(7, batch=3, seed=5, half_width_m=0.4)
-    adjacency = adjacency_from_positions(states[..., :2], 0.75)
-    written = actor.mean(states, adjacency)
-    monkeypatch.setattr(PHMARLPolicy, "hamiltonian_gradient", autograd_hamiltonian_gradient)
-    reference = actor.mean(states, adjacency)
+    _, _, written, reference = written_and_autograd(trained_like(random_actor(seed=3, **PHYSICAL)), monkeypatch)
     torch.testing.assert_close(written.dH_dx, reference.dH_dx, rtol=0, atol=1e-10)
     torch.testing.assert_close(written.hamiltonians, reference.hamiltonians, rtol=0, atol=1e-12)
 

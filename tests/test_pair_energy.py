@@ -57,17 +57,24 @@ def test_an_untrained_pair_energy_is_flat_and_changes_no_action(float64):
     assert not torch.allclose(with_pair.hamiltonians, without.hamiltonians)  # it is there, constant
 
 
-@pytest.mark.parametrize("gate_length", [1.0, 0.1])
-@pytest.mark.parametrize("gate", GATES)
-def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, monkeypatch, gate, gate_length):
-    actor = trained_like(random_actor(**LEARNED, pair_energy_gate=gate, goal_gate_length=gate_length))
+def written_and_autograd(actor, monkeypatch):
+    """(states, adjacency, the policy output by the written reverse pass, the same by torch.autograd) of 3 batches of
+    7 robots in a 0.8 m square (their dH/dx held equal by the caller)."""
     states = random_states(7, batch=3, seed=5, half_width_m=0.4)
     adjacency = adjacency_from_positions(states[..., :2], 0.75)
     written = actor.mean(states, adjacency)
     monkeypatch.setattr(PHMARLPolicy, "hamiltonian_gradient", autograd_hamiltonian_gradient)
     reference = actor.mean(states, adjacency)
-    torch.testing.assert_close(written.dH_dx, reference.dH_dx, rtol=0, atol=1e-10)
     monkeypatch.undo()
+    return states, adjacency, written, reference
+
+
+@pytest.mark.parametrize("gate_length", [1.0, 0.1])
+@pytest.mark.parametrize("gate", GATES)
+def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, monkeypatch, gate, gate_length):
+    actor = trained_like(random_actor(**LEARNED, pair_energy_gate=gate, goal_gate_length=gate_length))
+    states, adjacency, written, reference = written_and_autograd(actor, monkeypatch)
+    torch.testing.assert_close(written.dH_dx, reference.dH_dx, rtol=0, atol=1e-10)
     actor.mean.pair_energy = None
     assert float((written.dH_dx - actor.mean(states, adjacency).dH_dx).abs().max()) > 0.1
 
