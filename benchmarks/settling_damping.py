@@ -24,9 +24,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.unicycle_settling import deployed_paths  # noqa: E402
+from benchmarks.unicycle_settling import deployed_paths, settling  # noqa: E402
 from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
-from controllers.robot_runtime import GOAL_REACHED_M, deployment_r_comm_m, load_checkpoint_policy  # noqa: E402
+from controllers.robot_runtime import deployment_r_comm_m, load_checkpoint_policy  # noqa: E402
+from controllers.rollout import adjacency_within  # noqa: E402
 from controllers.three_rounds import team_rounds  # noqa: E402
 from controllers.unicycle_mapping import projected_points  # noqa: E402
 
@@ -37,11 +38,11 @@ NEIGHBOUR_BINS = ("0", "1", "2", "3", "4+")
 FINITE_DIFFERENCE_M_S = 1e-4
 
 
-def rest_step_radius(policy, positions: np.ndarray, goals: np.ndarray, r_comm_m: float) -> np.ndarray:
-    """rho of each robot's own velocity step map at ``positions`` (n, 2) with every robot at rest, (n,)."""
+def rest_step_radius(policy, positions: np.ndarray, goals: np.ndarray, adjacency: np.ndarray, r_comm_m: float) -> np.ndarray:
+    """rho of each robot's own velocity step map at ``positions`` (n, 2) with every robot at rest, on the disk graph
+    ``adjacency`` of radius ``r_comm_m``, (n,)."""
     n = len(positions)
     states = np.concatenate([positions, np.zeros((n, 2)), goals, np.zeros((n, policy.n_extra))], axis=1)
-    adjacency = np.linalg.norm(positions[:, None] - positions[None], axis=-1) <= r_comm_m
     radii = np.empty(n)
     for i in range(n):
         columns = []
@@ -85,21 +86,23 @@ def main() -> None:
                           *(f"median rho, {b} neighbours" for b in NEIGHBOUR_BINS)])
     for checkpoint in args.checkpoints:
         policy, r_comm_m = load_checkpoint_policy(checkpoint), deployment_r_comm_m(checkpoint)
-        successes, chatter, radii = [], [], {b: [] for b in NEIGHBOUR_BINS}
+        paths, chatter, radii = [], [], {b: [] for b in NEIGHBOUR_BINS}
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             velocities = []
+
             def observe(tick: int, team) -> None:
                 if team.robots[0].due(tick):
                     velocities.append([robot.velocity_m_s.copy() for robot in team.robots])
 
             poses, goals = deployed_paths(checkpoint, args.robots, "perfect", seed, args.ticks, False, observe)
-            points = projected_points(poses[-1], policy.observed_point_m)
-            successes.append(np.linalg.norm(poses[-1, :, :2] - goals, axis=-1) < GOAL_REACHED_M)
+            paths.append((poses, goals))
             chatter.append(chattering(np.array(velocities[-WINDOW_STEPS:])).sum())
-            heard = (np.linalg.norm(points[:, None] - points[None], axis=-1) <= r_comm_m).sum(axis=1) - 1
-            for count, rho in zip(heard, rest_step_radius(policy, points, goals, r_comm_m)):
+            points = projected_points(poses[-1], policy.observed_point_m)
+            adjacency = adjacency_within(points, r_comm_m)
+            heard = adjacency.sum(axis=1) - 1
+            for count, rho in zip(heard, rest_step_radius(policy, points, goals, adjacency, r_comm_m)):
                 radii[neighbour_bin(int(count))].append(rho)
-        table.row(checkpoint.name, f"{np.mean(successes):.2f}", f"{np.mean(chatter):.1f}",
+        table.row(checkpoint.name, f"{settling(paths)[0]:.2f}", f"{np.mean(chatter):.1f}",
                   *(f"{np.median(radii[b]):.2f} ({len(radii[b])})" if radii[b] else "-" for b in NEIGHBOUR_BINS))
     table.notes.append("rho < 1: rest is stable under the policy step; rho > 1: the velocity grows and flips sign each "
                        "step. In brackets: how many robots.")
