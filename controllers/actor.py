@@ -20,6 +20,7 @@ from controllers.architecture import ACTION_DIM, GRAPH_KINDS, STATE_BASE_DIM, Po
 from controllers.classical_policy import ClassicalPolicy, ClassicalStd
 from controllers.dynamics import POSITION_DIM
 from controllers.gsa_policy import GSAPolicy
+from controllers.message_noise import MessageNoise
 from controllers.mlp_policy import MLPPolicy, MLPStdNetwork
 from controllers.msa_policy import MSAPolicy, MSAStdNetwork
 from controllers.neighbourhood import Neighbourhoods, checked_adjacency, neighbourhoods, thinned_adjacency
@@ -48,6 +49,9 @@ class ActorInput:
     """(B, n, n) the disk graph as given, checked: what the separation energy sums over."""
     hoods: Neighbourhoods | None
     """The slot layout of ``adjacency`` for the kinds that run on the graph; None for the others."""
+    message_noise: MessageNoise | None = None
+    """What the network added to the messages each robot received, in ``hoods``' slots (pH-MARL only: the kind whose
+    robots exchange the three rounds); None: every message as sent."""
 
 
 @dataclass
@@ -101,7 +105,8 @@ class SquashedGaussianActor(nn.Module):
         states, adjacency = batch.states, batch.adjacency
         graph = {} if batch.hoods is None else {"hoods": batch.hoods}
         separation = {"heard": batch.heard} if self.architecture.separation_gain > 0.0 else {}
-        policy = self.mean(states, adjacency, create_graph=create_graph, **graph, **separation)
+        disturbed = {} if batch.message_noise is None else {"noise": batch.message_noise}
+        policy = self.mean(states, adjacency, create_graph=create_graph, **graph, **separation, **disturbed)
         log_std = self.log_std(self.std(states, adjacency, policy.mean, **graph))
         scale = self.architecture.action_scale
         pre_tanh = policy.mean if noise is None else policy.mean + log_std.exp() * noise

@@ -122,15 +122,28 @@ def gather_reverse(values: torch.Tensor, hoods: Neighbourhoods) -> torch.Tensor:
     return flat.gather(1, where).reshape(values.shape)
 
 
+def received_states(physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
+                    noise: torch.Tensor | None = None) -> torch.Tensor:
+    """x^j as robot i holds it in every slot (j = hoods.index[b, i, k]): round 1's message, (B, n, K, 6 + n_extra),
+    plus ``noise`` of that shape where the network disturbed it (controllers/message_noise.py); slot 0 is i's own."""
+    held = gather_robots(torch.cat([physical, context], dim=-1), hoods.index)
+    return held if noise is None else held + noise
+
+
+def held_tokens(held: torch.Tensor, physical: torch.Tensor) -> torch.Tensor:
+    """Tokens t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j] (B, n, K, 6 + n_extra) from the states robot i holds,
+    ``held`` (:func:`received_states`), and its own physical state (B, n, 4)."""
+    q = held[..., Q]
+    relative_q = q - physical[..., Q].unsqueeze(-2)
+    return torch.cat([relative_q, held[..., P], held[..., G] - q, held[..., STATE_BASE_DIM:]], dim=-1)
+
+
 def neighbourhood_tokens(physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods) -> torch.Tensor:
     """Tokens t^{ij} = [q^j - q^i, p^j, g^j - q^j, c^j] for every robot i and slot j, (B, n, K, 6 + n_extra).
 
     physical (B, n, 4) = (q, p); context (B, n, 2 + n_extra) = (g, c).
     """
-    q = physical[..., Q]
-    per_robot = torch.cat([physical[..., P], context[..., :POSITION_DIM] - q, context[..., POSITION_DIM:]], dim=-1)
-    relative_q = gather_robots(q, hoods.index) - q.unsqueeze(-2)
-    return torch.cat([relative_q, gather_robots(per_robot, hoods.index)], dim=-1)
+    return held_tokens(received_states(physical, context, hoods), physical)
 
 
 def error_state(physical: torch.Tensor, context: torch.Tensor) -> torch.Tensor:

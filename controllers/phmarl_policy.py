@@ -32,6 +32,8 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
 - With ``architecture.kinetic_energy = "physical"``, e^j = q^j - g^j in the quadratic form and the gates, and H^i
   holds |p^i|^2 / 2m, so that dH/dp^i = p^i / m plus what reaches p^i through the tokens.
 - With ``architecture.interconnection = "own"``, J_ij = 0 for j != i (J_ii stays).
+- With ``noise`` (:mod:`controllers.message_noise`), each robot computes from its messages as they reached it: x^j in
+  its tokens and error states (round 1), dH^j/dx^i, Z^R_ji and Z^J_ji (round 2), dH/dx^j in its flow (round 3).
 - mu^i = F^+ ( sum_j (J_ij - R_ij) dH/dx^j - (J^i - R^i) dH^i_open/dx^i )
   (Eq. open_loop_intro_controller_ind_distributed) with the damped double integrator of
   :mod:`controllers.dynamics`: F^+ = [0, I], and the cancelled open-loop term is -b p^i / m.
@@ -48,8 +50,9 @@ from torch.nn import functional as F
 from controllers.architecture import PolicyArchitecture
 from controllers.attention import AttentionTrunk, silu_derivative
 from controllers.dynamics import PHYSICAL_DIM, POSITION_DIM, DampedDoubleIntegrator
+from controllers.message_noise import MessageNoise
 from controllers.neighbourhood import (P, Q, Neighbourhoods, checked_adjacency, error_state, gather_reverse, gather_robots,
-                                       neighbourhood_tokens, neighbourhoods, scatter_robots)
+                                       held_tokens, neighbourhoods, received_states, scatter_robots)
 from controllers.pair_energy import PairEnergy
 
 SWISH_MINIMUM = -0.2784645427610738
@@ -81,6 +84,7 @@ class PortTerms:
     z_j: torch.Tensor  # (B, n, K, 4, 4): Z^J_ij
     hamiltonians: torch.Tensor  # (B, n): H^i
     hoods: Neighbourhoods
+    noise: MessageNoise | None = None  # what the network added to the messages each robot received; None: nothing
 
 
 def separation_gradient(positions: torch.Tensor, heard: torch.Tensor, gain: float, distance_m: float) -> torch.Tensor:
@@ -121,9 +125,12 @@ class PHMARLPolicy(nn.Module):
         return self._port_terms(physical, context, hoods, differentiable_blocks)[0]
 
     def _port_terms(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
-                    differentiable_blocks: bool, with_gradient: bool = False) -> tuple[PortTerms, torch.Tensor | None]:
-        """Port terms, and with ``with_gradient`` dH_theta/dx by the written reverse pass (else None)."""
-        tokens = neighbourhood_tokens(physical, context, hoods)
+                    differentiable_blocks: bool, with_gradient: bool = False,
+                    noise: MessageNoise | None = None) -> tuple[PortTerms, torch.Tensor | None]:
+        """Port terms, and with ``with_gradient`` dH_theta/dx by the written reverse pass (else None); ``noise``: what
+        the network added to the messages of rounds 1 and 2, each robot computing from what it received."""
+        held = received_states(physical, context, hoods, None if noise is None else noise.state)  # x^j in every slot
+        tokens = held_tokens(held, physical)
         with torch.set_grad_enabled(torch.is_grad_enabled() and differentiable_blocks):
             z_r = self.trunk_R(tokens, hoods.valid)
             z_j = self.trunk_J(tokens, hoods.valid).unflatten(-1, (PHYSICAL_DIM, PHYSICAL_DIM))
@@ -132,7 +139,7 @@ class PHMARLPolicy(nn.Module):
         raw_m, raw_u = z_h[..., :PHYSICAL_DIM], z_h[..., PHYSICAL_DIM:]
         z_m = F.softplus(raw_m) * keep
         z_u = F.silu(raw_u) * keep
-        error = gather_robots(error_state(physical, context), hoods.index)  # e^j in every slot
+        error = error_state(held[..., :PHYSICAL_DIM], held[..., PHYSICAL_DIM:])  # e^j in every slot
         physical_kinetic = self.architecture.kinetic_energy == "physical"
         if physical_kinetic:  # e^j = q^j - g^j: the momenta enter H^i only as i's own kinetic energy, below
             error = torch.cat([error[..., Q], torch.zeros_like(error[..., P])], dim=-1)
@@ -160,7 +167,7 @@ class PHMARLPolicy(nn.Module):
             hamiltonians = hamiltonians + pair_sum
         if physical_kinetic:
             hamiltonians = hamiltonians + physical[..., P].square().sum(dim=-1) / (2.0 * self.architecture.mass_kg)
-        terms = PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods)
+        terms = PortTerms(z_r=z_r, z_j=z_j, hamiltonians=hamiltonians, hoods=hoods, noise=noise)
         if not with_gradient:
             return terms, None
         # Reverse pass of H_theta = sum_i H^i: into the trunk's outputs, through the trunk to the tokens, then with
@@ -178,22 +185,29 @@ class PHMARLPolicy(nn.Module):
         per_slot = torch.cat([d_relative - d_goal + d_error[..., Q], d_momentum + d_error[..., P]], dim=-1)
         own = d_relative.sum(dim=-2)
         dH_dx = scatter_robots(per_slot, hoods.index) - torch.cat([own, torch.zeros_like(own)], dim=-1)
+        if noise is not None:  # round 2: each dH^j/dx^i as robot i received it
+            dH_dx = dH_dx + noise.dH_dx.sum(dim=-2)
         if physical_kinetic:
             dH_dx = dH_dx + torch.cat([torch.zeros_like(own), physical[..., P] / self.architecture.mass_kg], dim=-1)
         return terms, dH_dx
 
     def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
-                             create_graph: bool) -> tuple[PortTerms, torch.Tensor]:
+                             create_graph: bool, noise: MessageNoise | None = None) -> tuple[PortTerms, torch.Tensor]:
         """Port terms and dH_theta/dx (Eq. partial_partial) for H_theta = sum_i H^i (Eq. individual_Hi), by the written
         reverse pass; ``create_graph``: dH/dx differentiable in the weights (training). Tests hold it equal to
         torch.autograd's, and its weight gradients to autograd's double backward."""
         with torch.set_grad_enabled(torch.is_grad_enabled() and create_graph):
-            return self._port_terms(physical, context, hoods, differentiable_blocks=create_graph, with_gradient=True)
+            return self._port_terms(physical, context, hoods, differentiable_blocks=create_graph, with_gradient=True,
+                                    noise=noise)
 
     @staticmethod
     def dissipation_weights(terms: PortTerms) -> tuple[torch.Tensor, torch.Tensor]:
-        """(diag Z^R_ii (B, n, 4), diag(Z^R_ij + Z^R_ji) per slot, zero at i itself and padding (B, n, K, 4)): Eq. Restimate."""
-        pair = (terms.z_r + gather_reverse(terms.z_r, terms.hoods)) * terms.hoods.others.unsqueeze(-1).to(terms.z_r.dtype)
+        """(diag Z^R_ii (B, n, 4), diag(Z^R_ij + Z^R_ji) per slot, zero at i itself and padding (B, n, K, 4)): Eq. Restimate,
+        Z^R_ji as robot i received it."""
+        received = gather_reverse(terms.z_r, terms.hoods)
+        if terms.noise is not None:
+            received = received + terms.noise.z_r
+        pair = (terms.z_r + received) * terms.hoods.others.unsqueeze(-1).to(terms.z_r.dtype)
         return terms.z_r[:, :, 0], pair
 
     def interconnection_blocks(self, terms: PortTerms) -> torch.Tensor:
@@ -203,29 +217,37 @@ class PHMARLPolicy(nn.Module):
         if self.architecture.interconnection == "own":
             valid = valid & ~terms.hoods.others  # slot 0, i itself
         valid = valid.to(terms.z_j.dtype)[..., None, None]
-        return (terms.z_j - gather_reverse(terms.z_j, terms.hoods).transpose(-1, -2)) * valid
+        received = gather_reverse(terms.z_j, terms.hoods)  # Z^J_ji as robot i received it
+        if terms.noise is not None:
+            received = received + terms.noise.z_j
+        return (terms.z_j - received.transpose(-1, -2)) * valid
 
     def closed_loop_flow(self, terms: PortTerms, dH_dx: torch.Tensor) -> torch.Tensor:
-        """sum_j (J_ij - R_ij) dH/dx^j for every robot i, without assembling the dense matrices."""
+        """sum_j (J_ij - R_ij) dH/dx^j for every robot i, without assembling the dense matrices (dH/dx^j as robot i
+        received it in round 3)."""
         own, pair = self.dissipation_weights(terms)
         neighbour_gradients = gather_robots(dH_dx, terms.hoods.index)
+        if terms.noise is not None:
+            neighbour_gradients = neighbour_gradients + terms.noise.round3
         r_flow = own * dH_dx + (pair * (dH_dx.unsqueeze(-2) - neighbour_gradients)).sum(dim=-2)
         j_flow = (self.interconnection_blocks(terms) @ neighbour_gradients.unsqueeze(-1)).squeeze(-1).sum(dim=-2)
         return j_flow - r_flow
 
     def forward(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False,
-                heard: torch.Tensor | None = None, hoods: Neighbourhoods | None = None) -> PolicyOutput:
+                heard: torch.Tensor | None = None, hoods: Neighbourhoods | None = None,
+                noise: MessageNoise | None = None) -> PolicyOutput:
         """states (B, n, 6 + n_extra), adjacency (B, n, n) -> mean action mu (B, n, 2) and port terms.
 
         ``create_graph=True`` keeps dH/dx differentiable in the weights (training); False is inference.
         ``heard`` (B, n, n): the disk graph the separation energy sums over where ``adjacency`` is a thinned
         one; None: ``adjacency``. ``hoods``: the neighbourhoods of ``adjacency``, when the caller has them (checked
-        and laid out already, e.g. padded).
+        and laid out already, e.g. padded). ``noise``: what the network added to every message robot i received, in
+        ``hoods``' slots (controllers/message_noise.py); None: every message as sent.
         """
         if hoods is None:
             hoods = neighbourhoods(checked_adjacency(adjacency, states))
         physical, context = split_state(states)
-        terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph)
+        terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph, noise)
         a = self.architecture
         if a.separation_gain > 0.0:
             if heard is None:

@@ -22,9 +22,10 @@ VARIANTS = {"paper": {}, "goal_gated": {"potential": "goal_gated"},
             "own_with_pair_energy": {"interconnection": "own", "potential": "goal_gated", "pair_energy": (8, 8)}}
 
 
-def autograd_hamiltonian_gradient(policy: PHMARLPolicy, physical, context, hoods, create_graph: bool):
+def autograd_hamiltonian_gradient(policy: PHMARLPolicy, physical, context, hoods, create_graph: bool, noise=None):
     """The reference: dH_theta/dx by torch.autograd (with create_graph, a double backward in training), the trainer's
-    way before the written reverse pass."""
+    way before the written reverse pass; for messages as sent (disturbed ones: tests/test_message_noise.py)."""
+    assert noise is None, "the autograd reference takes undisturbed messages only"
     with torch.enable_grad():
         physical = physical.detach().requires_grad_(True)
         terms = policy.port_terms(physical, context, hoods, differentiable_blocks=create_graph)

@@ -178,7 +178,7 @@ class Trainer:
         self.actor = SquashedGaussianActor(self.architecture).to(self.device)
         if config.sac.init_checkpoint:
             self._initialise_actor(Path(config.sac.init_checkpoint))
-        self.sac = SoftActorCritic(self.actor, n, config.sac, compiled=config.run.compile)
+        self.sac = SoftActorCritic(self.actor, n, config.sac, compiled=config.run.compile, impairment=config.impairment)
         if config.sac.init_training_state:
             self._initialise_learners(Path(config.sac.init_training_state))
         self._write_config(config_text)  # only once the stage's start is accepted: a refused one leaves no record

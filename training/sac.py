@@ -43,8 +43,9 @@ import torch
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import ACTION_DIM
 from training.critic import make_critic
+from training.message_impairment import links_lost, message_noise
 from training.replay_buffer import Transitions
-from training.training_config import SACConfig
+from training.training_config import ImpairmentConfig, SACConfig
 
 
 @dataclass
@@ -61,9 +62,11 @@ class UpdateStats:
 
 
 class SoftActorCritic:
-    def __init__(self, actor: SquashedGaussianActor, n_robots: int, config: SACConfig, compiled: bool = False):
+    def __init__(self, actor: SquashedGaussianActor, n_robots: int, config: SACConfig, compiled: bool = False,
+                 impairment: ImpairmentConfig = ImpairmentConfig()):
         self.config = config
         self.actor = actor
+        self.impairment = impairment
         self.padded = compiled  # fixed shapes are what a compiled graph needs; eager, K = max |N^i| costs less
         self._act = torch.compile(actor.act, dynamic=False) if compiled else actor.act
         architecture = actor.architecture
@@ -84,8 +87,15 @@ class SoftActorCritic:
         return float(self.log_alpha.detach().exp())
 
     def sample(self, states: torch.Tensor, adjacency: torch.Tensor, create_graph: bool = False):
-        """a ~ pi(. | s) of the actor (controllers/actor.ActorOutput), on padded neighbourhoods, compiled when so."""
+        """a ~ pi(. | s) of the actor (controllers/actor.ActorOutput), on padded neighbourhoods, compiled when so, with
+        the messages of this pass impaired as ``impairment`` says (training/message_impairment.py)."""
+        impairment = self.impairment
+        if impairment.link_loss_probability > 0.0:
+            adjacency = links_lost(adjacency, impairment.link_loss_probability)
         prepared = self.actor.prepare(states, adjacency, padded=self.padded)
+        if impairment.disturbance_probability > 0.0:
+            prepared.message_noise = message_noise(prepared.hoods, states.shape[-1], impairment,
+                                                   self.actor.architecture.length_scale, prepared.states.dtype)
         noise = torch.randn((*prepared.states.shape[:-1], ACTION_DIM), dtype=prepared.states.dtype, device=prepared.states.device)
         return self._act(prepared, noise, create_graph)
 

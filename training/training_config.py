@@ -1,7 +1,8 @@
 """``phmarl train CONFIG.toml``: every value of the paper's Appendix B as a field with the paper's default.
 
 Tables: ``[scenario]``, ``[sac]``, ``[run]``, ``[architecture]`` (the policy, see
-:mod:`controllers.architecture`) and ``[transfer]`` (an evaluation on a deployment scenario). The robots' dynamics in the architecture (mass_kg, drag_per_step,
+:mod:`controllers.architecture`), ``[transfer]`` (an evaluation on a deployment scenario) and ``[impairment]``
+(messages impaired while training). The robots' dynamics in the architecture (mass_kg, drag_per_step,
 dt_s, max_speed_m_s) come from the scenario; giving other values is an error that names the key.
 """
 
@@ -149,9 +150,42 @@ class TransferConfig:
 
 
 @dataclass(frozen=True)
+class ImpairmentConfig:
+    """Messages impaired while training (training/message_impairment.py), as the deployed impairment layer's models
+    do it: every actor pass, collection's and the updates', draws its own. Evaluation during training stays perfect.
+
+    The paper profile (bus/profiles/paper.toml) is link_loss_probability 0.1, disturbance_probability 0.1 and
+    disturbance_variance 0.05; its delay is not modelled here (a robot acts on this step's messages).
+    """
+
+    link_loss_probability: float = field(default=0.0, metadata=bounds(0.0, 1.0))
+    """The bernoulli_loss model with scope "link_step", undirected: each pair {i, j} loses its link for the whole policy
+    step with this probability, and each is left out of the other's neighbourhood."""
+    disturbance_probability: float = field(default=0.0, metadata=bounds(0.0, 1.0))
+    """The gaussian_disturbance model: each message of ``disturbance_rounds`` gets, with this probability, zero-mean
+    noise of variance ``disturbance_variance`` on every float of its payload."""
+    disturbance_variance: float = field(default=0.05, metadata=bounds(0.0, None))
+    disturbance_rounds: tuple[int, ...] = field(default=(1, 2, 3), metadata=bounds(1, 3, min_length=1))
+
+    @property
+    def active(self) -> bool:
+        return self.link_loss_probability > 0.0 or self.disturbance_probability > 0.0
+
+    def validate(self) -> None:
+        if len(set(self.disturbance_rounds)) != len(self.disturbance_rounds):
+            raise ConfigError(f"impairment.disturbance_rounds: {list(self.disturbance_rounds)} repeats a round")
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     scenario: ScenarioConfig = ScenarioConfig()
     sac: SACConfig = SACConfig()
     run: RunConfig = RunConfig()
     architecture: PolicyArchitecture = PolicyArchitecture()
     transfer: TransferConfig = TransferConfig()
+    impairment: ImpairmentConfig = ImpairmentConfig()
+
+    def validate(self) -> None:
+        if self.impairment.active and self.architecture.kind != "phmarl":
+            raise ConfigError(f"impairment: messages are impaired only for architecture.kind 'phmarl' (its robots exchange "
+                              f"the three rounds); {self.architecture.kind!r} has no messages to impair")
