@@ -24,6 +24,7 @@ from torch import nn
 
 from controllers.architecture import PolicyArchitecture
 from controllers.dynamics import PHYSICAL_DIM, POSITION_DIM, DampedDoubleIntegrator
+from controllers.message_noise import MessageNoise
 from controllers.neighbourhood import Neighbourhoods, error_state
 from controllers.phmarl_policy import PHMARLPolicy, PortTerms
 
@@ -46,7 +47,9 @@ class ClassicalPolicy(PHMARLPolicy):
         self.pair_energy = None
 
     def hamiltonian_gradient(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
-                             create_graph: bool) -> tuple[PortTerms, torch.Tensor]:
+                             create_graph: bool, noise: MessageNoise | None = None) -> tuple[PortTerms, torch.Tensor]:
+        if noise is not None:  # training's [impairment] is for pH-MARL alone (training/training_config.py)
+            raise ValueError("noise: the classical controllers are not trained, so they take no disturbed messages")
         a = self.architecture
         batch, n, slots = hoods.index.shape
         error = error_state(physical, context)  # [q - g, p]
