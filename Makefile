@@ -23,7 +23,7 @@ test: setup
 	$(VENV)/bin/python -m pytest -m 'not slow and not integration'
 
 test-all: setup
-	$(VENV)/bin/python -m pytest
+	$(VENV)/bin/python -m pytest --durations=30
 
 test-slow: setup
 	$(VENV)/bin/python -m pytest -m slow
