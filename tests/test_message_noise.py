@@ -93,7 +93,7 @@ def test_a_disturbed_message_is_one_draw_over_its_whole_payload_at_the_profiles_
     torch.manual_seed(1)
     hoods = neighbourhoods(torch.ones(3000, 5, 5, dtype=torch.bool))
     config = ImpairmentConfig(disturbance_probability=0.1, disturbance_variance=0.05)
-    noise = message_noise(hoods, 6, config, length_scale=1.0, dtype=torch.float64)
+    noise = message_noise(hoods, 6, config, policy_units=lambda noise: noise, dtype=torch.float64)
     for part in (noise.state, noise.round2, noise.round3):
         touched = part != 0
         assert not bool(touched[:, :, 0].any())  # a robot's own slot is never sent
@@ -107,7 +107,7 @@ def test_a_disturbed_message_is_one_draw_over_its_whole_payload_at_the_profiles_
 def test_a_round_left_out_of_the_disturbance_is_never_disturbed():
     hoods = neighbourhoods(torch.ones(50, 4, 4, dtype=torch.bool))
     config = ImpairmentConfig(disturbance_probability=1.0, disturbance_rounds=(2,))
-    noise = message_noise(hoods, 6, config, length_scale=1.0, dtype=torch.float64)
+    noise = message_noise(hoods, 6, config, policy_units=lambda noise: noise, dtype=torch.float64)
     assert not bool(noise.state.any()) and not bool(noise.round3.any())
     assert bool((noise.round2[:, :, 1:] != 0).all())
 

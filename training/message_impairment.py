@@ -16,10 +16,10 @@ decides it on the positions it received), and the profile's delay is not drawn (
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import torch
 
-from controllers.architecture import STATE_BASE_DIM
 from controllers.message_noise import ROUND2_DIM, MessageNoise
 from controllers.dynamics import PHYSICAL_DIM
 from controllers.neighbourhood import Neighbourhoods
@@ -34,22 +34,20 @@ def links_lost(adjacency: torch.Tensor, probability: float) -> torch.Tensor:
     return adjacency & ~(lost | lost.transpose(-1, -2))
 
 
-def message_noise(hoods: Neighbourhoods, state_dim: int, config: ImpairmentConfig, length_scale: float,
-                  dtype: torch.dtype) -> MessageNoise:
+def message_noise(hoods: Neighbourhoods, state_dim: int, config: ImpairmentConfig,
+                  policy_units: Callable[[torch.Tensor], torch.Tensor], dtype: torch.dtype) -> MessageNoise:
     """Noise on every message received in ``hoods``' slots: with ``config.disturbance_probability`` per message, N(0,
-    v I) on its floats; zeros in slot 0 (a robot's own) and padding. Round 1's q, p and g are scaled by
-    ``length_scale`` (the networks' unit: controllers/actor.SquashedGaussianActor.policy_units)."""
+    v I) on its floats; zeros in slot 0 (a robot's own) and padding. Round 1's noise, drawn in the state's units, is
+    carried into the networks' by ``policy_units`` (controllers/actor.SquashedGaussianActor.policy_units, linear)."""
     others = hoods.others
     std = math.sqrt(config.disturbance_variance)
 
     def disturbed(round_index: int, width: int) -> torch.Tensor:
-        noise = torch.zeros((*others.shape, width), dtype=dtype, device=others.device)
+        shape = (*others.shape, width)
         if round_index not in config.disturbance_rounds or config.disturbance_probability == 0.0:
-            return noise
+            return torch.zeros(shape, dtype=dtype, device=others.device)
         hit = (torch.rand(others.shape, device=others.device) < config.disturbance_probability) & others
-        return noise + std * torch.randn(noise.shape, dtype=dtype, device=others.device) * hit.unsqueeze(-1).to(dtype)
+        return std * torch.randn(shape, dtype=dtype, device=others.device) * hit.unsqueeze(-1).to(dtype)
 
-    state = disturbed(1, state_dim)
-    if length_scale != 1.0:
-        state = torch.cat([state[..., :STATE_BASE_DIM] * length_scale, state[..., STATE_BASE_DIM:]], dim=-1)
-    return MessageNoise(state=state, round2=disturbed(2, ROUND2_DIM), round3=disturbed(3, PHYSICAL_DIM))
+    return MessageNoise(state=policy_units(disturbed(1, state_dim)), round2=disturbed(2, ROUND2_DIM),
+                        round3=disturbed(3, PHYSICAL_DIM))

@@ -94,8 +94,8 @@ class SoftActorCritic:
             adjacency = links_lost(adjacency, impairment.link_loss_probability)
         prepared = self.actor.prepare(states, adjacency, padded=self.padded)
         if impairment.disturbance_probability > 0.0:
-            prepared.message_noise = message_noise(prepared.hoods, states.shape[-1], impairment,
-                                                   self.actor.architecture.length_scale, prepared.states.dtype)
+            prepared.message_noise = message_noise(prepared.hoods, states.shape[-1], impairment, self.actor.policy_units,
+                                                   prepared.states.dtype)
         noise = torch.randn((*prepared.states.shape[:-1], ACTION_DIM), dtype=prepared.states.dtype, device=prepared.states.device)
         return self._act(prepared, noise, create_graph)
 
