@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-import torch
+import os
+
+# One compute thread per process, for this process and the ones it starts: the suite runs on 2 cores beside its own
+# subprocesses (agents, worlds, trainings), and an intra-op pool whose threads spin for cores that are taken is slow
+# (a VMAS evaluation test took 57 s with torch's 2 threads beside a training, 11 s with 1). Set before numpy and
+# torch load their thread pools (configuration/threads.py says the same of the project's own child processes).
+from configuration.threads import ONE_BLAS_THREAD
+
+for _variable, _count in ONE_BLAS_THREAD.items():
+    os.environ.setdefault(_variable, _count)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+torch.set_num_threads(1)
 
 from controllers.actor import SquashedGaussianActor
 from controllers.architecture import PolicyArchitecture
