@@ -6,8 +6,9 @@ import os
 
 # One compute thread per process, for this process and the ones it starts: the suite runs on 2 cores beside its own
 # subprocesses (agents, worlds, trainings), and an intra-op pool whose threads spin for cores that are taken is slow
-# (a VMAS evaluation test took 57 s with torch's 2 threads beside a training, 11 s with 1). Set before numpy and
-# torch load their thread pools (configuration/threads.py says the same of the project's own child processes).
+# (beside one busy loop, a VMAS evaluation test took 243-249 s with torch's 2 threads and 9-10 s with 1, alternated in
+# one session, 2026-12-23). Set before numpy and torch load their thread pools (configuration/threads.py says the same
+# of the project's own child processes).
 from configuration.threads import ONE_BLAS_THREAD
 
 for _variable, _count in ONE_BLAS_THREAD.items():
