@@ -13,9 +13,12 @@ import sys
 from pathlib import Path
 
 from agents.failure import RunFailed
-from configuration.progress import configure_logging
+from configuration.progress import configure_logging, discard_broken_stream
 from configuration import project_path
 from controllers.architecture import INTERACTION_GRAPHS
+
+BROKEN_PIPE_EXIT = 141
+"""The exit status of a command whose output's reader went away (128 + SIGPIPE, as a shell reports a writer killed by it)."""
 
 
 def _positive_int(text: str) -> int:
@@ -557,6 +560,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"phmarl {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the output's reader has gone: what the command wrote to files stays, its output is lost
+        for stream in (sys.stdout, sys.stderr):
+            discard_broken_stream(stream)
+        return BROKEN_PIPE_EXIT
 
 
 if __name__ == "__main__":

@@ -27,8 +27,11 @@ def run_jobs(job: Callable[..., Any], arguments: Sequence[tuple], record: Callab
     """``record(job(*a))`` for every ``a`` in ``arguments``: on the Dask scheduler at ``scheduler`` when one is named,
     else here (``workers`` 1: one after the other in this process; more: that many spawned processes, which get
     SIGTERM when this process dies, however it dies, so that a killed study stops its jobs: a training saves its
-    state and the next run resumes it. Not yet understood: with two trainings stopped at once, one sometimes exits
-    without that save, and resumes from its last periodic one)."""
+    state and the next run resumes it). The workers write to this process's output; when its reader has gone too (a
+    study piped into ``tee``, both killed), their progress falls silent instead of raising (configuration/progress.py),
+    so that a training whose reader went first still saves when its SIGTERM comes: before, its next progress line
+    raised BrokenPipeError and it exited unsaved (a cause that fits the lost saves once seen with two trainings
+    stopped at once)."""
     if scheduler:
         _run_on_scheduler(scheduler, job, arguments, record)
     elif workers == 1:

@@ -4,13 +4,20 @@
 plain line every ``interval_s`` seconds, and one at the end, with the same figures. ``-q`` silences it.
 Diagnostics go through :mod:`logging` under the ``phmarl`` logger: INFO by default, DEBUG with ``-v``,
 WARNING with ``-q``.
+
+A stream whose reader has gone (a closed pipe: ``phmarl train ... | tee log`` with tee killed, a study's process killed
+with its workers' output) ends the progress, not the work: the first broken write points the stream's file at
+/dev/null, so that this and every later write, the interpreter's last flush included, succeeds and is lost. The work
+goes on and saves what it saves (a training its state, its checkpoints and its logs).
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import sys
 import time
+from collections.abc import Callable
 from typing import TextIO
 
 from tqdm import tqdm
@@ -42,6 +49,24 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}" if seconds >= 3600 else f"{seconds // 60:02d}:{seconds % 60:02d}"
 
 
+def discard_broken_stream(stream: TextIO) -> None:
+    """Point ``stream``'s file descriptor at /dev/null (its reader has gone) and drop what it still buffers, so that no
+    later write or flush raises; a stream without a descriptor is left as it is."""
+    try:
+        descriptor = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, descriptor)
+    finally:
+        os.close(null)
+    try:
+        stream.flush()  # the buffered rest now goes to /dev/null
+    except (OSError, ValueError):
+        pass
+
+
 class Progress:
     """``with Progress(total, "cosim", "tick") as bar: bar.update_to(n, "success 0.75")``."""
 
@@ -58,15 +83,26 @@ class Progress:
             self.bar = tqdm(total=total, desc=description, unit=unit, file=stream, initial=initial, dynamic_ncols=True,
                             mininterval=0.5)
 
+    def _guarded(self, write: Callable[[], None]) -> None:
+        """``write()``; on a broken pipe, the stream goes to /dev/null and this bar falls silent (module docstring)."""
+        try:
+            write()
+        except BrokenPipeError:
+            self.silent, self.bar = True, None
+            discard_broken_stream(self.stream)
+
     def update_to(self, n: int, note: str = "") -> None:
         """The work done so far is ``n`` of ``total``; ``note`` follows the figures."""
-        if self.bar is not None:
-            self.bar.update(max(0, n - self.bar.n))
-            if note != self.note:
-                self.bar.set_postfix_str(note, refresh=False)
+        bar = self.bar
+        if bar is not None:
+            def advance() -> None:
+                bar.update(max(0, n - bar.n))
+                if note != self.note:
+                    bar.set_postfix_str(note, refresh=False)
+            self._guarded(advance)
         self.n, self.note = n, note
         if self.bar is None and not self.silent and time.monotonic() - self.last_line >= self.interval_s:
-            self._line()
+            self._guarded(self._line)
 
     def update(self, done: int = 1, note: str = "") -> None:
         self.update_to(self.n + done, note)
@@ -83,16 +119,18 @@ class Progress:
 
     def write(self, line: str) -> None:
         """A line of its own, above the bar (a result, a warning)."""
-        if self.bar is not None:
-            self.bar.write(line, file=self.stream)
+        bar = self.bar
+        if bar is not None:
+            self._guarded(lambda: bar.write(line, file=self.stream))
         elif not self.silent:
-            print(line, file=self.stream, flush=True)
+            self._guarded(lambda: print(line, file=self.stream, flush=True))
 
     def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+        bar = self.bar
+        if bar is not None:
+            self._guarded(bar.close)
         elif not self.silent and self.printed != (self.n, self.note):
-            self._line()
+            self._guarded(self._line)
 
     def __enter__(self) -> Progress:
         return self

@@ -18,3 +18,8 @@ def test_a_masked_or_flattened_evaluation_does_not_overwrite_the_plain_one():
     folders = {default_eval_folder(Path("checkpoints/pd"), scenario, masked, flat)
                for scenario in (None, "robotarium_navigation_team") for masked in (False, True) for flat in (False, True)}
     assert len(folders) == 8
+
+
+def test_a_policy_kept_at_an_evaluation_is_named_after_its_run_and_step():
+    folder = default_eval_folder(Path("runs/train/crossing/checkpoints/step_0003000"), None, False, False)
+    assert folder.name == "crossing_step_0003000"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import subprocess
 import sys
 from importlib import metadata
@@ -80,6 +81,23 @@ def test_progress_outside_a_terminal_writes_a_line_every_interval_with_rate_and_
     lines = stream.getvalue().splitlines()
     assert len(lines) == 50 and lines[-1].startswith("work: 50/100 item (50%, ")
     assert "item/s" in lines[-1] and "left" in lines[-1] and lines[-1].endswith("| note")
+
+
+def test_progress_on_a_pipe_nobody_reads_falls_silent_and_sends_its_stream_to_dev_null():
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    stream = os.fdopen(write_end, "w")
+    try:
+        configure_logging()
+        with Progress(10, "work", "item", stream=stream, interval_s=0.0) as bar:
+            for i in range(1, 11):
+                bar.update_to(i)
+            bar.write("a result")
+            assert bar.silent
+        print("after the progress", file=stream, flush=True)  # no BrokenPipeError: the descriptor is /dev/null's now
+        assert os.path.samefile(f"/proc/self/fd/{write_end}", os.devnull)
+    finally:
+        stream.close()
 
 
 def test_quiet_silences_progress():

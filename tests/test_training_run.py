@@ -5,16 +5,20 @@ from __future__ import annotations
 import csv
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
 
-from agents.cli import main
+from agents.cli import BROKEN_PIPE_EXIT, main
 from controllers.checkpoint import load_checkpoint
 from configuration import ConfigError, from_mapping, to_mapping
-from training.loop import Trainer
+from training.loop import TRAINING_STATE_FILE, Trainer
 from training.training_config import SCENARIO_NAMES, TrainConfig
 
+ROOT = Path(__file__).resolve().parents[1]
 TINY = {"sac": {"num_envs": 4, "total_steps": 40, "random_steps": 10, "batch_size": 32, "critic_hidden": [32]},
         "run": {"threads": 1, "compile": False, "eval_interval": 20, "eval_episodes": 2, "eval_episode_steps": 15, "checkpoint_interval": 10, "log_interval_s": 0.0}}
 
@@ -57,6 +61,19 @@ def test_checkpoint_holds_the_trained_weights(tmp_path):
     checkpoint = load_checkpoint(tmp_path / "checkpoints" / "latest")
     for name, tensor in trainer.actor.state_dict().items():
         assert torch.equal(checkpoint.actor.state_dict()[name], tensor), name
+
+
+def test_a_run_that_keeps_its_evaluated_policies_has_one_checkpoint_per_evaluation(tmp_path):
+    data = to_mapping(tiny_config())
+    data["run"]["keep_evaluated"] = True
+    trainer = Trainer(from_mapping(TrainConfig, data), tmp_path, out=open("/dev/null", "w"))
+    trainer.run()
+    kept = sorted(p.name for p in (tmp_path / "checkpoints").glob("step_*"))
+    assert kept == ["step_0000020", "step_0000040"]
+    last = load_checkpoint(tmp_path / "checkpoints" / "step_0000040")
+    for name, tensor in trainer.actor.state_dict().items():
+        assert torch.equal(last.actor.state_dict()[name], tensor), name
+    assert load_checkpoint(tmp_path / "checkpoints" / "step_0000020").config["step"] == 20
 
 
 def test_interrupted_training_resumes_where_it_was_saved(tmp_path):
@@ -116,6 +133,22 @@ def test_train_and_eval_commands_write_the_run_and_the_json(tmp_path, capsys):
     for key in ("episodes", "rbar_mean", "rbar_std", "success_rate", "collisions", "final_distance_mean_m"):
         assert key in report["results"][0]
     assert (tmp_path / "eval" / "eval.png").is_file()
+
+
+def test_a_training_whose_output_pipe_closes_runs_to_its_end_and_saves(tmp_path):
+    config = tmp_path / "tiny.toml"
+    config.write_text('[scenario]\nname = "navigation"\nn_robots = 3\nepisode_steps = 15\n'
+                      '[sac]\nnum_envs = 4\ntotal_steps = 60\nrandom_steps = 10\nbatch_size = 32\ncritic_hidden = [32]\n'
+                      '[run]\nthreads = 1\ncompile = false\neval_interval = 30\neval_episodes = 2\n'
+                      'eval_episode_steps = 15\ncheckpoint_interval = 10\nlog_interval_s = 0.0\n')
+    run_dir = tmp_path / "run"
+    training = subprocess.Popen([sys.executable, "-m", "agents.cli", "train", str(config), "--run-dir", str(run_dir)],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=ROOT)
+    assert training.stdout.read(1)  # its first output, then nobody reads: every later write meets a closed pipe
+    training.stdout.close()
+    assert training.wait(timeout=300) == BROKEN_PIPE_EXIT  # its final summary could not be written
+    assert torch.load(run_dir / TRAINING_STATE_FILE, weights_only=False)["step"] == 60
+    assert load_checkpoint(run_dir / "checkpoints" / "latest").config["step"] == 60
 
 
 def test_malformed_training_config_names_the_key(tmp_path, capsys):

@@ -12,7 +12,7 @@ import torch
 from configuration.provenance import ProvenanceClock
 from controllers.checkpoint import CheckpointError, load_checkpoint
 from training.evaluation import RBAR_DEFINITION, evaluate
-from training.loop import RUN_CHECKPOINTS
+from training.loop import is_run_checkpoint_name
 from controllers.robot_runtime import GOAL_REACHED_M
 from world.scenarios import SCENARIOS
 
@@ -32,10 +32,10 @@ def checkpoint_scenario(config: dict, path: Path) -> str:
 
 def default_eval_folder(path: Path, scenario: str | None, mask_neighbours: bool, flat_pair_energy: bool) -> Path:
     """``runs/eval/<name>``, where the name says which checkpoint and which evaluation: a run's ``checkpoints/latest``
-    (or ``best``) is named after the run, so that two runs' evaluations never overwrite each other, and the scenario,
+    (or ``best``, ``step_<step>``) is named after the run, so that two runs' evaluations never overwrite each other, and the scenario,
     masking and flat pair energy are part of the name."""
     path = Path(path).resolve()
-    in_a_run = path.parent.name == "checkpoints" and path.name in RUN_CHECKPOINTS
+    in_a_run = path.parent.name == "checkpoints" and is_run_checkpoint_name(path.name)
     name = f"{path.parent.parent.name}_{path.name}" if in_a_run else path.name
     parts = [name, *([scenario] if scenario else []), *(["masked"] if mask_neighbours else []),
              *(["flat_pair_energy"] if flat_pair_energy else [])]

@@ -13,7 +13,8 @@ The run folder:
 - ``train_log.csv`` (losses, alpha, entropy, steps/s, recent training R-bar) and ``eval_log.csv``, and
   the same figures as TensorBoard event files in ``tensorboard/`` (``tensorboard --logdir runs/train``);
 - ``training_curve.png``: evaluation R-bar and success rate against steps and wall-clock minutes;
-- ``checkpoints/latest`` and ``checkpoints/best`` (policy checkpoints, best by success then R-bar);
+- ``checkpoints/latest`` and ``checkpoints/best`` (policy checkpoints, best by success then R-bar), and with
+  ``run.keep_evaluated`` the policy of every evaluation, ``checkpoints/step_<step>``;
 - with a ``[transfer]`` table: ``transfer_eval_log.csv`` and ``checkpoints/transfer_best``, the policy as
   deployed on the transfer scenario (:mod:`controllers.transfer`), best by its success there;
 - ``training_state.pt``: critics, optimisers, temperature, replay buffer, counters and RNG state.
@@ -52,6 +53,21 @@ LATEST, BEST, TRANSFER_BEST = "latest", "best", "transfer_best"
 RUN_CHECKPOINTS = (LATEST, BEST, TRANSFER_BEST)
 """The checkpoints a run keeps in its ``checkpoints/`` folder: the newest weights, the best on the training scenario's
 evaluation, and the best as deployed on ``[transfer].scenario``."""
+
+
+EVALUATED_PREFIX = "step_"
+
+
+def evaluated_checkpoint_name(step: int) -> str:
+    """The name of the policy kept at an evaluation (``run.keep_evaluated``): ``step_<step>``, zero-padded so that
+    names sort by step."""
+    return f"{EVALUATED_PREFIX}{step:07d}"
+
+
+def is_run_checkpoint_name(name: str) -> bool:
+    """Whether ``name`` is one a run gives the checkpoints in its ``checkpoints/`` folder."""
+    return name in RUN_CHECKPOINTS or (name.startswith(EVALUATED_PREFIX) and name[len(EVALUATED_PREFIX):].isdigit())
+
 
 LOG = logger("train")
 
@@ -411,6 +427,8 @@ class Trainer:
         self.eval_log.append(row)
         self.tensorboard.append("eval", row, self.step)
         self._save_policy(LATEST, evaluation)
+        if self.config.run.keep_evaluated:
+            self._save_policy(evaluated_checkpoint_name(self.step), evaluation)
         score = (evaluation.success_rate or 0.0, evaluation.rbar_mean)
         if self.best is None or score > tuple(self.best):
             self.best = score

@@ -125,6 +125,9 @@ class RunConfig:
     """Time limit of evaluation episodes; None: the scenario's (training episodes may be shorter)."""
     checkpoint_interval: int = field(default=5_000, metadata=bounds(1, None))
     """Batched steps between checkpoints of the whole training state (for resuming)."""
+    keep_evaluated: bool = False
+    """Keep the policy of every evaluation as ``checkpoints/step_<step>`` beside ``latest`` and ``best``, so that a
+    checkpoint can be picked by a deployed screen instead of by the training scenario's evaluation (about 100 kB each)."""
     log_interval_s: float = field(default=10.0, metadata=bounds(0.0, None))
     stop_success_rate: float | None = field(default=None, metadata=bounds(0.0, 1.0))
     """Stop as soon as an evaluation reaches this success rate (the time-to-quality runs)."""
