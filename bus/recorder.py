@@ -219,6 +219,12 @@ class WriteQueue:
         return self.items.qsize()
 
 
+def is_the_worlds_final_report(message: codec.Message | None) -> bool:
+    """Whether ``message`` is the report the world sends last, after its last tick (world/server.py)."""
+    return (isinstance(message, codec.Report) and message.sender == codec.WORLD_SENDER
+            and message.content.get("final") is True)
+
+
 def end_the_recording(session: zenoh.Session, run: str) -> None:
     """The run's owner, once every other member has stopped: the end-of-run sample that a recorder started with
     ``owner_ends_the_run`` waits for, behind everything the members sent."""
@@ -230,7 +236,8 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
            owner_ends_the_run: bool = False) -> dict:
     """Record until ``seconds`` pass or SIGINT/SIGTERM; returns counts. ``tick_s``: the world's tick (s).
     ``until_world_ends``: also stop once the world's liveliness token, seen, is gone (a recorder on a host of
-    its own, which no launcher stops). ``owner_ends_the_run``: after SIGINT/SIGTERM, go on receiving until the
+    its own, which no launcher stops), and the world's final report is here (at most DRAIN_S after: a killed world
+    sends none). ``owner_ends_the_run``: after SIGINT/SIGTERM, go on receiving until the
     owner's end-of-run sample (RunKeys.owner_end) is here, for at most DRAIN_S. The counts also go to the run's
     owner (bus/results.py)."""
     keys = RunKeys(run)
@@ -238,6 +245,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     stop = {"now": False}
     accepting = {"open": True, "late": 0}  # plain values: set from the main thread, read on the bus's
     end_of_run = threading.Event()
+    world_finished = threading.Event()  # the world's final report is in the queue
 
     def on_signal(signum, frame):
         if not stop["now"]:
@@ -261,6 +269,8 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
         verdict = recording.judge(key, payload)
         if verdict.mirrored or verdict.message is not None or verdict.quarantined:
             inbox.put((key, payload, time.time_ns(), verdict), len(payload))
+            if is_the_worlds_final_report(verdict.message):
+                world_finished.set()
 
     started = time.monotonic()
     parent = os.getppid()
@@ -275,8 +285,10 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                 if os.getppid() != parent:  # the launcher is gone: finish the file (it sends no signal when killed)
                     print("recorder: the launcher is gone, finishing the file", file=sys.stderr, flush=True)
                     break
-                if until_world_ends and world.gone:
-                    time.sleep(FLUSH_EVERY_S)  # the world's last samples are still on their way
+                if until_world_ends and world.gone:  # its token can overtake its last samples: wait for its final report
+                    if not world_finished.wait(DRAIN_S):
+                        print(f"recorder: the world is gone without its final report within {DRAIN_S:g} s",
+                              file=sys.stderr, flush=True)
                     break
                 item = inbox.get(timeout_s=0.1)
                 if item is None:
@@ -307,7 +319,8 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
         counts = {"samples": recording.samples, "ros2_samples": recording.ros2_samples,
                   "not_decoded": dict(recording.not_decoded), "quarantined": recording.quarantined,
                   "overflow": inbox.overflow, "unwritten": unwritten, "after_the_end": accepting["late"],
-                  "end_of_run_heard": end_of_run.is_set(), "file": str(Path(out).resolve())}
+                  "end_of_run_heard": end_of_run.is_set(), "world_final_report_heard": world_finished.is_set(),
+                  "file": str(Path(out).resolve())}
         _quietly(lambda: publish_result(session, run, "recorder", json.dumps(counts).encode()))
     faulthandler.cancel_dump_traceback_later()
     return counts

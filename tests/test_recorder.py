@@ -125,3 +125,25 @@ def test_a_recorder_whose_bus_teardown_never_returns_has_already_finished_its_fi
     finally:
         recorder.kill()
         recorder.wait()
+
+
+def test_a_recorder_on_a_host_of_its_own_waits_for_the_worlds_final_report_however_late_after_its_token(router, tmp_path):
+    """The world's liveliness token can reach the recorder before its last samples: here the token goes 1.5 s before
+    the world's last tick and final report are sent, and the recorder, which nobody stops, still writes both."""
+    endpoint, session = router
+    out = tmp_path / "run.mcap"
+    keys = RunKeys(RUN)
+    token = session.liveliness().declare_token(keys.liveliness("world"))
+    recorder = start_recorder(endpoint, out, "--until-world-ends")
+    sent = publish_ticks(session, seconds=0.3)
+    token.undeclare()
+    time.sleep(1.5)  # not a wait for anything: the token's end overtakes the last samples by this much
+    last = len(sent)
+    declare_publisher(session, keys.world_tick).put(tick_message(last))
+    final = codec.Report(codec.run_id(RUN), last, codec.WORLD_SENDER, {"final": True, "ticks": last})
+    declare_publisher(session, keys.world_report).put(codec.encode(final))
+    _, stderr = recorder.communicate(timeout=DRAIN_S + 30)
+    assert recorder.returncode == 0 and b"without its final report" not in stderr
+    recording = read_recording(out)
+    assert not recording.truncated
+    assert recording.ticks()["tick"].tolist() == [*(tick for tick, _ in sent), last]

@@ -239,7 +239,8 @@ def test_the_recording_is_written_on_the_recorders_host(four_host_run):
     from bus import codec
 
     assert len(recording.ticks(codec.run_id("hosts"))["tick"]) == TICKS + 1
-    assert four_host_run["metrics"]["recording"]["recorder"]["samples"] == len(recording.samples)
+    recorder = four_host_run["metrics"]["recording"]["recorder"]
+    assert recorder["world_final_report_heard"] and recorder["samples"] == len(recording.samples)
 
 
 def test_a_client_with_the_ca_but_no_certificate_or_password_is_refused(four_host_run):
