@@ -19,11 +19,12 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 def project_commit(root: Path = PROJECT_ROOT) -> str:
-    """The checkout's commit, with "+ local changes" when tracked files differ from it; "unknown" outside git."""
+    """The checkout's commit, with "+ local changes" when its files differ from it: a tracked file changed, or a file
+    that git does not ignore and that is not committed (a new study file, say); "unknown" outside git."""
     try:
         commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
                                 text=True, timeout=10, check=True).stdout.strip()
-        changed = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+        changed = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=normal"],
                                  capture_output=True, text=True, timeout=10, check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown (not a git checkout)"

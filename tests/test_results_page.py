@@ -131,3 +131,18 @@ def test_a_study_records_the_commit_it_started_on_and_the_one_the_checkout_had_w
     assert record["commit"] == "aaaa11112222" and record["commit_at_finish"] == "bbbb33334444 + local changes"
     assert ("- Commit: `aaaa11112222` (the checkout was at `bbbb33334444 + local changes` when it finished)"
             in _provenance_lines(tmp_path))
+
+
+def test_the_commit_says_local_changes_for_a_new_file_git_would_add_but_not_for_an_ignored_one(tmp_path):
+    def git(*args: str) -> None:
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / ".gitignore").write_text("runs/\n")
+    git("add", ".gitignore")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "first")
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "cell.json").write_text("{}")
+    assert "local changes" not in project_commit(tmp_path)
+    (tmp_path / "study.toml").write_text('name = "new"\n')
+    assert project_commit(tmp_path).endswith(" + local changes")
