@@ -24,7 +24,8 @@ profiles of a parameter sweep, ``results.csv`` (one row per run and robot), ``su
 ``summary.md`` (per checkpoint, profile, certificate and team size: the mean over seeds with a 95% interval,
 Wilson's for the success rate, a proportion of robots pooled over the seeds, a percentile bootstrap over
 the runs for the counts (``COUNT_COLUMNS``: mostly zero with a few runs in the thousands, where a t interval
-reaches below zero), and Student's t for the other metrics) and plots:
+reaches below zero), and Student's t for the other metrics; for the too-close pair-ticks also the median run and the
+worst, since ten runs' mean of such a tail moves with one run) and plots:
 ``vs_team_size.png`` (travel distance, travel time, success rate against team size, one line per
 profile, the paper's figures) and, with ``[parameter]``, ``vs_parameter.png``.
 """
@@ -35,6 +36,7 @@ import csv
 import json
 import math
 import os
+import statistics
 import sys
 import time
 from dataclasses import dataclass, field
@@ -255,6 +257,12 @@ def bootstrap_interval(values: list[float | None]) -> tuple[float, float, float]
     return mean, float(low), float(high)
 
 
+def median_and_worst(values: list[float | None]) -> tuple[float, float]:
+    """The median run's value and the largest (NaN for no runs): a count's tail, which its mean and interval hide."""
+    values, _ = _runs_and_mean(values)
+    return (statistics.median(values), max(values)) if values else (float("nan"), float("nan"))
+
+
 def wilson_interval(successes: float, trials: int) -> tuple[float, float, float]:
     """(proportion, low, high): Wilson's 95% score interval, inside [0, 1] by construction."""
     from scipy.stats import norm
@@ -303,6 +311,7 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
             else:
                 estimate = t_interval([r.get(column) for r in runs])
             row[column], row[f"{column}_low"], row[f"{column}_high"] = estimate
+        row["collisions_median"], row["collisions_worst"] = median_and_worst([r.get("collisions") for r in runs])
         rows.append(row)
     if rows:
         with (folder / "summary.csv").open("w", newline="") as handle:
@@ -317,6 +326,7 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
 
 
 MARKDOWN_COLUMNS = (("success rate", "success_rate", 2), ("too-close pair-ticks", "collisions", 0),
+                    ("too-close, median run / worst", "collisions_spread", 0),
                     ("min separation (m)", "min_separation_m", 3), ("time to goal, censored (s)", "time_to_goal_mean_s", 1),
                     ("robots never settled", "time_to_goal_censored", 1), ("travel distance (m)", "travel_distance_mean_m", 2),
                     ("certificate interventions", "barrier_interventions", 0),
@@ -324,7 +334,14 @@ MARKDOWN_COLUMNS = (("success rate", "success_rate", 2), ("too-close pair-ticks"
 
 
 def estimate_text(row: dict, key: str, digits: int) -> str:
-    """'mean [low, high]', or the mean alone without an interval, or '-'."""
+    """'mean [low, high]', or the mean alone without an interval, or '-'; for a ``<count>_spread`` key, 'median /
+    worst' of the count's runs."""
+    if key.endswith("_spread"):
+        count = key.removesuffix("_spread")
+        median, worst = row.get(f"{count}_median"), row.get(f"{count}_worst")
+        if median is None or math.isnan(median):
+            return "-"
+        return f"{median:.{digits}f} / {worst:.{digits}f}"
     mean, low, high = row[key], row[f"{key}_low"], row[f"{key}_high"]
     if mean is None or math.isnan(mean):
         return "-"
