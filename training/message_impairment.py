@@ -20,8 +20,8 @@ from collections.abc import Callable
 
 import torch
 
-from controllers.message_noise import ROUND2_DIM, MessageNoise
 from controllers.dynamics import PHYSICAL_DIM
+from controllers.message_noise import ROUND2_DIM, MessageNoise
 from controllers.neighbourhood import Neighbourhoods
 from training.training_config import ImpairmentConfig
 
