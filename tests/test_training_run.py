@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -142,10 +143,13 @@ def test_a_training_whose_output_pipe_closes_runs_to_its_end_and_saves(tmp_path)
                       '[run]\nthreads = 1\ncompile = false\neval_interval = 30\neval_episodes = 2\n'
                       'eval_episode_steps = 15\ncheckpoint_interval = 10\nlog_interval_s = 0.0\n')
     run_dir = tmp_path / "run"
-    training = subprocess.Popen([sys.executable, "-m", "agents.cli", "train", str(config), "--run-dir", str(run_dir)],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=ROOT)
-    assert training.stdout.read(1)  # its first output, then nobody reads: every later write meets a closed pipe
-    training.stdout.close()
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # nobody reads: every write of the training meets a closed pipe
+    try:
+        training = subprocess.Popen([sys.executable, "-m", "agents.cli", "train", str(config), "--run-dir", str(run_dir)],
+                                    stdout=write_end, stderr=write_end, cwd=ROOT)
+    finally:
+        os.close(write_end)
     assert training.wait(timeout=300) == BROKEN_PIPE_EXIT  # its final summary could not be written
     assert torch.load(run_dir / TRAINING_STATE_FILE, weights_only=False)["step"] == 60
     assert load_checkpoint(run_dir / "checkpoints" / "latest").config["step"] == 60
