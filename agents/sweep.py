@@ -325,27 +325,32 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
     return {"folder": str(folder), "cells": len(cells), "finished": len(finished), "summary": rows}
 
 
-MARKDOWN_COLUMNS = (("success rate", "success_rate", 2), ("too-close pair-ticks", "collisions", 0),
-                    ("too-close, median run / worst", "collisions_spread", 0),
-                    ("min separation (m)", "min_separation_m", 3), ("time to goal, censored (s)", "time_to_goal_mean_s", 1),
-                    ("robots never settled", "time_to_goal_censored", 1), ("travel distance (m)", "travel_distance_mean_m", 2),
-                    ("certificate interventions", "barrier_interventions", 0),
-                    ("mean change (m/s)", "barrier_mean_change_m_s", 3))
-
-
 def estimate_text(row: dict, key: str, digits: int) -> str:
-    """'mean [low, high]', or the mean alone without an interval, or '-'; for a ``<count>_spread`` key, 'median /
-    worst' of the count's runs."""
-    if key.endswith("_spread"):
-        count = key.removesuffix("_spread")
-        median, worst = row.get(f"{count}_median"), row.get(f"{count}_worst")
-        if median is None or math.isnan(median):
-            return "-"
-        return f"{median:.{digits}f} / {worst:.{digits}f}"
+    """'mean [low, high]', or the mean alone without an interval, or '-'."""
     mean, low, high = row[key], row[f"{key}_low"], row[f"{key}_high"]
     if mean is None or math.isnan(mean):
         return "-"
     return f"{mean:.{digits}f}" + ("" if math.isnan(low) else f" [{low:.{digits}f}, {high:.{digits}f}]")
+
+
+def median_and_worst_text(row: dict, key: str, digits: int) -> str:
+    """'median / worst' of a count's runs (``<key>_median``, ``<key>_worst``), or '-'."""
+    median, worst = row.get(f"{key}_median"), row.get(f"{key}_worst")
+    if median is None or math.isnan(median):
+        return "-"
+    return f"{median:.{digits}f} / {worst:.{digits}f}"
+
+
+MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
+                    ("too-close pair-ticks", "collisions", 0, estimate_text),
+                    ("too-close, median run / worst", "collisions", 0, median_and_worst_text),
+                    ("min separation (m)", "min_separation_m", 3, estimate_text),
+                    ("time to goal, censored (s)", "time_to_goal_mean_s", 1, estimate_text),
+                    ("robots never settled", "time_to_goal_censored", 1, estimate_text),
+                    ("travel distance (m)", "travel_distance_mean_m", 2, estimate_text),
+                    ("certificate interventions", "barrier_interventions", 0, estimate_text),
+                    ("mean change (m/s)", "barrier_mean_change_m_s", 3, estimate_text))
+"""The summary's columns: header, row key, digits, and how the cell is written."""
 
 
 def markdown_table(rows: list[dict]) -> str:
@@ -356,7 +361,7 @@ def markdown_table(rows: list[dict]) -> str:
     for row in rows:
         value = [] if not swept else ["-" if row["parameter_value"] is None else f"{row['parameter_value']:g}"]
         cells = [Path(row["checkpoint"]).name, row["profile"], *value, "on" if row.get("barrier_certificate", True) else "off",
-                 str(row["robots"]), str(row["runs"]), *(estimate_text(row, key, digits) for _, key, digits in MARKDOWN_COLUMNS)]
+                 str(row["robots"]), str(row["runs"]), *(text(row, key, digits) for _, key, digits, text in MARKDOWN_COLUMNS)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -197,10 +197,10 @@ def test_count_intervals_stay_inside_the_runs_where_a_t_interval_reaches_below_z
 
 def test_the_summary_shows_the_median_and_worst_run_of_the_too_close_pair_ticks():
     """Seven runs of none and three knots: the mean says 355, the median run 0 and the worst 1500."""
-    from agents.sweep import estimate_text, median_and_worst
+    from agents.sweep import median_and_worst, median_and_worst_text
 
     median, worst = median_and_worst([0.0] * 7 + [15.0, 1500.0, 1035.0, None])
     assert (median, worst) == (0.0, 1500.0)
-    assert estimate_text({"collisions_median": median, "collisions_worst": worst}, "collisions_spread", 0) == "0 / 1500"
-    assert estimate_text({"collisions_median": float("nan"), "collisions_worst": float("nan")}, "collisions_spread", 0) == "-"
+    assert median_and_worst_text({"collisions_median": median, "collisions_worst": worst}, "collisions", 0) == "0 / 1500"
+    assert median_and_worst_text({"collisions_median": float("nan"), "collisions_worst": float("nan")}, "collisions", 0) == "-"
 
