@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 # One compute thread per process, for this process and the ones it starts: the suite runs on 2 cores beside its own
 # subprocesses (agents, worlds, trainings), and an intra-op pool whose threads spin for cores that are taken is slow
@@ -85,3 +86,18 @@ def runtime(actor, tmp_path) -> PolicyRuntime:
 
 def to_numpy(tensor: torch.Tensor) -> np.ndarray:
     return tensor.detach().cpu().numpy()
+
+
+PATIENT_DEADLINES = "round_deadline_s = 30.0\n[world]\ncommand_deadline_s = 30.0\n"
+"""An experiment's wall-clock deadlines, long enough that a stalled process or a flood's load can only slow a lockstep
+co-simulation, never change what it computes (a round message past its deadline is ``missing``, with no decision; a
+command past it, a deadline miss): for tests of what a run computes, not of how fast. tests/test_cosim.py holds the
+default deadlines under load."""
+
+
+def patient_experiment(folder: Path, name: str = "patient") -> Path:
+    """An experiment file of PATIENT_DEADLINES in ``folder`` (made if missing)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.toml"
+    path.write_text(PATIENT_DEADLINES)
+    return path

@@ -25,6 +25,7 @@ from agents.launcher import run_cosim
 from bus import codec
 from bus.keys import RunKeys
 from bus.session import declare_publisher
+from tests.conftest import patient_experiment
 from tests.intruder import Intruder
 
 pytestmark = pytest.mark.integration  # a fuzzed run: make test-all
@@ -37,11 +38,10 @@ FIGURES = ("success_rate", "collisions", "boundary_errors", "deadline_misses", "
 
 
 def run(tmp_path: Path, name: str, ticks: int) -> dict:
-    tmp_path.mkdir(parents=True, exist_ok=True)
-    experiment = tmp_path / "patient.toml"  # a flood may slow the lockstep run, never make a message late
-    experiment.write_text("round_deadline_s = 30.0\n[world]\ncommand_deadline_s = 30.0\n")
-    return run_cosim(experiment, {"robots": 4, "backend": "kinematic", "ticks": ticks, "profile": "paper", "run": name,
-                                  "seed": 11, "checkpoint": str(CHECKPOINT)}, out=open(os.devnull, "w"), runs_root=tmp_path)
+    """A paper-profile run; a flood may slow it, never make a message late (tests/conftest.py PATIENT_DEADLINES)."""
+    settings = {"robots": 4, "backend": "kinematic", "ticks": ticks, "profile": "paper", "run": name, "seed": 11,
+                "checkpoint": str(CHECKPOINT)}
+    return run_cosim(patient_experiment(tmp_path), settings, out=open(os.devnull, "w"), runs_root=tmp_path)
 
 
 class Fuzzer:

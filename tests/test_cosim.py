@@ -25,7 +25,7 @@ from configuration import ConfigError
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
 from tests.busy_loops import BusyLoops
-from tests.conftest import random_actor
+from tests.conftest import patient_experiment, random_actor
 from tests.intruder import Intruder
 from world.contract import initial_layout
 
@@ -41,14 +41,17 @@ def checkpoint(tmp_path_factory) -> Path:
     return folder
 
 
-def cosim(tmp_path, checkpoint, **overrides) -> dict:
+def cosim(tmp_path, checkpoint, patient: bool = False, **overrides) -> dict:
+    """``patient``: with PATIENT_DEADLINES, for what a run computes; otherwise the default deadlines."""
     settings = {"checkpoint": str(checkpoint), "robots": 4, "profile": "perfect", "seed": 5, "backend": "kinematic",
                 "ticks": 100, **overrides}
-    return run_cosim(None, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
+    experiment = patient_experiment(tmp_path / "experiment") if patient else None
+    return run_cosim(experiment, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
 
 
 def test_multi_process_run_reproduces_the_in_process_team_tick_by_tick(tmp_path, checkpoint):
-    metrics = cosim(tmp_path, checkpoint, run="equivalence", barrier_certificate=False)  # the reference has none
+    metrics = cosim(tmp_path, checkpoint, patient=True, run="equivalence",
+                    barrier_certificate=False)  # the reference has no certificate
     world = np.load(Path(metrics["run_dir"]) / "world.npz")
     config, _ = load_experiment(None, {"checkpoint": str(checkpoint), "robots": 4, "seed": 5, "backend": "kinematic",
                                        "ticks": 100})
@@ -66,8 +69,8 @@ def test_multi_process_run_reproduces_the_in_process_team_tick_by_tick(tmp_path,
 
 @pytest.mark.integration
 def test_paper_profile_runs_repeat_exactly_with_the_same_seed(tmp_path, checkpoint):
-    first = cosim(tmp_path / "a", checkpoint, profile="paper", ticks=60, run="repeat")
-    second = cosim(tmp_path / "b", checkpoint, profile="paper", ticks=60, run="repeat")
+    first = cosim(tmp_path / "a", checkpoint, patient=True, profile="paper", ticks=60, run="repeat")
+    second = cosim(tmp_path / "b", checkpoint, patient=True, profile="paper", ticks=60, run="repeat")
     for key in ("success_rate", "collisions", "boundary_errors", "travel_distance_mean_m", "final_distance_mean_m",
                 "link_fates", "per_robot"):
         assert first[key] == second[key], key

@@ -27,7 +27,7 @@ from controllers.checkpoint import save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
 from robotarium_bridge.export import export_package
 from robotarium_bridge.rehearse import rehearse_package
-from tests.conftest import random_actor
+from tests.conftest import patient_experiment, random_actor
 from world.contract import initial_layout
 
 pytestmark = pytest.mark.integration  # four implementations of a run, per delay: make test-all
@@ -120,8 +120,9 @@ def test_every_message_is_delayed_and_the_newest_arrived_one_is_used(tmp_path, c
 
 
 def cosim_decisions(tmp_path: Path, checkpoint: Path, profile: Path) -> tuple[list[tuple], np.ndarray]:
-    metrics = run_cosim(None, {**settings(checkpoint, profile), "run": "delays"}, out=open(os.devnull, "w"),
-                        runs_root=tmp_path / "cosim")
+    metrics = run_cosim(patient_experiment(tmp_path), {**settings(checkpoint, profile), "run": "delays"},
+                        out=open(os.devnull, "w"), runs_root=tmp_path / "cosim")
+    assert metrics["deadline_misses"] == 0 and "missing" not in metrics["link_fates"], metrics
     run_dir = Path(metrics["run_dir"])
     recorded = read_recording(run_dir / "run.mcap").link_decisions(codec.run_id("delays"))
     rows = sorted((int(d["tick"]), int(d["round"]), int(d["sender"]), int(d["receiver"]), codec.FATES[int(d["fate"])],
@@ -140,7 +141,7 @@ def package_decisions(tmp_path: Path, checkpoint: Path, profile: Path) -> list[t
 @pytest.mark.parametrize("delay_ticks", DELAYS)
 def test_cosimulation_fast_mode_package_and_reference_team_decide_alike(tmp_path, checkpoint, delay_ticks):
     profile = delay_profile(tmp_path, delay_ticks)
-    config, _ = load_experiment(None, settings(checkpoint, profile))
+    config, _ = load_experiment(patient_experiment(tmp_path), settings(checkpoint, profile))
     starts, goals = initial_layout(config.world_config())
     reference_poses, links = simulate_team(PolicyRuntime.load(checkpoint / "weights.npz"), starts, goals, TICKS,
                                            config.r_comm_m, profile=config.profile, seed=config.seed)

@@ -25,6 +25,7 @@ from bus.admission import Admission
 from bus.keys import RunKeys
 from bus.recording import read_recording
 from bus.session import client_config, declare_publisher, open_session
+from tests.conftest import patient_experiment
 from tests.intruder import Intruder, WorldClock, find_agent
 
 pytestmark = pytest.mark.integration  # hostile members against real runs: many processes: make test-all
@@ -34,15 +35,8 @@ CHECKPOINT = ROOT / "checkpoints" / "robotarium_navigation"
 TICKS = 240
 
 
-PATIENT = "round_deadline_s = 30.0\n[world]\ncommand_deadline_s = 30.0\n"
-"""Deadlines long enough that a flood's load can only slow a lockstep run, never change what it computes: these
-tests are about what is admitted, not about how fast (a late message would be a deadline miss)."""
-
-
 def run(tmp_path: Path, name: str, **overrides) -> dict:
-    experiment = tmp_path / f"{name}.toml"
-    tmp_path.mkdir(parents=True, exist_ok=True)
-    experiment.write_text(PATIENT)
+    experiment = patient_experiment(tmp_path, name)  # what is admitted, not how fast: a flood may only slow the run
     settings = {"robots": 4, "backend": "kinematic", "ticks": TICKS, "profile": "perfect", "run": name, "seed": 3,
                 "checkpoint": str(CHECKPOINT), **overrides}
     return run_cosim(experiment, settings, out=open(os.devnull, "w"), runs_root=tmp_path)
