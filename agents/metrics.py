@@ -5,9 +5,11 @@ which it stays within 0.075 m of its goal to the end; None if it never settles),
 0.075 m at the end), boundary errors and deadline misses (the world's accounting). Per team: the
 success rate, the mean time to goal censored at the horizon (a robot that never settles counts the run's
 length, so that a team that leaves robots behind does not look fast), how many were censored, and the
-mean over the robots that settled; collisions (the Robotarium's too-close pair-ticks: pairs whose centres, shifted 0.025 m
-forward, are within 0.135 m, counted per tick), the minimum separation (the smallest distance between
-two robots' centres over the run), boundary errors, deadline misses, failed robots, the links' fates
+mean over the robots that settled; collisions (the Robotarium's too-close pair-ticks: pairs whose centres, shifted
+0.025 m forward, are within 0.135 m, counted per tick) and the longest time one pair stayed too close without a
+break (``longest_too_close_s``, from the poses after each tick, every robot counted: a jam, which the count cannot
+tell from many brief passes), the minimum separation (the smallest distance between two robots' centres over the
+run), boundary errors, deadline misses, failed robots, the links' fates
 (counts per fate from every agent's link reports) and what the barrier certificates did
 (controllers/robot_runtime.BarrierRecord: interventions, their mean size, stops; None where the run
 does not know, as in a replay).
@@ -20,7 +22,7 @@ import numpy as np
 from bus import codec
 from bus.recording import Recording
 from controllers.robot_runtime import GOAL_REACHED_M
-from world.accounting import min_separation_m, settled_steps
+from world.accounting import longest_too_close_ticks, min_separation_m, settled_steps
 
 
 def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float) -> list[dict]:
@@ -54,6 +56,7 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         "ticks": int(poses.shape[0] - 1),
         "success_rate": float(np.mean([r["success"] for r in robots])),
         "collisions": int(accounting.get("too_close", 0)),
+        "longest_too_close_s": longest_too_close_ticks(poses[1:]) * control_period_s,
         "min_separation_m": min_separation_m(poses),
         "boundary_errors": int(accounting.get("boundary_violations", 0)),
         "actuator_overruns": int(accounting.get("actuator_overruns", 0)),

@@ -58,6 +58,9 @@ TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_erro
                 "barrier_interventions", "barrier_mean_change_m_s")
 COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "time_to_goal_censored")
 """Team metrics that count events per run."""
+TAIL_COLUMNS = ("collisions", "longest_too_close_s")
+"""Team metrics whose median run and worst run the summary also gives (``<key>_median``, ``<key>_worst``): a few runs'
+knots move a mean over ten."""
 CONFIDENCE = 0.95
 BOOTSTRAP_RESAMPLES = 10000
 BOOTSTRAP_SEED = 0
@@ -311,7 +314,8 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
             else:
                 estimate = t_interval([r.get(column) for r in runs])
             row[column], row[f"{column}_low"], row[f"{column}_high"] = estimate
-        row["collisions_median"], row["collisions_worst"] = median_and_worst([r.get("collisions") for r in runs])
+        for column in TAIL_COLUMNS:
+            row[f"{column}_median"], row[f"{column}_worst"] = median_and_worst([r.get(column) for r in runs])
         rows.append(row)
     if rows:
         with (folder / "summary.csv").open("w", newline="") as handle:
@@ -344,6 +348,7 @@ def median_and_worst_text(row: dict, key: str, digits: int) -> str:
 MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
                     ("too-close pair-ticks", "collisions", 0, estimate_text),
                     ("too-close, median run / worst", "collisions", 0, median_and_worst_text),
+                    ("longest too-close (s), median run / worst", "longest_too_close_s", 1, median_and_worst_text),
                     ("min separation (m)", "min_separation_m", 3, estimate_text),
                     ("time to goal, censored (s)", "time_to_goal_mean_s", 1, estimate_text),
                     ("robots never settled", "time_to_goal_censored", 1, estimate_text),

@@ -1,7 +1,8 @@
 """Per-tick accounting, the way the Robotarium counts (REFERENCE.md section 4), plus physics contacts.
 
 - boundary violation: a robot centre outside the arena [-1.6, 1.6] x [-1, 1];
-- too close: a pair whose centres, each shifted 0.025 m forward along its heading, are within 0.135 m;
+- too close: a pair whose centres, each shifted 0.025 m forward along its heading, are within 0.135 m (and, beside
+  the Robotarium's count, the longest stretch of ticks one pair stays so: a jam);
 - actuator overrun: a command asking a wheel for more than 12.5 rad/s;
 - contacts: robot-robot and robot-wall contacts the physics reports (PyBullet; none for kinematics).
 
@@ -27,14 +28,32 @@ def outside_arena(poses: np.ndarray) -> np.ndarray:
     return (np.abs(poses[:, 0]) > hx) | (np.abs(poses[:, 1]) > hy)
 
 
+def too_close_matrix(poses: np.ndarray) -> np.ndarray:
+    """(..., n, 3) poses -> (..., n, n) bool: pairs (i < j, the upper triangle) whose forward-shifted centres are
+    within TOO_CLOSE_M."""
+    ahead = poses[..., :2] + FORWARD_OFFSET_M * np.stack([np.cos(poses[..., 2]), np.sin(poses[..., 2])], axis=-1)
+    distance = np.linalg.norm(ahead[..., :, None, :] - ahead[..., None, :, :], axis=-1)
+    return np.triu(distance < TOO_CLOSE_M, k=1)
+
+
 def too_close_pairs(poses: np.ndarray, alive: np.ndarray | None = None) -> list[tuple[int, int]]:
     """Pairs (i < j) whose forward-shifted centres are within TOO_CLOSE_M."""
-    ahead = poses[:, :2] + FORWARD_OFFSET_M * np.stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])], axis=-1)
-    distance = np.linalg.norm(ahead[:, None] - ahead[None], axis=-1)
-    close = np.triu(distance < TOO_CLOSE_M, k=1)
+    close = too_close_matrix(poses)
     if alive is not None:
         close &= alive[:, None] & alive[None, :]
     return [tuple(map(int, pair)) for pair in np.argwhere(close)]
+
+
+def longest_too_close_ticks(poses: np.ndarray) -> int:
+    """(T, n, 3) poses -> the most consecutive ticks one pair stayed too close (0 when none ever was): a jam, where
+    the pair-tick count cannot tell one long knot from many brief passes."""
+    close = too_close_matrix(poses).reshape(poses.shape[0], -1)
+    stretch = np.zeros(close.shape[1], dtype=int)
+    longest = 0
+    for now in close:
+        stretch = np.where(now, stretch + 1, 0)
+        longest = max(longest, int(stretch.max(initial=0)))
+    return longest
 
 
 def min_separation_m(poses: np.ndarray) -> float | None:
