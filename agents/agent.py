@@ -106,10 +106,8 @@ class Agent:
                                      config.robot, self.inbox, self.liveness.failed_now, config.round_deadline_s)
 
     def _on_message(self, message: codec.Message) -> None:
-        if isinstance(message, codec.Report) and message.content.get("final"):
-            ticks = message.content.get("ticks")
-            if isinstance(ticks, int) and ticks == message.tick:  # a final report names its own tick
-                self.final_tick = ticks  # the inbox wakes its waiters after this callback
+        if codec.is_the_worlds_final_report(message):
+            self.final_tick = message.tick  # the inbox wakes its waiters after this callback
 
     def _exchange(self, tick: int, world: codec.WorldTick):
         """The runtime's ``exchange`` for the step at ``tick``: publish, collect from live peers, receive."""

@@ -80,7 +80,7 @@ def metrics_from_recording(recording: Recording, run: str, control_period_s: flo
     ticks = recording.ticks(rid)
     if len(ticks["tick"]) == 0:
         raise ValueError("the recording holds no world ticks of this run")
-    final = [m for _, m in recording.messages(rid) if isinstance(m, codec.Report) and m.content.get("final")]
+    final = [m for _, m in recording.messages(rid) if codec.is_the_worlds_final_report(m)]
     accounting = final[-1].content["accounting"] if final else {}
     failed = final[-1].content.get("failed_robots", []) if final else []
     decisions = recording.link_decisions(rid)

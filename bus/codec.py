@@ -110,6 +110,15 @@ class Report:
 Message = WorldTick | Command | RoundMessage | LinkReport | Report
 
 
+def is_the_worlds_final_report(message: Message | None) -> bool:
+    """Whether ``message`` is the report the world sends last (world/server.py): from the world, ``final`` true, and
+    naming its own tick as the run's ticks. One test for every member that ends on it (agents, the recorder, replay)."""
+    if not (isinstance(message, Report) and message.sender == WORLD_SENDER and message.content.get("final") is True):
+        return False
+    ticks = message.content.get("ticks")
+    return isinstance(ticks, int) and not isinstance(ticks, bool) and ticks == message.tick
+
+
 def _header(kind: int, round_index: int, sender: int, run: int, tick: int, count: int) -> bytes:
     return HEADER.pack(MAGIC, VERSION, kind, round_index, sender, run, tick, count, 0)
 

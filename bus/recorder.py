@@ -219,12 +219,6 @@ class WriteQueue:
         return self.items.qsize()
 
 
-def is_the_worlds_final_report(message: codec.Message | None) -> bool:
-    """Whether ``message`` is the report the world sends last, after its last tick (world/server.py)."""
-    return (isinstance(message, codec.Report) and message.sender == codec.WORLD_SENDER
-            and message.content.get("final") is True)
-
-
 def end_the_recording(session: zenoh.Session, run: str) -> None:
     """The run's owner, once every other member has stopped: the end-of-run sample that a recorder started with
     ``owner_ends_the_run`` waits for, behind everything the members sent."""
@@ -269,7 +263,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
         verdict = recording.judge(key, payload)
         if verdict.mirrored or verdict.message is not None or verdict.quarantined:
             inbox.put((key, payload, time.time_ns(), verdict), len(payload))
-            if is_the_worlds_final_report(verdict.message):
+            if codec.is_the_worlds_final_report(verdict.message):
                 world_finished.set()
 
     started = time.monotonic()

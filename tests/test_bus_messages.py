@@ -98,6 +98,20 @@ def test_codec_refuses_non_finite_payloads():
         codec.encode(codec.RoundMessage(1, 1, 1, 0, {codec.EVERYONE: np.array([np.nan])}))
 
 
+@pytest.mark.parametrize("sender, content, tick, final", [
+    (codec.WORLD_SENDER, {"final": True, "ticks": 43}, 43, True),
+    (2, {"final": True, "ticks": 43}, 43, False),  # a robot's report ends nobody's run
+    (codec.WORLD_SENDER, {"final": True, "ticks": 40}, 43, False),  # it names another tick than its own
+    (codec.WORLD_SENDER, {"final": 1, "ticks": 43}, 43, False),
+    (codec.WORLD_SENDER, {"final": True, "ticks": True}, 1, False),
+    (codec.WORLD_SENDER, {"tick_counts": {}}, 43, False),  # a tick's report
+])
+def test_only_the_worlds_own_final_report_is_one(sender, content, tick, final):
+    """What agents, the recorder and replay end on (codec.is_the_worlds_final_report), once its bytes have decoded."""
+    message = codec.decode(codec.encode(codec.Report(codec.run_id("r"), tick, sender, content)))
+    assert codec.is_the_worlds_final_report(message) is final
+
+
 def round2_bytes(entries: dict[int, np.ndarray]) -> bytes:
     return codec.encode(codec.RoundMessage(1, 5, 2, 0, entries))
 
