@@ -51,7 +51,8 @@ def test_robotarium_team_reward_gives_every_robot_the_teams_progress_and_its_own
 @pytest.mark.parametrize("scenario,pushed_apart", [("robotarium_navigation_team", True),
                                                    ("robotarium_navigation_team_no_contact", False),
                                                    ("robotarium_navigation_team_crossing_crowded", True),
-                                                   ("robotarium_navigation_team_crossing_crowded_no_contact", False)])
+                                                   ("robotarium_navigation_team_crossing_crowded_no_contact", False),
+                                                   ("robotarium_navigation_team_crossing_crowded_bodies", False)])
 def test_overlapping_robots_at_rest_are_pushed_apart_only_where_robots_collide(scenario, pushed_apart):
     env = placed(scenario, [[0.0, 0.0], [0.15, 0.0]], [[0.0, 0.5], [0.15, 0.5]])
     for _ in range(5):
@@ -67,6 +68,33 @@ def test_robots_that_pass_through_each_other_still_pay_for_the_overlap():
     env = placed("robotarium_navigation_team_no_contact", [[0.0, 0.0], [0.15, 0.0]], [[0.0, 0.3], [0.15, 0.3]])
     progress = -0.3 - 0.3
     assert env.scenario.team_reward()[0].tolist() == pytest.approx([progress - 5, progress - 5], abs=1e-6)
+
+
+def test_gternal_bodies_stop_a_robot_driven_into_another_at_the_bodies_not_the_safety_discs():
+    """A robot pushed at full force into one at rest: where robots collide at the safety disc (0.22 m) it is held there;
+    with the GTernal's bodies (0.11 m across) it closes to the bodies, never through them (VMAS's contacts are soft:
+    the impact presses them a little closer); without contacts it passes through."""
+    gaps = {}
+    for scenario in ("robotarium_navigation_team_crossing_crowded", "robotarium_navigation_team_crossing_crowded_bodies",
+                     "robotarium_navigation_team_crossing_crowded_no_contact"):
+        env = placed(scenario, [[0.0, 0.0], [0.5, 0.0]], [[0.5, 0.5], [0.5, 0.3]])
+        gaps[scenario] = []
+        for _ in range(40):
+            step = env.step(torch.tensor([[[1.0, 0.0], [0.0, 0.0]]]))
+            gaps[scenario].append(float(step.states[0, 1, 0] - step.states[0, 0, 0]))
+    safety_disc = gaps["robotarium_navigation_team_crossing_crowded"]
+    bodies = gaps["robotarium_navigation_team_crossing_crowded_bodies"]
+    assert min(safety_disc) > 0.17 and 0.2 < safety_disc[-1] < 0.23
+    assert min(bodies) > 0.07 and 0.09 < bodies[-1] < 0.115
+    assert gaps["robotarium_navigation_team_crossing_crowded_no_contact"][-1] < -0.5
+
+
+def test_gternal_bodies_pay_for_the_safety_disc_not_the_body():
+    env = placed("robotarium_navigation_team_crossing_crowded_bodies", [[0.0, 0.0], [0.15, 0.0]],
+                 [[0.0, 0.3], [0.15, 0.3]])
+    progress = -0.3 - 0.3  # 0.15 m apart: the bodies (0.11 m) do not touch, the 0.11 m-radius discs overlap
+    assert env.scenario.team_reward()[0].tolist() == pytest.approx([progress - 5, progress - 5], abs=1e-6)
+    assert bool(env.scenario.overlapping_pairs()[0, 0, 1])
 
 
 def test_keep_apart_charges_sixty_per_metre_inside_a_quarter_metre_and_the_overlap_inside_the_discs():

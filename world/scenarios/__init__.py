@@ -10,6 +10,7 @@ from world.scenarios.reverse_transport import ReverseTransport
 from world.scenarios.robotarium_navigation import RobotariumNavigation
 from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNative, RobotariumNavigationTeam,
                                                         RobotariumNavigationTeamCrossing, RobotariumNavigationTeamCrossingCrowded,
+                                                        RobotariumNavigationTeamCrossingCrowdedBodies,
                                                         RobotariumNavigationTeamCrossingCrowdedNoContact, RobotariumNavigationTeamCrossingCrowdedPoint,
                                                         RobotariumNavigationTeamCrossingKeepApart,
                                                         RobotariumNavigationTeamKeepApart, RobotariumNavigationTeamNoContact,
@@ -30,6 +31,7 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation_team_crossing_crowded": RobotariumNavigationTeamCrossingCrowded,
     "robotarium_navigation_team_crossing_crowded_point": RobotariumNavigationTeamCrossingCrowdedPoint,
     "robotarium_navigation_team_crossing_crowded_no_contact": RobotariumNavigationTeamCrossingCrowdedNoContact,
+    "robotarium_navigation_team_crossing_crowded_bodies": RobotariumNavigationTeamCrossingCrowdedBodies,
     "robotarium_navigation_team_crossing_keep_apart": RobotariumNavigationTeamCrossingKeepApart,
     "robotarium_navigation_team_unicycle": RobotariumNavigationTeamUnicycle,
     "robotarium_navigation_team_crossing_unicycle": RobotariumNavigationTeamCrossingUnicycle,

@@ -58,6 +58,9 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
     robots_collide = True
     """VMAS's contact forces between robots; False: robots pass through each other, and only the reward's
     overlap penalty keeps them apart (what a policy must do alone where real bodies are smaller than its discs)."""
+    body_radius_m: float | None = None
+    """The radius of the discs VMAS's contacts act on, where it is smaller than ``robot_radius_m``, the disc the overlap
+    penalty charges and the evaluation counts (None: the same disc)."""
 
     def make_world(self, batch_dim: int, device: torch.device, **kwargs) -> World:
         n_robots = kwargs.pop("n_agents", 4)
@@ -67,12 +70,18 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
         world = World(batch_dim=batch_dim, device=device, dt=model.dt_s, drag=model.drag_per_step,
                       x_semidim=self.world_semidims_m[0], y_semidim=self.world_semidims_m[1])
         for i in range(n_robots):
-            world.add_agent(Agent(name=f"robot_{i}", collide=self.robots_collide, shape=Sphere(radius=self.robot_radius_m),
+            body = Sphere(radius=self.robot_radius_m if self.body_radius_m is None else self.body_radius_m)
+            world.add_agent(Agent(name=f"robot_{i}", collide=self.robots_collide, shape=body,
                                   mass=model.mass_kg, max_speed=model.max_speed_m_s, u_range=model.u_range_n,
                                   color=Color.BLUE))
         for i in range(n_robots):
             world.add_landmark(Landmark(name=f"goal_{i}", collide=False, shape=Sphere(radius=0.05), color=Color.BLACK))
         return world
+
+    def overlapping_pairs(self) -> torch.Tensor:
+        """(B, n, n) bool: the robots' ``robot_radius_m`` discs overlap (whatever their bodies), diagonal False."""
+        distance, eye = self.pair_distances_m()
+        return (distance < 2 * self.robot_radius_m) & ~eye
 
     # ----- placement -------------------------------------------------------------------------
     def reset_world_at(self, env_index: int | None = None) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import torch
 
+from world.gternal import ROBOT_RADIUS_M as GTERNAL_BODY_RADIUS_M
 from world.scenarios.goal_team import sample_separated
 from world.scenarios.robotarium_navigation import COLLISION_PENALTY, ON_GOAL_BONUS, ROBOTARIUM_DT_S, RobotariumNavigation
 from world.scenarios.team_scenario import GOAL_REACHED_M, RobotModel
@@ -181,3 +182,19 @@ class RobotariumNavigationTeamCrossingCrowdedNoContact(CrowdedGoals, CrossingGoa
 class RobotariumNavigationTeamCrossingCrowdedPoint(DrivenPointGoals, RobotariumNavigationTeamCrossingCrowded):
     """robotarium_navigation_team_crossing_crowded whose robots are on their goals within 0.025 m
     (:class:`DrivenPointGoals`)."""
+
+
+class GTernalBodies:
+    """Robots whose VMAS bodies are the GTernal's, 0.11 m across, inside the 0.11 m-radius disc that the overlap penalty
+    charges: VMAS's contacts stop two robots where PyBullet's deployed bodies do (centres 0.11 m apart), so pushing
+    through a neighbour is as impossible as deployed, and a jam costs the -5 per overlap every step it lasts.
+
+    Without contacts a policy learns to pass through its neighbours for a brief charge, and deployed it jams against
+    them; with contacts at the whole disc (0.22 m) it learns to lean where deployed bodies do not stop it
+    (docs/findings/keeping-apart.md, "What the knots are"). Mix in front of a goal scenario whose robots collide."""
+
+    body_radius_m = GTERNAL_BODY_RADIUS_M
+
+
+class RobotariumNavigationTeamCrossingCrowdedBodies(GTernalBodies, CrowdedGoals, CrossingGoals, RobotariumNavigationTeam):
+    """robotarium_navigation_team_crossing_crowded with robots of the GTernal's body (:class:`GTernalBodies`)."""
