@@ -25,6 +25,7 @@ from configuration import ConfigError
 from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
 from tests.busy_loops import BusyLoops
+from tests.crossing import write_crossing
 from tests.conftest import patient_experiment, random_actor
 from tests.intruder import Intruder
 from world.contract import initial_layout
@@ -227,26 +228,12 @@ def test_an_experiment_without_r_comm_uses_the_checkpoints_deployment_radius(tmp
     assert load_experiment(None, {"checkpoint": str(checkpoint)})[0].r_comm_m == 0.75  # none recorded
 
 
-CROSSING = """
-checkpoint = "{checkpoint}"
-robots = 4
-profile = "perfect"
-barrier_certificate = {barrier}
-[world]
-backend = "kinematic"
-ticks = 300
-starts = [-0.6, 0.0, 0.0, 0.6, 0.02, 3.1416, 0.02, -0.6, 1.5708, -0.02, 0.6, -1.5708]
-goals = [0.6, 0.0, -0.6, 0.0, 0.0, 0.6, 0.0, -0.6]
-"""
-
-
 @pytest.mark.integration
 def test_agents_behind_their_barrier_certificate_never_come_too_close(tmp_path):
     """Four robots of the shipped policy cross the arena's centre at once, head-on in pairs."""
     results = {}
     for barrier in ("false", "true"):
-        experiment = tmp_path / f"crossing_{barrier}.toml"
-        experiment.write_text(CROSSING.format(checkpoint=ROOT / "checkpoints" / "robotarium_navigation", barrier=barrier))
+        experiment = write_crossing(tmp_path / f"crossing_{barrier}.toml", barrier == "true")
         results[barrier] = run_cosim(experiment, {"run": f"crossing_{barrier}"}, out=open(os.devnull, "w"),
                                      runs_root=tmp_path)
     assert results["false"]["collisions"] > 0, "unfiltered, the crossing must bring robots too close"

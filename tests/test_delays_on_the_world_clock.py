@@ -119,8 +119,8 @@ def test_every_message_is_delayed_and_the_newest_arrived_one_is_used(tmp_path, c
     assert sum(row[4] == "delayed" for row in rows) > len(rows) / 2
 
 
-def cosim_decisions(tmp_path: Path, checkpoint: Path, profile: Path) -> tuple[list[tuple], np.ndarray]:
-    metrics = run_cosim(patient_experiment(tmp_path), {**settings(checkpoint, profile), "run": "delays"},
+def cosim_decisions(tmp_path: Path, experiment: Path, checkpoint: Path, profile: Path) -> tuple[list[tuple], np.ndarray]:
+    metrics = run_cosim(experiment, {**settings(checkpoint, profile), "run": "delays"},
                         out=open(os.devnull, "w"), runs_root=tmp_path / "cosim")
     assert metrics["deadline_misses"] == 0 and "missing" not in metrics["link_fates"], metrics
     run_dir = Path(metrics["run_dir"])
@@ -141,14 +141,15 @@ def package_decisions(tmp_path: Path, checkpoint: Path, profile: Path) -> list[t
 @pytest.mark.parametrize("delay_ticks", DELAYS)
 def test_cosimulation_fast_mode_package_and_reference_team_decide_alike(tmp_path, checkpoint, delay_ticks):
     profile = delay_profile(tmp_path, delay_ticks)
-    config, _ = load_experiment(patient_experiment(tmp_path), settings(checkpoint, profile))
+    experiment = patient_experiment(tmp_path)
+    config, _ = load_experiment(experiment, settings(checkpoint, profile))
     starts, goals = initial_layout(config.world_config())
     reference_poses, links = simulate_team(PolicyRuntime.load(checkpoint / "weights.npz"), starts, goals, TICKS,
                                            config.r_comm_m, profile=config.profile, seed=config.seed)
     reference = as_rows(d for r in links for d in r.decisions)
     fast_log: list = []
     fast = run_fast(config, link_log=fast_log)
-    cosim, cosim_poses = cosim_decisions(tmp_path, checkpoint, profile)
+    cosim, cosim_poses = cosim_decisions(tmp_path, experiment, checkpoint, profile)
     steps = len(range(0, TICKS, PERIOD_TICKS))
     unheard_steps = expected_age_ticks(delay_ticks) // PERIOD_TICKS  # no round 2 before a robot has heard anyone
     assert len(reference) == ROBOTS * (ROBOTS - 1) * (3 * steps - unheard_steps)

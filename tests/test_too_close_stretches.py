@@ -7,7 +7,7 @@ import pytest
 
 from agents.fast_run import run_fast
 from agents.launcher import load_experiment
-from tests.test_cosim import CROSSING, ROOT
+from tests.crossing import write_crossing
 from world.accounting import Accounting, longest_too_close_ticks, too_close_matrix
 
 APART_M = 1.0
@@ -50,9 +50,8 @@ def test_the_stretch_uses_the_worlds_too_close_test():
 
 @pytest.mark.parametrize("certificate", ["false", "true"])
 def test_a_crossing_reports_its_longest_stretch_within_its_pair_ticks(tmp_path, certificate):
-    """Four robots of the shipped policy cross head-on in pairs (tests/test_cosim.py's crossing), in fast mode."""
-    experiment = tmp_path / "crossing.toml"
-    experiment.write_text(CROSSING.format(checkpoint=ROOT / "checkpoints" / "robotarium_navigation", barrier=certificate))
+    """Four robots of the shipped policy cross head-on in pairs (tests/crossing.py), in fast mode."""
+    experiment = write_crossing(tmp_path / "crossing.toml", certificate == "true")
     config, _ = load_experiment(experiment, {})
     metrics = run_fast(config)
     tick_s = config.world_config().control_period_s
