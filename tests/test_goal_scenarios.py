@@ -9,6 +9,7 @@ import torch
 
 from world.scenarios.goal_team import sample_separated
 from world.scenarios.robotarium_navigation import POLICY_DT_S
+from world.scenarios.robotarium_navigation_native import GTERNAL_BODY_RADIUS_M, grip_contacts
 from training.team_env import TeamEnv
 
 
@@ -52,7 +53,8 @@ def test_robotarium_team_reward_gives_every_robot_the_teams_progress_and_its_own
                                                    ("robotarium_navigation_team_no_contact", False),
                                                    ("robotarium_navigation_team_crossing_crowded", True),
                                                    ("robotarium_navigation_team_crossing_crowded_no_contact", False),
-                                                   ("robotarium_navigation_team_crossing_crowded_bodies", False)])
+                                                   ("robotarium_navigation_team_crossing_crowded_bodies", False),
+                                                   ("robotarium_navigation_team_crossing_crowded_gripping", False)])
 def test_overlapping_robots_at_rest_are_pushed_apart_only_where_robots_collide(scenario, pushed_apart):
     env = placed(scenario, [[0.0, 0.0], [0.15, 0.0]], [[0.0, 0.5], [0.15, 0.5]])
     for _ in range(5):
@@ -95,6 +97,32 @@ def test_gternal_bodies_pay_for_the_safety_disc_not_the_body():
     progress = -0.3 - 0.3  # 0.15 m apart: the bodies (0.11 m) do not touch, the 0.11 m-radius discs overlap
     assert env.scenario.team_reward()[0].tolist() == pytest.approx([progress - 5, progress - 5], abs=1e-6)
     assert bool(env.scenario.overlapping_pairs()[0, 0, 1])
+
+
+def test_touching_robots_keep_only_their_moves_along_the_line_of_centres():
+    """Robots 0 and 1 end the step touching (0.11 m apart along x, bodies 0.11 m across): their sideways moves and
+    velocities are dropped, robot 0's move away kept; robot 2, touching no one, moves as VMAS moved it."""
+    previous = torch.tensor([[[0.0, 0.0], [0.105, 0.0], [1.0, 0.0]]])
+    moves = torch.tensor([[[-0.005, 0.02], [0.0, 0.02], [0.03, 0.04]]])
+    velocities = torch.tensor([[[-0.1, 0.2], [0.0, 0.3], [0.3, 0.4]]])
+    positions, kept = grip_contacts(previous, previous + moves, velocities, GTERNAL_BODY_RADIUS_M)
+    assert (positions - previous).flatten().tolist() == pytest.approx([-0.005, 0, 0, 0, 0.03, 0.04], abs=1e-6)
+    assert kept.flatten().tolist() == pytest.approx([-0.1, 0, 0, 0, 0.3, 0.4], abs=1e-6)
+
+
+@pytest.mark.parametrize("scenario,gets_past", [("robotarium_navigation_team_crossing_crowded_bodies", True),
+                                               ("robotarium_navigation_team_crossing_crowded_gripping", False)])
+def test_a_robot_pushed_at_a_glance_into_one_at_rest_slides_past_it_only_where_contacts_do_not_grip(scenario,
+                                                                                                   gets_past):
+    """Robot 1 pushes at full force along x into robot 0, whose centre is 0.03 m to the side (benchmarks/
+    push_give_way.py): VMAS's frictionless discs let it slide around in 4 s; gripping contacts hold it, as PyBullet's
+    unicycles are held, and it never passes through."""
+    env = placed(scenario, [[0.0, 0.03], [-0.3, 0.0]], [[0.0, 0.03], [1.0, 0.0]])
+    for _ in range(40):
+        step = env.step(torch.tensor([[[0.0, 0.0], [1.0, 0.0]]]))
+        gap = float(torch.linalg.vector_norm(step.states[0, 0, :2] - step.states[0, 1, :2]))
+        assert gap > 0.09
+    assert (float(step.states[0, 1, 0]) > float(step.states[0, 0, 0])) == gets_past
 
 
 def test_keep_apart_charges_sixty_per_metre_inside_a_quarter_metre_and_the_overlap_inside_the_discs():

@@ -198,3 +198,69 @@ class GTernalBodies:
 
 class RobotariumNavigationTeamCrossingCrowdedBodies(GTernalBodies, CrowdedGoals, CrossingGoals, RobotariumNavigationTeam):
     """robotarium_navigation_team_crossing_crowded with robots of the GTernal's body (:class:`GTernalBodies`)."""
+
+
+GRIP_MARGIN_M = 0.005
+"""Bodies whose centres are within 2 body radii and this of each other touch (VMAS's soft contacts hold a pushed pair
+a little inside 2 radii)."""
+
+
+def grip_contacts(previous_m: torch.Tensor, positions_m: torch.Tensor, velocities_m_s: torch.Tensor,
+                  body_radius_m: float, margin_m: float = GRIP_MARGIN_M) -> tuple[torch.Tensor, torch.Tensor]:
+    """The step's moves (B, n, 2) from ``previous_m`` to ``positions_m``, and the velocities, with every robot that
+    touches another after the step keeping only their part along the line of centres: a robot moves towards or away
+    from a body it touches, never along it. With several contacts the projections are taken one after the other."""
+    moves, velocities = positions_m - previous_m, velocities_m_s.clone()
+    offsets = positions_m[:, :, None] - positions_m[:, None]  # (B, n, n, 2): robot i's centre seen from robot j's
+    distances = torch.linalg.vector_norm(offsets, dim=-1)
+    n = positions_m.shape[1]
+    touching = (distances < 2 * body_radius_m + margin_m) & ~torch.eye(n, dtype=torch.bool, device=distances.device)
+    normals = offsets / distances.clamp_min(1e-9)[..., None]
+    for j in range(n):
+        rows = touching[:, :, j, None]
+        normal = normals[:, :, j]
+        moves = torch.where(rows, (moves * normal).sum(-1, keepdim=True) * normal, moves)
+        velocities = torch.where(rows, (velocities * normal).sum(-1, keepdim=True) * normal, velocities)
+    return previous_m + moves, velocities
+
+
+class GrippingContacts:
+    """Robots whose bodies, touching, cannot slide along each other, as deployed unicycles cannot.
+
+    In VMAS a holonomic robot pushed at a glance into a neighbour resting on its goal slides around it; deployed, a
+    GTernal pressed into a neighbour stays pressed, its wheels holding it sideways, until its command turns it away
+    (benchmarks/push_give_way.py: in VMAS the pusher got past in every glancing push, in PyBullet in none). So a
+    policy trained in VMAS learns that pushing gets through, and deployed it jams (docs/findings/keeping-apart.md,
+    "Why the jams last"). Here, after VMAS's step, a robot touching another keeps only the part of its move and
+    velocity along their line of centres (:func:`grip_contacts`): to get past it must back away and go around, and a
+    jam lasts, at -5 per step, until it does. Mix in front of :class:`GTernalBodies`."""
+
+    def env_reset_world_at(self, env_index: int | None) -> None:
+        super().env_reset_world_at(env_index)
+        positions = self.positions().detach().clone()
+        if env_index is None or getattr(self, "_previous_positions", None) is None:
+            self._previous_positions = positions
+        else:
+            self._previous_positions[env_index] = positions[env_index]
+
+    def place(self, starts_m: torch.Tensor, goals_m: torch.Tensor) -> None:
+        super().place(starts_m, goals_m)
+        self._previous_positions = self.positions().detach().clone()
+
+    def post_step(self) -> None:
+        positions, velocities = grip_contacts(self._previous_positions, self.positions(), self.velocities(),
+                                              self.team[0].shape.radius)
+        bounds = [self.world.x_semidim, self.world.y_semidim]
+        for axis, bound in enumerate(bounds):
+            if bound is not None:
+                positions[..., axis] = positions[..., axis].clamp(-bound, bound)
+        for i, agent in enumerate(self.team):
+            agent.set_pos(positions[:, i], batch_index=None)
+            agent.set_vel(velocities[:, i], batch_index=None)
+        self._previous_positions = positions.detach().clone()
+        super().post_step()
+
+
+class RobotariumNavigationTeamCrossingCrowdedGripping(GrippingContacts, RobotariumNavigationTeamCrossingCrowdedBodies):
+    """robotarium_navigation_team_crossing_crowded_bodies whose touching robots cannot slide along each other
+    (:class:`GrippingContacts`)."""
