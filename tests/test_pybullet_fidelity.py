@@ -127,3 +127,24 @@ def test_goal_markers_are_visual_only(one_robot):
     step = hold(one_robot, (0.1, 0.0), 15)
     assert step.robot_contacts == 0 and step.poses[0, 0] > 0.04
     assert one_robot.client.getNumBodies() == 1 + 4 + 1 + 1  # ground, walls, robot, marker
+
+
+@pytest.mark.parametrize("apart_m,touching", [(0.125, False), (0.105, True)])
+def test_robots_touch_with_their_chassis_discs_not_with_their_wheels(apart_m, touching):
+    """Side by side, facing opposite ways, so that their wheels (on the chassis' rim, sticking out of the 0.11 m disc)
+    face each other: 0.125 m apart only the wheels would meet, 0.105 m apart the chassis do."""
+    world = PyBulletWorld(2)
+    step = world.reset(np.array([[0.0, 0.0, 0.0], [0.0, apart_m, np.pi]]))
+    world.close()
+    assert step.robot_contacts == int(touching)
+
+
+def test_two_robots_side_by_side_turn_away_from_each_other():
+    """Two robots 0.125 m apart, facing opposite ways, each turning away from the other on the spot: their wheels
+    used to lock against each other's (friction 1.0) and hold both for the rest of the run."""
+    world = PyBulletWorld(2)
+    world.reset(np.array([[0.0, 0.0, 0.0], [0.0, 0.125, np.pi]]))
+    step = hold(world, (0.0, -1.0), ONE_SECOND_TICKS)
+    world.close()
+    turned = (step.poses[:, 2] - np.array([0.0, np.pi]) + np.pi) % (2 * np.pi) - np.pi
+    assert turned == pytest.approx([-1.0, -1.0], abs=0.1)

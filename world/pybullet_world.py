@@ -2,7 +2,8 @@
 
 Each robot is a URDF made here: a chassis disc of the GTernal's 0.11 m diameter, two wheels of
 radius 0.016 m on an axle of 0.11 m, driven by PyBullet's velocity motors, and two frictionless
-caster spheres fore and aft. A unicycle command (v, w) becomes wheel speeds (world/gternal.py),
+caster spheres fore and aft. Robots touch each other only with their chassis (the wheels touch only
+the ground and the walls). A unicycle command (v, w) becomes wheel speeds (world/gternal.py),
 already scaled to the 12.5 rad/s limit. Physics runs in PHYSICS_SUBSTEPS substeps per control
 period: 8 x 0.033 / 8 s = 242.4 Hz, the nearest rate to 240 Hz that divides the Robotarium's 0.033 s
 step exactly. The arena [-1.6, 1.6] x [-1, 1] has walls 0.1 m high. DIRECT (headless) by default;
@@ -68,6 +69,13 @@ ROBOT_URDF = (
     + "</robot>\n"
 )
 LEFT, RIGHT, FRONT_CASTER, REAR_CASTER = 0, 1, 2, 3
+ARENA_GROUP, BODY_GROUP, WHEEL_GROUP = 1, 2, 4
+"""Collision groups: the ground and walls touch everything; a robot's chassis and casters touch the arena and other
+robots' chassis; its wheels touch only the arena. The wheels sit on the chassis' rim and stick out of the GTernal's
+0.11 m disc by most of their 0.016 m radius; a real GTernal's shell covers them. When they could touch, two robots
+passing side by side in opposite directions met wheel against wheel with centres up to 0.142 m apart, the wheels'
+friction of 1.0 against each other's turning, and stayed locked to the end of the run
+(docs/findings/world-fidelity.md, "Robots locked by their wheels")."""
 
 
 class PyBulletWorld:
@@ -83,10 +91,15 @@ class PyBulletWorld:
         self.ground = self._ground()
         self.walls = self._walls()
         self.robots = [self.client.loadURDF(str(urdf), [0, 2 * i, WHEEL_RADIUS_M]) for i in range(n_robots)]
+        for body in (self.ground, *self.walls):
+            self.client.setCollisionFilterGroupMask(body, -1, ARENA_GROUP, ARENA_GROUP | BODY_GROUP | WHEEL_GROUP)
         for robot in self.robots:
+            for link in (-1, FRONT_CASTER, REAR_CASTER):
+                self.client.setCollisionFilterGroupMask(robot, link, BODY_GROUP, ARENA_GROUP | BODY_GROUP)
             for caster in (FRONT_CASTER, REAR_CASTER):
                 self.client.changeDynamics(robot, caster, lateralFriction=0.0, rollingFriction=0.0, spinningFriction=0.0)
             for wheel in (LEFT, RIGHT):
+                self.client.setCollisionFilterGroupMask(robot, wheel, WHEEL_GROUP, ARENA_GROUP)
                 self.client.changeDynamics(robot, wheel, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0)
         self.robot_index = {body: i for i, body in enumerate(self.robots)}
 
