@@ -28,8 +28,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # noqa: E402
-from training.team_env import TeamEnv  # noqa: E402
 from controllers.unicycle_mapping import planar_to_unicycle, projected_points  # noqa: E402
+from training.team_env import TeamEnv  # noqa: E402
 from world.pybullet_world import PyBulletWorld  # noqa: E402
 
 SCENARIO = "robotarium_navigation_team_crossing_crowded_bodies"
