@@ -64,7 +64,8 @@ def vmas_push(scenario: str, offset_m: float, a_holds_its_goal: bool) -> tuple[f
     return float(torch.linalg.vector_norm(positions[0] - a_goal)), bool(positions[1, 0] > positions[0, 0])
 
 
-def pybullet_push(offset_m: float, a_heading_rad: float, b_steers: bool, chassis_friction: float | None) -> tuple[float, bool]:
+def pybullet_push(offset_m: float, a_heading_rad: float, b_steers: bool,
+                  chassis_friction: float | None) -> tuple[float, bool]:
     """A's displacement (m) after B drove into it for PYBULLET_TICKS, and whether B got past A.
 
     ``b_steers``: B drives the point 0.05 m ahead of it toward a goal 1.3 m beyond its start, through A, at
