@@ -8,7 +8,8 @@ length, so that a team that leaves robots behind does not look fast), how many w
 mean over the robots that settled; collisions (the Robotarium's too-close pair-ticks: pairs whose centres, shifted
 0.025 m forward, are within 0.135 m, counted per tick) and the longest time one pair stayed too close without a
 break (``longest_too_close_s``, from the poses after each tick, every robot counted: a jam, which the count cannot
-tell from many brief passes), the minimum separation (the smallest distance between two robots' centres over the
+tell from many brief passes), the same pair-ticks split by encounter (``too_close_at_goal``, ``_head_on``,
+``_same_way``, ``_crossing``, ``_stalled``: agents/encounters.py), the minimum separation (the smallest distance between two robots' centres over the
 run), boundary errors, deadline misses, failed robots, the links' fates
 (counts per fate from every agent's link reports) and what the barrier certificates did
 (controllers/robot_runtime.BarrierRecord: interventions, their mean size, stops; None where the run
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from agents.encounters import too_close_encounters
 from bus import codec
 from bus.recording import Recording
 from controllers.robot_runtime import GOAL_REACHED_M
@@ -57,6 +59,7 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         "success_rate": float(np.mean([r["success"] for r in robots])),
         "collisions": int(accounting.get("too_close", 0)),
         "longest_too_close_s": longest_too_close_ticks(poses[1:]) * control_period_s,
+        **too_close_encounters(poses, goals, control_period_s),
         "min_separation_m": min_separation_m(poses),
         "boundary_errors": int(accounting.get("boundary_violations", 0)),
         "actuator_overruns": int(accounting.get("actuator_overruns", 0)),

@@ -25,7 +25,8 @@ profiles of a parameter sweep, ``results.csv`` (one row per run and robot), ``su
 Wilson's for the success rate, a proportion of robots pooled over the seeds, a percentile bootstrap over
 the runs for the counts (``COUNT_COLUMNS``: mostly zero with a few runs in the thousands, where a t interval
 reaches below zero), and Student's t for the other metrics; for the too-close pair-ticks also the median run and the
-worst, since ten runs' mean of such a tail moves with one run) and plots:
+worst, since ten runs' mean of such a tail moves with one run, and their split by encounter, agents/encounters.py) and
+plots:
 ``vs_team_size.png`` (travel distance, travel time, success rate against team size, one line per
 profile, the paper's figures) and, with ``[parameter]``, ``vs_parameter.png``.
 """
@@ -43,8 +44,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from configuration.provenance import ProvenanceClock
+from agents.encounters import encounter_keys
 from agents.scheduler import run_jobs
+from configuration.provenance import ProvenanceClock
 from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
@@ -55,8 +57,9 @@ ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance
                  "deadline_misses", "failed")
 TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_errors", "deadline_misses",
                 "travel_distance_mean_m", "time_to_goal_mean_s", "time_to_goal_censored", "final_distance_mean_m",
-                "barrier_interventions", "barrier_mean_change_m_s")
-COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "time_to_goal_censored")
+                "barrier_interventions", "barrier_mean_change_m_s", *encounter_keys())
+COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "time_to_goal_censored",
+                 *encounter_keys())
 """Team metrics that count events per run."""
 TAIL_COLUMNS = ("collisions", "longest_too_close_s")
 """Team metrics whose median run and worst run the summary also gives (``<key>_median``, ``<key>_worst``): a few runs'
@@ -345,9 +348,20 @@ def median_and_worst_text(row: dict, key: str, digits: int) -> str:
     return f"{median:.{digits}f} / {worst:.{digits}f}"
 
 
+def encounters_text(row: dict, key: str, digits: int) -> str:
+    """The mean too-close pair-ticks per run of every encounter class (agents/encounters.py), 'a / h / s / c / x' in
+    ``encounter_keys``' order (``key`` is not used), or '-' where the runs did not record them."""
+    means = [row.get(k) for k in encounter_keys()]
+    if any(mean is None or math.isnan(mean) for mean in means):
+        return "-"
+    return " / ".join(f"{mean:.{digits}f}" for mean in means)
+
+
 MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
                     ("too-close pair-ticks", "collisions", 0, estimate_text),
                     ("too-close, median run / worst", "collisions", 0, median_and_worst_text),
+                    ("too-close by encounter: at goal / head-on / same way / crossing / stalled", "too_close_at_goal", 0,
+                     encounters_text),
                     ("longest too-close (s), median run / worst", "longest_too_close_s", 1, median_and_worst_text),
                     ("min separation (m)", "min_separation_m", 3, estimate_text),
                     ("time to goal, censored (s)", "time_to_goal_mean_s", 1, estimate_text),
