@@ -26,6 +26,7 @@ import shutil
 import statistics
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TextIO
@@ -62,6 +63,9 @@ PD_STIFFNESSES_N_PER_M = (0.25, 0.5, 1.0, 2.0, 4.0)
 """The PD baseline's k_p candidates (critical damping); the best R-bar at n = 4 on the tuning episodes is used."""
 TUNING_SEED_OFFSET = 1_000_000
 """The PD's stiffness is picked on episodes of eval_seed + this, which the table does not use."""
+TRAINING_RECORD = "training.json"
+"""Beside a shipped training's weights: how it trained (steps, updates, minutes, why it stopped, its budgets, the
+machine it finished on), which the table reports for shipped and trained cells alike."""
 
 
 @dataclass(frozen=True)
@@ -170,6 +174,9 @@ def ship_trainings(study: ConvergeStudy, out_dir: Path) -> list[Path]:
         folder.mkdir(parents=True, exist_ok=True)
         for name in ("weights.npz", "checkpoint.json"):
             shutil.copyfile(Path(summary["checkpoint"]) / name, folder / name)
+        record = {key: value for key, value in summary.items() if key != "checkpoint"}
+        (folder / TRAINING_RECORD).write_text(json.dumps({"machine": describe_machine(), **record,
+                                                          "shipped": time.strftime("%Y-%m-%d")}, indent=2) + "\n")
         card = {"role": "comparison",
                 "purpose": f"Table converge_R: {training.kind} on {training.scenario}, training seed {training.seed}; "
                            f"phmarl reproduce converge-table takes it instead of training it again.",
@@ -200,7 +207,8 @@ def train(study_data: dict, training: Training, folder: str) -> tuple[Training, 
         result = Trainer(config, run_dir, out=log).run()
     return training, {"checkpoint": str(run_dir / "checkpoints" / LATEST), "steps": result.steps,
                       "updates": result.updates, "wall_minutes": result.wall_minutes, "stopped_because": result.stopped_because,
-                      "max_minutes": config.run.max_minutes, "total_steps": config.sac.total_steps}
+                      "max_minutes": config.run.max_minutes, "total_steps": config.sac.total_steps,
+                      "machine": describe_machine()}
 
 
 def evaluated(checkpoint: Path, scenario: str, sizes: tuple[int, ...], episodes: int, seed: int,
@@ -257,7 +265,9 @@ def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, ou
         record = out_dir / "train" / f"{training.key}.json"
         shipped = shipped_checkpoint(study, training)
         if shipped is not None:
-            done[training.key] = {"checkpoint": str(shipped), "shipped": True}
+            how = shipped / TRAINING_RECORD  # how it trained: steps, minutes, why it stopped, the machine
+            done[training.key] = {**(json.loads(how.read_text()) if how.is_file() else {}), "checkpoint": str(shipped),
+                                  "shipped": True}
         elif record.is_file():
             done[training.key] = json.loads(record.read_text())
     todo = [t for t in trainings if t.key not in done]
@@ -328,12 +338,30 @@ def markdown_table(study: ConvergeStudy, report: dict) -> str:
         lines.append("| PD to own goal | " + " | ".join(cells) + " |")
     lines += ["", "How our scenarios relate to the paper's:"]
     lines += [f"- {scenario}: {HOW_OURS_RELATE[scenario]}." for scenario in study.scenarios]
-    trained = [t for t in report["trainings"].values() if not t.get("shipped")]
-    lines += ["", "Trainings: " + (f"{len(trained)} run here, {sum(t['wall_minutes'] for t in trained):.1f} minutes in all, "
-                                   f"the longest {max(t['wall_minutes'] for t in trained):.1f}; "
-                                   if trained else "") +
-              f"{len(report['trainings']) - len(trained)} shipped. Machine: {report['machine']}.", ""]
+    lines += ["", trainings_text(report), ""]
     return "\n".join(lines)
+
+
+def trainings_text(report: dict) -> str:
+    """How the table's trainings ran: how many here and shipped, their minutes, how each stopped, on which machines."""
+    trainings = report["trainings"].values()
+    here = sum(1 for t in trainings if not t.get("shipped"))
+    timed = [t for t in trainings if "wall_minutes" in t]
+    text = f"Trainings: {len(report['trainings'])}, {here} run here and {len(report['trainings']) - here} shipped"
+    if timed:
+        minutes = [t["wall_minutes"] for t in timed]
+        stopped = ", ".join(f"{count} {why}" for why, count in
+                            sorted(Counter(t["stopped_because"] for t in timed).items()))
+        text += (f"; {len(timed)} of them timed: {sum(minutes):.1f} minutes in all, {min(minutes):.1f}-{max(minutes):.1f} "
+                 f"each ({stopped})")
+        within = [t for t in timed if t["wall_minutes"] <= t.get("max_minutes", float("inf"))]
+        budgets = sorted({t["max_minutes"] for t in timed if "max_minutes" in t})
+        if budgets:
+            text += f", {len(within)} within their {', '.join(f'{b:g}' for b in budgets)}-minute budget"
+        machines = sorted({t["machine"] for t in timed if "machine" in t})
+        if machines:
+            text += "; trained on " + " and ".join(machines)
+    return text + f". Evaluated on {report['machine']}."
 
 
 def plot_scalability(study: ConvergeStudy, report: dict, path: Path) -> None:

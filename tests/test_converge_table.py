@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.converge_table import (PAPER_TABLE, TABLE_KINDS, TABLE_SCENARIOS, ConvergeStudy, Training, load_study, recipe,
-                                   shipped_checkpoint)
+from agents.converge_table import (PAPER_TABLE, TABLE_KINDS, TABLE_SCENARIOS, TRAINING_RECORD, ConvergeStudy, Training,
+                                   load_study, recipe, shipped_checkpoint, trainings_text)
 from configuration import ConfigError, from_mapping
 
 pytestmark = pytest.mark.integration  # twelve trainings end to end: make test-all
@@ -110,6 +110,21 @@ def test_finished_trainings_ship_with_model_cards_and_are_then_taken_instead_of_
     assert card.recipe == (f"{study.recipes}/sampling_gsa.toml",) and "150 steps" in card.trained
     assert shipped_checkpoint(into, Training("sampling", "gsa", 0)) == tmp_path / "converge" / "sampling_gsa_seed0"
     assert ship_trainings(into, out) == []  # shipped once
+    record = json.loads((tmp_path / "converge" / "sampling_gsa_seed0" / TRAINING_RECORD).read_text())
+    assert record["steps"] == 150 and record["wall_minutes"] > 0 and "cores" in record["machine"], record
+
+
+def test_the_table_says_how_long_every_training_ran_shipped_or_not():
+    machine = "AMD EPYC; 2 logical cores"
+    report = {"machine": machine, "trainings": {
+        "a": {"shipped": True, "wall_minutes": 21.0, "stopped_because": "total_steps reached", "max_minutes": 30.0,
+              "machine": machine},
+        "b": {"wall_minutes": 30.0, "stopped_because": "max_minutes reached", "max_minutes": 30.0, "machine": machine},
+        "c": {"shipped": True}}}  # shipped before its record was kept
+    text = trainings_text(report)
+    assert "Trainings: 3, 1 run here and 2 shipped" in text, text
+    assert "2 of them timed: 51.0 minutes in all, 21.0-30.0 each" in text, text
+    assert "1 max_minutes reached, 1 total_steps reached" in text and "2 within their 30-minute budget" in text, text
 
 
 def test_every_cell_has_a_recipe_with_one_budget_per_scenario():
