@@ -31,15 +31,12 @@ SAME_WAY_COSINE = 0.5
 """Directions of travel whose cosine is above this are the same way (within 60 degrees)."""
 ENCOUNTERS = ("at_goal", "head_on", "same_way", "crossing", "stalled")
 """The classes, in the order they are tried."""
-
-
-def encounter_keys() -> tuple[str, ...]:
-    """The team metrics' keys of the classes: ``too_close_<class>``."""
-    return tuple(f"too_close_{name}" for name in ENCOUNTERS)
+ENCOUNTER_KEYS = tuple(f"too_close_{name}" for name in ENCOUNTERS)
+"""The team metrics' keys of the classes, in ``ENCOUNTERS``' order: ``too_close_<class>``."""
 
 
 def too_close_encounters(poses: np.ndarray, goals: np.ndarray, control_period_s: float) -> dict[str, int]:
-    """poses (T + 1, n, 3) from the start, goals (n, 2) -> too-close pair-ticks per class (``encounter_keys``), over
+    """poses (T + 1, n, 3) from the start, goals (n, 2) -> too-close pair-ticks per class (``ENCOUNTER_KEYS``), over
     the poses after each of the T ticks."""
     poses = np.asarray(poses, dtype=float)
     after = poses[1:]
@@ -56,4 +53,4 @@ def too_close_encounters(poses: np.ndarray, goals: np.ndarray, control_period_s:
     crossing = moving & ~head_on & ~same_way
     stalled = ~at_goal & ~moving
     counts = (at_goal, head_on, same_way, crossing, stalled)
-    return {key: int(np.count_nonzero(mask)) for key, mask in zip(encounter_keys(), counts)}
+    return {key: int(np.count_nonzero(mask)) for key, mask in zip(ENCOUNTER_KEYS, counts)}

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from agents.encounters import encounter_keys
+from agents.encounters import ENCOUNTER_KEYS
 from agents.scheduler import run_jobs
 from configuration.provenance import ProvenanceClock
 from bus.impairment.profile_files import load_profile
@@ -57,9 +57,9 @@ ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance
                  "deadline_misses", "failed")
 TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_errors", "deadline_misses",
                 "travel_distance_mean_m", "time_to_goal_mean_s", "time_to_goal_censored", "final_distance_mean_m",
-                "barrier_interventions", "barrier_mean_change_m_s", *encounter_keys())
+                "barrier_interventions", "barrier_mean_change_m_s", *ENCOUNTER_KEYS)
 COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "time_to_goal_censored",
-                 *encounter_keys())
+                 *ENCOUNTER_KEYS)
 """Team metrics that count events per run."""
 TAIL_COLUMNS = ("collisions", "longest_too_close_s")
 """Team metrics whose median run and worst run the summary also gives (``<key>_median``, ``<key>_worst``): a few runs'
@@ -350,8 +350,8 @@ def median_and_worst_text(row: dict, key: str, digits: int) -> str:
 
 def encounters_text(row: dict, key: str, digits: int) -> str:
     """The mean too-close pair-ticks per run of every encounter class (agents/encounters.py), 'a / h / s / c / x' in
-    ``encounter_keys``' order (``key`` is not used), or '-' where the runs did not record them."""
-    means = [row.get(k) for k in encounter_keys()]
+    ``ENCOUNTER_KEYS``' order (``key`` is not used), or '-' where the runs did not record them."""
+    means = [row.get(k) for k in ENCOUNTER_KEYS]
     if any(mean is None or math.isnan(mean) for mean in means):
         return "-"
     return " / ".join(f"{mean:.{digits}f}" for mean in means)

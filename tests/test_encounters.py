@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from agents.encounters import encounter_keys, too_close_encounters
+from agents.encounters import ENCOUNTER_KEYS, too_close_encounters
 from agents.metrics import team_metrics
 from world.accounting import too_close_matrix
 
@@ -65,19 +65,19 @@ def test_the_classes_add_up_to_the_too_close_pair_ticks():
     goals = poses[-1, :, :2] + rng.normal(0.0, 0.05, size=(5, 2))
     result = counts(poses, goals)
     assert sum(result.values()) == int(too_close_matrix(poses[1:]).sum()) > 0, result
-    assert set(result) == set(encounter_keys())
+    assert set(result) == set(ENCOUNTER_KEYS)
 
 
 def test_team_metrics_carry_the_encounters():
     poses = paths((-0.1, 0.0), (SPEED_M_S, 0.0), (0.1, 0.0), (-SPEED_M_S, 0.0))
     metrics = team_metrics(poses, np.array([(1.0, 0.0), (-1.0, 0.0)]), PERIOD_S, {}, [], {})
     assert metrics["too_close_head_on"] > 0
-    assert all(key in metrics for key in encounter_keys())
+    assert all(key in metrics for key in ENCOUNTER_KEYS)
 
 
 def test_a_summary_row_without_encounters_writes_a_dash():
     from agents.sweep import encounters_text
 
-    recorded = {key: float(i) for i, key in enumerate(encounter_keys())}
+    recorded = {key: float(i) for i, key in enumerate(ENCOUNTER_KEYS)}
     assert encounters_text(recorded, "too_close_at_goal", 0) == "0 / 1 / 2 / 3 / 4"
     assert encounters_text({**recorded, "too_close_stalled": float("nan")}, "too_close_at_goal", 0) == "-"
