@@ -9,8 +9,8 @@ mean over the robots that settled; collisions (the Robotarium's too-close pair-t
 0.025 m forward, are within 0.135 m, counted per tick) and the longest time one pair stayed too close without a
 break (``longest_too_close_s``, from the poses after each tick, every robot counted: a jam, which the count cannot
 tell from many brief passes), the same pair-ticks split by encounter (``too_close_at_goal``, ``_head_on``,
-``_same_way``, ``_crossing``, ``_stalled``: agents/encounters.py), the minimum separation (the smallest distance between two robots' centres over the
-run), boundary errors, deadline misses, failed robots, the links' fates
+``_same_way``, ``_crossing``, ``_stalled``: agents/encounters.py), the minimum separation (the smallest distance
+between two robots' centres over the run), boundary errors, deadline misses, failed robots, the links' fates
 (counts per fate from every agent's link reports) and what the barrier certificates did
 (controllers/robot_runtime.BarrierRecord: interventions, their mean size, stops; None where the run
 does not know, as in a replay).
