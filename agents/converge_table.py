@@ -11,8 +11,8 @@ scalability_results_ablation then evaluates each network at larger teams. This m
   interrupted; on the Dask scheduler a study names, all at once), and the final weights (``latest``) are used;
 - every trained network is evaluated with the mean action on 10 episodes at n = 4 (the table) and at the team sizes of
   the scalability figure where its architecture allows (MLP and MSA take only their training size);
-- beside them, for navigation, the classical baseline PD to each robot's own landmark (controllers/classical_policy.py),
-  its stiffness picked on episodes the table does not use.
+- beside them, for navigation, two classical baselines (controllers/classical_policy.py): PD to each robot's own
+  landmark, and PD + a hand-set separation energy, their gains picked on episodes the table does not use.
 
 It writes ``<out>/table.md`` (ours: mean +/- std over the episodes of every seed, the spread of the seeds' means, and for
 navigation the overlap pair-steps per episode; the paper's numbers in the same cells), ``table.json`` and
@@ -61,8 +61,12 @@ HOW_OURS_RELATE = {
 }
 PD_STIFFNESSES_N_PER_M = (0.25, 0.5, 1.0, 2.0, 4.0)
 """The PD baseline's k_p candidates (critical damping); the best R-bar at n = 4 on the tuning episodes is used."""
+SEPARATIONS_J_PER_M2_M = tuple((gain, distance) for gain in (2.0, 5.0, 10.0) for distance in (0.3, 0.35, 0.4))
+"""PD + separation's (k_s, d_s) candidates, J/m^2 and m, on the PD's picked k_p: the hand-set separation energy
+k_s max(0, d_s - d)^2 of every pair within r_comm (robots of radius 0.15 m touch at d = 0.3 m); the best R-bar at
+n = 4 on the tuning episodes is used."""
 TUNING_SEED_OFFSET = 1_000_000
-"""The PD's stiffness is picked on episodes of eval_seed + this, which the table does not use."""
+"""The baselines' gains are picked on episodes of eval_seed + this, which the table does not use."""
 TRAINING_RECORD = "training.json"
 """Beside a shipped training's weights: how it trained (steps, updates, minutes, why it stopped, its budgets, the
 machine it finished on), which the table reports for shipped and trained cells alike."""
@@ -224,24 +228,43 @@ def evaluated(checkpoint: Path, scenario: str, sizes: tuple[int, ...], episodes:
             for n in sizes if fixed is None or n == fixed}
 
 
-def pd_baseline(scenario: str, folder: Path, sizes: tuple[int, ...], episodes: int, seed: int,
-                episode_steps: int | None = None) -> dict:
-    """PD to each robot's own goal (critical damping), its k_p picked by R-bar at n = 4 on the tuning episodes."""
+def classical_baselines(scenario: str, folder: Path, sizes: tuple[int, ...], episodes: int, seed: int,
+                        episode_steps: int | None = None) -> list[dict]:
+    """PD to each robot's own goal (critical damping), its k_p picked by R-bar at n = 4 on the tuning episodes; then
+    PD + separation on that k_p, its (k_s, d_s) picked the same way. Each: label, gains, tuning R-bar, checkpoint and
+    the evaluation at ``sizes``."""
     from controllers.checkpoint import load_checkpoint
     from controllers.classical_checkpoint import write_classical_checkpoint
     from training.evaluation import evaluate
 
-    scores = {}
-    for stiffness in PD_STIFFNESSES_N_PER_M:
-        path = write_classical_checkpoint(folder / f"pd_kp{stiffness:g}", scenario, stiffness, time_scale=1.0, r_comm_m=None,
-                                          deployable=False)
-        result = evaluate(load_checkpoint(path).actor, scenario, 4, episodes, seed=seed + TUNING_SEED_OFFSET + 4,
-                          episode_steps=episode_steps)
-        scores[stiffness] = (result.rbar_mean, path)
-    best = max(scores, key=lambda k: scores[k][0])
-    return {"goal_stiffness_n_per_m": best, "tuning_rbar": {f"{k:g}": v[0] for k, v in scores.items()},
-            "checkpoint": str(scores[best][1]),
-            "results": evaluated(scores[best][1], scenario, sizes, episodes, seed, episode_steps)}
+    def picked(candidates: dict[str, dict]) -> tuple[str, dict, dict[str, float]]:
+        scores = {}
+        for name, gains in candidates.items():
+            path = write_classical_checkpoint(folder / name, scenario, time_scale=1.0, r_comm_m=None, deployable=False,
+                                              **gains)
+            result = evaluate(load_checkpoint(path).actor, scenario, 4, episodes, seed=seed + TUNING_SEED_OFFSET + 4,
+                              episode_steps=episode_steps)
+            scores[name] = result.rbar_mean
+        best = max(scores, key=scores.get)
+        return best, candidates[best], scores
+
+    pd, pd_gains, pd_scores = picked({f"pd_kp{k:g}": {"goal_stiffness_n_per_m": k} for k in PD_STIFFNESSES_N_PER_M})
+    separation, separation_gains, separation_scores = picked({
+        f"pd_kp{pd_gains['goal_stiffness_n_per_m']:g}_ks{gain:g}_ds{distance:g}":
+            {**pd_gains, "separation_gain": gain, "separation_distance_m": distance}
+        for gain, distance in SEPARATIONS_J_PER_M2_M})
+    return [{"label": label, **gains, "tuning_rbar": scores, "checkpoint": str(folder / name),
+             "results": evaluated(folder / name, scenario, sizes, episodes, seed, episode_steps)}
+            for label, name, gains, scores in (("PD to own goal", pd, pd_gains, pd_scores),
+                                               ("PD + separation", separation, separation_gains, separation_scores))]
+
+
+def baseline_gains(baseline: dict) -> str:
+    """k_p, and k_s and d_s where the baseline has them, as the table prints them."""
+    text = f"k_p {baseline['goal_stiffness_n_per_m']:g} N/m"
+    if "separation_gain" in baseline:
+        text += f", k_s {baseline['separation_gain']:g} J/m^2, d_s {baseline['separation_distance_m']:g} m"
+    return text
 
 
 def pooled(results: list[dict]) -> tuple[float, float, list[float]]:
@@ -292,9 +315,10 @@ def run_converge_table(study: ConvergeStudy, text: str | None, out_dir: Path, ou
                                               study.episodes, study.eval_seed, study.episode_steps)
     baselines = {}
     if "navigation" in study.scenarios:
-        print("PD to each robot's own landmark on navigation (k_p picked on the tuning episodes)", file=out, flush=True)
-        baselines["navigation"] = pd_baseline("navigation", out_dir / "baselines", sizes, study.episodes, study.eval_seed,
-                                              study.episode_steps)
+        print("PD to each robot's own landmark, and PD + separation, on navigation (gains picked on the tuning "
+              "episodes)", file=out, flush=True)
+        baselines["navigation"] = classical_baselines("navigation", out_dir / "baselines", sizes, study.episodes,
+                                                      study.eval_seed, study.episode_steps)
     report = {"study": to_mapping(study), "trainings": done, "evaluations": evaluations, "baselines": baselines,
               "wall_minutes": clock.elapsed_s() / 60, "machine": describe_machine()}
     (out_dir / "table.json").write_text(json.dumps(report, indent=2) + "\n")
@@ -331,11 +355,12 @@ def markdown_table(study: ConvergeStudy, report: dict) -> str:
                 cell += f", {statistics.fmean(r['overlap_pair_steps'] for r in results):.1f} overlaps"
             cells.append(f"{cell}; paper {paper_mean:.0f} +/- {paper_std:.0f}")
         lines.append(f"| {kind} | " + " | ".join(cells) + " |")
-    for scenario, baseline in report["baselines"].items():
-        result = baseline["results"]["4"]
-        cells = [f"{result['rbar_mean']:.0f} +/- {result['rbar_std']:.0f}, {result['overlap_pair_steps']:.1f} overlaps "
-                 f"(k_p {baseline['goal_stiffness_n_per_m']:g} N/m)" if s == scenario else "-" for s in study.scenarios]
-        lines.append("| PD to own goal | " + " | ".join(cells) + " |")
+    for scenario, baselines in report["baselines"].items():
+        for baseline in baselines:
+            result = baseline["results"]["4"]
+            cells = [f"{result['rbar_mean']:.0f} +/- {result['rbar_std']:.0f}, {result['overlap_pair_steps']:.1f} "
+                     f"overlaps ({baseline_gains(baseline)})" if s == scenario else "-" for s in study.scenarios]
+            lines.append(f"| {baseline['label']} | " + " | ".join(cells) + " |")
     lines += ["", "How our scenarios relate to the paper's:"]
     lines += [f"- {scenario}: {HOW_OURS_RELATE[scenario]}." for scenario in study.scenarios]
     lines += ["", trainings_text(report), ""]
@@ -354,10 +379,14 @@ def trainings_text(report: dict) -> str:
                             sorted(Counter(t["stopped_because"] for t in timed).items()))
         text += (f"; {len(timed)} of them timed: {sum(minutes):.1f} minutes in all, {min(minutes):.1f}-{max(minutes):.1f} "
                  f"each ({stopped})")
-        within = [t for t in timed if t["wall_minutes"] <= t.get("max_minutes", float("inf"))]
+        cut = [t for t in timed if t["stopped_because"].startswith("max_minutes")]  # stopped by the budget itself: the
+        # seconds past it are the last evaluation and checkpoint, which the training makes once its time is up
+        within = [t for t in timed if t["wall_minutes"] <= t.get("max_minutes", float("inf")) or t in cut]
         budgets = sorted({t["max_minutes"] for t in timed if "max_minutes" in t})
         if budgets:
             text += f", {len(within)} within their {', '.join(f'{b:g}' for b in budgets)}-minute budget"
+            if cut:
+                text += f" ({len(cut)} of them stopped by it, then evaluated and saved)"
         machines = sorted({t["machine"] for t in timed if "machine" in t})
         if machines:
             text += "; trained on " + " and ".join(machines)
@@ -380,12 +409,11 @@ def plot_scalability(study: ConvergeStudy, report: dict, path: Path) -> None:
             stats = [pooled(_results_at(report, study, scenario, kind, n))[:2] for n in sizes]
             label = kind + (" (its training size only)" if kind in FIXED_TEAM_KINDS else "")
             axis.errorbar(sizes, [m for m, _ in stats], yerr=[s for _, s in stats], marker="o", capsize=3, label=label)
-        baseline = report["baselines"].get(scenario)
-        if baseline is not None:
+        for baseline, colour in zip(report["baselines"].get(scenario, []), ("black", "dimgrey")):
             sizes = [n for n in study.team_sizes if str(n) in baseline["results"]]
             values = [baseline["results"][str(n)] for n in sizes]
             axis.errorbar(sizes, [v["rbar_mean"] for v in values], yerr=[v["rbar_std"] for v in values], marker="s",
-                          capsize=3, linestyle="--", color="black", label="PD to own landmark")
+                          capsize=3, linestyle="--", color=colour, label=baseline["label"])
         axis.set_title(scenario)
         axis.set_xlabel("robots")
         axis.set_ylabel("R-bar per robot")

@@ -85,7 +85,9 @@ def _table_page(run_dir: Path, page: Path, title: str | None) -> str:
 
 EVAL_COLUMNS = (("R-bar mean", "rbar_mean", 1), ("R-bar std", "rbar_std", 1), ("success rate", "success_rate", 3),
                 ("all robots on goal", "team_success_rate", 2), ("contacts begun per episode", "collisions", 2),
-                ("overlap pair-steps per episode", "overlap_pair_steps", 1), ("final distance (m)", "final_distance_mean_m", 3),
+                ("overlap pair-steps per episode", "overlap_pair_steps", 1),
+                ("of them, of pairs whose goals overlap", "overlap_pair_steps_goals_overlapping", 1),
+                ("final distance (m)", "final_distance_mean_m", 3),
                 ("time to goal (s, censored)", "time_to_goal_mean_s", 2), ("never settled", "time_to_goal_censored", 3))
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.converge_table import (PAPER_TABLE, TABLE_KINDS, TABLE_SCENARIOS, TRAINING_RECORD, ConvergeStudy, Training,
-                                   load_study, recipe, shipped_checkpoint, trainings_text)
+from agents.converge_table import (PAPER_TABLE, SEPARATIONS_J_PER_M2_M, TABLE_KINDS, TABLE_SCENARIOS, TRAINING_RECORD,
+                                   ConvergeStudy, Training, load_study, recipe, shipped_checkpoint, trainings_text)
 from configuration import ConfigError, from_mapping
 
 pytestmark = pytest.mark.integration  # twelve trainings end to end: make test-all
@@ -38,7 +38,17 @@ def test_the_command_trains_every_cell_and_writes_the_table_and_the_figure(tiny_
     table = (out / "table.md").read_text()
     for kind in TABLE_KINDS:
         assert f"| {kind} |" in table
-    assert "paper 213 +/- 21" in table and "PD to own goal" in table
+    assert "paper 213 +/- 21" in table and "| PD to own goal |" in table and "| PD + separation |" in table
+
+
+def test_each_classical_baseline_takes_the_gains_best_on_the_tuning_episodes(tiny_run):
+    out, _ = tiny_run
+    pd, separation = json.loads((out / "table.json").read_text())["baselines"]["navigation"]
+    for baseline in (pd, separation):
+        scores = baseline["tuning_rbar"]
+        assert Path(baseline["checkpoint"]).name == max(scores, key=scores.get)
+    assert len(separation["tuning_rbar"]) == len(SEPARATIONS_J_PER_M2_M)
+    assert separation["goal_stiffness_n_per_m"] == pd["goal_stiffness_n_per_m"] and separation["separation_gain"] > 0
 
 
 def test_the_fixed_team_ablations_are_evaluated_at_their_training_size_only(tiny_run):
@@ -119,12 +129,15 @@ def test_the_table_says_how_long_every_training_ran_shipped_or_not():
     report = {"machine": machine, "trainings": {
         "a": {"shipped": True, "wall_minutes": 21.0, "stopped_because": "total_steps reached", "max_minutes": 30.0,
               "machine": machine},
-        "b": {"wall_minutes": 30.0, "stopped_because": "max_minutes reached", "max_minutes": 30.0, "machine": machine},
-        "c": {"shipped": True}}}  # shipped before its record was kept
+        "b": {"wall_minutes": 30.1, "stopped_because": "max_minutes 30.0 reached", "max_minutes": 30.0,
+              "machine": machine},  # stopped by its budget, then its last evaluation and checkpoint
+        "c": {"shipped": True},  # shipped before its record was kept
+        "d": {"wall_minutes": 31.0, "stopped_because": "total_steps reached", "max_minutes": 30.0, "machine": machine}}}
     text = trainings_text(report)
-    assert "Trainings: 3, 1 run here and 2 shipped" in text, text
-    assert "2 of them timed: 51.0 minutes in all, 21.0-30.0 each" in text, text
-    assert "1 max_minutes reached, 1 total_steps reached" in text and "2 within their 30-minute budget" in text, text
+    assert "Trainings: 4, 2 run here and 2 shipped" in text, text
+    assert "3 of them timed: 82.1 minutes in all, 21.0-31.0 each" in text, text
+    assert "1 max_minutes 30.0 reached, 2 total_steps reached" in text, text
+    assert "2 within their 30-minute budget (1 of them stopped by it, then evaluated and saved)" in text, text
 
 
 def test_every_cell_has_a_recipe_with_one_budget_per_scenario():

@@ -1,4 +1,5 @@
-"""The VMAS evaluation's time to goal, counted as the co-simulation counts it (training/evaluation.py, agents/metrics.py)."""
+"""The VMAS evaluation's time to goal, counted as the co-simulation counts it (training/evaluation.py, agents/metrics.py),
+and its overlaps of robots whose goals overlap."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import pytest
 import torch
 
 from controllers.checkpoint import load_checkpoint
-from training.evaluation import evaluate
+from controllers.classical_checkpoint import write_classical_checkpoint
+from training.evaluation import evaluate, goals_overlapping_pairs
 from tests.conftest import random_actor
 from world.accounting import settled_steps
 
@@ -40,3 +42,22 @@ def test_a_task_without_goals_has_no_time_to_goal():
     actor = random_actor(n_extra=21).to(torch.float32)  # sampling's context: 12 LiDAR rays and 9 cell values
     result = evaluate(actor, "sampling", 2, 2, seed=0, episode_steps=5)
     assert result.time_to_goal_mean_s is None and result.time_to_goal_censored is None
+    assert result.overlap_pair_steps_goals_overlapping is None
+
+
+def test_goals_nearer_than_two_radii_make_a_symmetric_pair_and_a_robot_none_with_itself():
+    goals_m = torch.tensor([[[0.0, 0.0], [0.2, 0.0], [1.0, 0.0], [1.29, 0.0]]])
+    pairs = goals_overlapping_pairs(goals_m, robot_radius_m=0.15)
+    expected = torch.zeros(1, 4, 4, dtype=torch.bool)
+    expected[0, 0, 1] = expected[0, 1, 0] = expected[0, 2, 3] = expected[0, 3, 2] = True
+    assert torch.equal(pairs, expected)
+
+
+def test_a_team_settled_on_its_goals_goes_on_overlapping_where_its_goals_overlap(tmp_path):
+    # PD to its own landmark settles on it within about 150 of navigation's 400 steps
+    path = write_classical_checkpoint(tmp_path / "pd", "navigation", 0.25, time_scale=1.0, r_comm_m=None,
+                                      deployable=False)
+    result = evaluate(load_checkpoint(path).actor, "navigation", 4, 16, seed=3)
+    assert 0.0 < result.overlap_pair_steps_goals_overlapping <= result.overlap_pair_steps
+    settled = evaluate(load_checkpoint(path).actor, "navigation", 4, 16, seed=3, episode_steps=150)
+    assert settled.overlap_pair_steps_goals_overlapping < result.overlap_pair_steps_goals_overlapping

@@ -73,9 +73,10 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
     print(RBAR_DEFINITION, file=out)
     print(f"success: robots on their goal at the end (navigation: within {GOAL_REACHED_M} m of their own); "
           f"collisions: contacts begun per episode; overlaps: overlap pair-steps per episode; time to goal: censored at "
-          f"the episode's length (s of the scenario's time)", file=out)
+          f"the episode's length (s of the scenario's time); goals near: of the overlaps, those of pairs whose goals lie "
+          f"nearer than two robot radii, which a team settled on its goals cannot avoid", file=out)
     print(f"{'robots':>6} {'R-bar mean':>11} {'R-bar std':>10} {'success':>8} {'team ok':>8} {'collisions':>10} "
-          f"{'overlaps':>9} {'final d (m)':>11} {'time (s)':>9}", file=out)
+          f"{'overlaps':>9} {'goals near':>10} {'final d (m)':>11} {'time (s)':>9}", file=out)
     results = []
     for n in robots:
         result = evaluate(checkpoint.actor, scenario, n, episodes, seed=seed + n, r_comm_m=r_comm_m,
@@ -83,7 +84,8 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
         results.append(result.as_dict())
         print(f"{n:>6} {result.rbar_mean:>11.2f} {result.rbar_std:>10.2f} {_cell(result.success_rate, 8)} "
               f"{_cell(result.team_success_rate, 8)} {result.collisions:>10.2f} {result.overlap_pair_steps:>9.1f} "
-              f"{_cell(result.final_distance_mean_m, 11)} {_cell(result.time_to_goal_mean_s, 9)}", file=out, flush=True)
+              f"{_cell(result.overlap_pair_steps_goals_overlapping, 10, 1)} {_cell(result.final_distance_mean_m, 11)} "
+              f"{_cell(result.time_to_goal_mean_s, 9)}", file=out, flush=True)
     report = {"checkpoint": str(path), "scenario": scenario, "rbar_definition": RBAR_DEFINITION, "seed": seed,
               "r_comm_m": r_comm_m, "mask_neighbours": mask_neighbours, "flat_pair_energy": flat_pair_energy,
               "results": results}
@@ -98,8 +100,8 @@ def evaluate_checkpoint(path: Path, robots: list[int], episodes: int, seed: int 
     return report
 
 
-def _cell(value: float | None, width: int) -> str:
-    return f"{'-':>{width}}" if value is None else f"{value:>{width}.3f}"
+def _cell(value: float | None, width: int, decimals: int = 3) -> str:
+    return f"{'-':>{width}}" if value is None else f"{value:>{width}.{decimals}f}"
 
 
 def plot_evaluation(results: list[dict], path: Path, title: str) -> None:

@@ -8,6 +8,8 @@ Per episode, with the deterministic (mean) action and the scenario's time limit:
 - collisions: contacts begun, i.e. robot pairs whose bodies overlap at a step and did not at the
   step before (an episode-long push counts once);
 - overlap pair-steps: pairs whose bodies overlap, summed over the steps (what the paper's -5 per overlap charges);
+  of them, those of pairs whose goals lie nearer than two robot radii, which a controller that settles on its goal
+  cannot avoid (None for tasks without goals);
 - the mean final distance of a robot to its goal (m), None for tasks without goals;
 - time to goal (s of the scenario's time): per robot, the end of the first step after which it stays on its goal to the
   episode's end, as the co-simulation counts it (agents/metrics.py); the mean is censored at the episode's length (a
@@ -53,6 +55,8 @@ class EvaluationResult:
     """Mean over robots and episodes, censored at the episode's length (s of the scenario's time)."""
     time_to_goal_censored: float | None = None
     """Fraction of robots that never settled on their goal."""
+    overlap_pair_steps_goals_overlapping: float | None = None
+    """Of ``overlap_pair_steps``, those of pairs whose goals lie nearer than two robot radii (per episode, mean)."""
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -75,8 +79,10 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         returns = torch.zeros(episodes)
         contacts = torch.zeros(episodes)
         overlaps = torch.zeros(episodes)
+        overlaps_goals_overlapping = torch.zeros(episodes)
         previous = torch.zeros(episodes, n_robots, n_robots, dtype=torch.bool)
         within, ended_early = [], False
+        has_goals = hasattr(env.scenario, "goals")
         for _ in range(env.episode_steps):
             if mask_neighbours:
                 adjacency = torch.eye(n_robots, dtype=torch.bool).expand_as(adjacency)
@@ -84,10 +90,15 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
                 weights = next(actor.parameters(), states)  # a classical baseline has no weights: run as given
                 action = actor(states.to(device=weights.device, dtype=weights.dtype), adjacency.to(weights.device),
                                deterministic=True).action.cpu()
+            goals_overlapping = (goals_overlapping_pairs(env.scenario.goals(), env.scenario.robot_radius_m)
+                                 if has_goals else None)  # the step's goals, before the step can reset them
             step = env.step(action)
             returns += step.rewards.sum(dim=-1)
             contacts += (step.overlapping & ~previous).sum(dim=(-1, -2)).to(contacts.dtype) / 2
             overlaps += step.overlapping.sum(dim=(-1, -2)).to(overlaps.dtype) / 2
+            if goals_overlapping is not None:
+                overlaps_goals_overlapping += (step.overlapping & goals_overlapping).sum(dim=(-1, -2)).to(
+                    overlaps.dtype) / 2
             previous = step.overlapping
             ended_early |= bool(step.terminated.any())
             if step.reached_goal is not None:
@@ -109,5 +120,13 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         team_success_rate=None if reached is None else float(reached.all(dim=-1).float().mean()),
         collisions=float(contacts.mean()), final_distance_mean_m=None if distances is None else float(distances.mean()),
         overlap_pair_steps=float(overlaps.mean()), rbar_episodes=rbar.tolist(), time_to_goal_mean_s=time_to_goal,
-        time_to_goal_censored=censored)
+        time_to_goal_censored=censored,
+        overlap_pair_steps_goals_overlapping=float(overlaps_goals_overlapping.mean()) if has_goals else None)
+
+
+def goals_overlapping_pairs(goals_m: torch.Tensor, robot_radius_m: float) -> torch.Tensor:
+    """(B, n, n) bool: robots i != j whose goals lie nearer than two radii, so that both on their goals overlap."""
+    distance = torch.cdist(goals_m, goals_m, compute_mode="donot_use_mm_for_euclid_dist")
+    eye = torch.eye(goals_m.shape[-2], dtype=torch.bool)
+    return (distance < 2 * robot_radius_m) & ~eye
 
