@@ -9,7 +9,8 @@ import torch
 
 from controllers.checkpoint import load_checkpoint
 from controllers.classical_checkpoint import write_classical_checkpoint
-from training.evaluation import evaluate, goals_overlapping_pairs
+from training.evaluation import evaluate
+from training.team_env import TeamEnv
 from tests.conftest import random_actor
 from world.accounting import settled_steps
 
@@ -47,7 +48,9 @@ def test_a_task_without_goals_has_no_time_to_goal():
 
 def test_goals_nearer_than_two_radii_make_a_symmetric_pair_and_a_robot_none_with_itself():
     goals_m = torch.tensor([[[0.0, 0.0], [0.2, 0.0], [1.0, 0.0], [1.29, 0.0]]])
-    pairs = goals_overlapping_pairs(goals_m, robot_radius_m=0.15)
+    env = TeamEnv("navigation", 4, 1, seed=0)  # robots of radius 0.15 m
+    env.place(goals_m + torch.tensor([0.0, 0.5]), goals_m)
+    pairs = env.scenario.goals_overlapping_pairs()
     expected = torch.zeros(1, 4, 4, dtype=torch.bool)
     expected[0, 0, 1] = expected[0, 1, 0] = expected[0, 2, 3] = expected[0, 3, 2] = True
     assert torch.equal(pairs, expected)

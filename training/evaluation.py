@@ -82,7 +82,7 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         overlaps_goals_overlapping = torch.zeros(episodes)
         previous = torch.zeros(episodes, n_robots, n_robots, dtype=torch.bool)
         within, ended_early = [], False
-        has_goals = hasattr(env.scenario, "goals")
+        has_goals = hasattr(env.scenario, "goals_overlapping_pairs")
         for _ in range(env.episode_steps):
             if mask_neighbours:
                 adjacency = torch.eye(n_robots, dtype=torch.bool).expand_as(adjacency)
@@ -90,8 +90,8 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
                 weights = next(actor.parameters(), states)  # a classical baseline has no weights: run as given
                 action = actor(states.to(device=weights.device, dtype=weights.dtype), adjacency.to(weights.device),
                                deterministic=True).action.cpu()
-            goals_overlapping = (goals_overlapping_pairs(env.scenario.goals(), env.scenario.robot_radius_m)
-                                 if has_goals else None)  # the step's goals, before the step can reset them
+            # the step's goals, before the step can reset them
+            goals_overlapping = env.scenario.goals_overlapping_pairs() if has_goals else None
             step = env.step(action)
             returns += step.rewards.sum(dim=-1)
             contacts += (step.overlapping & ~previous).sum(dim=(-1, -2)).to(contacts.dtype) / 2
@@ -122,11 +122,3 @@ def evaluate(actor: SquashedGaussianActor, scenario: str, n_robots: int, episode
         overlap_pair_steps=float(overlaps.mean()), rbar_episodes=rbar.tolist(), time_to_goal_mean_s=time_to_goal,
         time_to_goal_censored=censored,
         overlap_pair_steps_goals_overlapping=float(overlaps_goals_overlapping.mean()) if has_goals else None)
-
-
-def goals_overlapping_pairs(goals_m: torch.Tensor, robot_radius_m: float) -> torch.Tensor:
-    """(B, n, n) bool: robots i != j whose goals lie nearer than two radii, so that both on their goals overlap."""
-    distance = torch.cdist(goals_m, goals_m, compute_mode="donot_use_mm_for_euclid_dist")
-    eye = torch.eye(goals_m.shape[-2], dtype=torch.bool)
-    return (distance < 2 * robot_radius_m) & ~eye
-

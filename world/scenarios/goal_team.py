@@ -18,6 +18,13 @@ from world.scenarios.team_scenario import RobotModel, TeamScenario
 MAX_PLACEMENT_TRIES = 200
 
 
+def discs_overlapping(centres_m: torch.Tensor, radius_m: float) -> torch.Tensor:
+    """(B, n, n) bool: discs of ``radius_m`` about the (B, n, 2) centres overlap (distances exactly symmetric), diagonal
+    False."""
+    distance = torch.cdist(centres_m, centres_m, compute_mode="donot_use_mm_for_euclid_dist")
+    return (distance < 2 * radius_m) & ~torch.eye(centres_m.shape[1], dtype=torch.bool, device=centres_m.device)
+
+
 def sample_separated(batch: int, n_points: int, half_extent_m: tuple[float, float], min_separation_m: float,
                      generator: torch.Generator | None = None, avoid: torch.Tensor | None = None) -> torch.Tensor:
     """(batch, n, 2) points uniform in [-hx, hx] x [-hy, hy], pairwise at least ``min_separation_m`` apart.
@@ -80,8 +87,11 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
 
     def overlapping_pairs(self) -> torch.Tensor:
         """(B, n, n) bool: the robots' ``robot_radius_m`` discs overlap (whatever their bodies), diagonal False."""
-        distance, eye = self.pair_distances_m()
-        return (distance < 2 * self.robot_radius_m) & ~eye
+        return discs_overlapping(self.positions(), self.robot_radius_m)
+
+    def goals_overlapping_pairs(self) -> torch.Tensor:
+        """(B, n, n) bool: robots whose discs would overlap were both on their goals, diagonal False."""
+        return discs_overlapping(self.goals(), self.robot_radius_m)
 
     # ----- placement -------------------------------------------------------------------------
     def reset_world_at(self, env_index: int | None = None) -> None:
