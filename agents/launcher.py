@@ -173,10 +173,14 @@ class Launcher:
         recorders = [p for p in self.processes if p.name == "recorder"]
         if any(p.popen.poll() is None for p in recorders):
             end_the_recording(session, self.config.run)
-        self._stop(recorders, RECORDER_GRACE_S)
+        for recorder in self._stop(recorders, RECORDER_GRACE_S):
+            self.problems.append(f"the recorder was killed, its file unfinished {RECORDER_GRACE_S:g} s after SIGTERM: "
+                                 f"{last_error_line(recorder.log)}")
 
     @staticmethod
-    def _stop(processes: list[Process], grace_s: float) -> None:
+    def _stop(processes: list[Process], grace_s: float) -> list[Process]:
+        """The processes it had to kill."""
+        killed = []
         for process in processes:
             if process.popen.poll() is None:
                 process.popen.send_signal(signal.SIGTERM)
@@ -187,6 +191,8 @@ class Launcher:
             except subprocess.TimeoutExpired:
                 process.popen.kill()
                 process.popen.wait()
+                killed.append(process)
+        return killed
 
     def run(self) -> dict:
         config, keys = self.config, RunKeys(self.config.run)
@@ -357,7 +363,7 @@ class Launcher:
                                      f"{counts.get('unwritten', 0)} left unwritten at the end")
             if recording.truncated or recorded_ticks < report["ticks"] + 1:
                 self.problems.append(f"the recording is incomplete: {recorded_ticks} of {report['ticks'] + 1} ticks"
-                                     + (", its file cut short" if recording.truncated else ""))
+                                     + (f", its file cut short ({recording.reader_error})" if recording.truncated else ""))
         elif config.record and not self.share.recorder:
             remote = self.run_dir / "logs" / "recorder.json"
             metrics["recording"] = {"host": "another", "recorder": json.loads(remote.read_text()) if remote.is_file() else {}}

@@ -236,7 +236,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
     owner (bus/results.py)."""
     keys = RunKeys(run)
     inbox = WriteQueue(QUEUE_BYTES)
-    stop = {"now": False}
+    stop = {"now": False, "signalled_at": None}
     accepting = {"open": True, "late": 0}  # plain values: set from the main thread, read on the bus's
     end_of_run = threading.Event()
     world_finished = threading.Event()  # the world's final report is in the queue
@@ -245,6 +245,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
         if not stop["now"]:
             print(f"recorder: signal {signum}, finishing the file", file=sys.stderr, flush=True)
             faulthandler.dump_traceback_later(DRAIN_S + 5.0)  # a file not finished by then: where each thread is
+            stop["signalled_at"] = time.monotonic()
         stop["now"] = True
 
     signal.signal(signal.SIGINT, on_signal)
@@ -307,6 +308,9 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
             unwritten = len(inbox)
         finally:
             recording.close()  # first: whatever the bus does now (its router may be gone), the file is finished
+            finished_s = None if stop["signalled_at"] is None else round(time.monotonic() - stop["signalled_at"], 3)
+            print(f"recorder: file finished{'' if finished_s is None else f' {finished_s:g} s after the signal'}",
+                  file=sys.stderr, flush=True)
             _quietly(subscriber.undeclare)
             _quietly(world.close)
             _quietly(token.undeclare)
@@ -314,7 +318,7 @@ def record(run: str, endpoint: str, out: Path, seconds: float | None = None, rea
                   "not_decoded": dict(recording.not_decoded), "quarantined": recording.quarantined,
                   "overflow": inbox.overflow, "unwritten": unwritten, "after_the_end": accepting["late"],
                   "end_of_run_heard": end_of_run.is_set(), "world_final_report_heard": world_finished.is_set(),
-                  "file": str(Path(out).resolve())}
+                  "finished_s_after_signal": finished_s, "file": str(Path(out).resolve())}
         _quietly(lambda: publish_result(session, run, "recorder", json.dumps(counts).encode()))
     faulthandler.cancel_dump_traceback_later()
     return counts

@@ -25,6 +25,8 @@ class Recording:
     """Messages of the decoded and scene channels (everything not raw)."""
     truncated: bool = False
     """The file ended inside a record (its recorder was killed)."""
+    reader_error: str = ""
+    """Why the reader stopped before the file's end, as the mcap reader said it ("" for a whole file)."""
 
     def messages(self, expected_run: int | None = None) -> list[tuple[str, codec.Message]]:
         """Decoded samples, skipping what does not decode (foreign or malformed)."""
@@ -59,7 +61,7 @@ class Recording:
         recorder judges them), and the count of the others by reason: what replay computes from."""
         gate = RecordAdmission(run, robots, tick_s=None)
         kept = [sample for sample in self.samples if gate.judge(sample[1], sample[2]).message is not None]
-        return Recording(kept, self.decoded_messages, self.truncated), dict(gate.refused)
+        return Recording(kept, self.decoded_messages, self.truncated, self.reader_error), dict(gate.refused)
 
     def link_decisions(self, expected_run: int | None = None) -> np.ndarray:
         """Every reported link decision, with its tick: fields tick, sender, receiver, round, fate, delay, age."""
@@ -80,6 +82,7 @@ def read_recording(path: str | Path) -> Recording:
                     recording.samples.append((message.log_time, channel.topic, message.data))
                 else:
                     recording.decoded_messages += 1
-        except Exception:  # the mcap reader's own errors for a file cut inside a record  # noqa: BLE001
+        except Exception as error:  # the mcap reader's own errors for a file cut inside a record  # noqa: BLE001
             recording.truncated = True
+            recording.reader_error = f"{type(error).__name__}: {error}"
     return recording

@@ -252,3 +252,19 @@ def test_a_malformed_profile_stops_the_run_before_any_process_starts(tmp_path):
                                 "--backend", "kinematic"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert completed.returncode == 2 and "max_age_ticks" in completed.stderr
     assert not (tmp_path / "runs").exists()
+
+
+def test_stopping_names_the_members_it_had_to_kill_and_only_those(tmp_path):
+    """A member that ignores SIGTERM is killed after its grace and named; one that ends on SIGTERM is not: the launcher
+    reports a recorder it killed (its file unfinished) instead of leaving a user to guess from a cut-short file."""
+    from agents.launcher import Launcher, Process
+    stubborn = ("import signal, sys, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
+                "print('ready', flush=True); time.sleep(120)")
+    members = []
+    for name, code in (("stubborn", stubborn), ("obedient", "import sys, time; print('ready', flush=True); time.sleep(120)")):
+        popen = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE)
+        assert popen.stdout.readline() == b"ready\n"  # its SIGTERM handler is set
+        members.append(Process(name, popen, tmp_path / f"{name}.log"))
+    killed = Launcher._stop(members, grace_s=1.0)
+    assert [p.name for p in killed] == ["stubborn"]
+    assert members[0].popen.returncode == -signal.SIGKILL and members[1].popen.returncode == -signal.SIGTERM

@@ -147,3 +147,20 @@ def test_a_recorder_on_a_host_of_its_own_waits_for_the_worlds_final_report_howev
     recording = read_recording(out)
     assert not recording.truncated
     assert recording.ticks()["tick"].tolist() == [*(tick for tick, _ in sent), last]
+
+
+def test_a_recording_cut_short_says_why_its_reader_stopped(router, tmp_path):
+    endpoint, session = router
+    out = tmp_path / "run.mcap"
+    recorder = start_recorder(endpoint, out)
+    publish_ticks(session, seconds=1.5)
+    recorder.send_signal(signal.SIGKILL)
+    recorder.wait(timeout=10)
+    cut = read_recording(out)
+    whole = tmp_path / "whole.mcap"
+    recorder = start_recorder(endpoint, whole)
+    publish_ticks(session, seconds=0.5)
+    recorder.send_signal(signal.SIGTERM)
+    recorder.communicate(timeout=DRAIN_S + 30)
+    assert cut.truncated and cut.reader_error != ""
+    assert not read_recording(whole).truncated and read_recording(whole).reader_error == ""
