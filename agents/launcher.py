@@ -175,7 +175,7 @@ class Launcher:
             end_the_recording(session, self.config.run)
         for recorder in self._stop(recorders, RECORDER_GRACE_S):
             self.problems.append(f"the recorder was killed, its file unfinished {RECORDER_GRACE_S:g} s after SIGTERM: "
-                                 f"{last_error_line(recorder.log)}")
+                                 f"{last_error_line(recorder.log, lines=20)}")  # with its threads' stacks, dumped at 25 s
 
     @staticmethod
     def _stop(processes: list[Process], grace_s: float) -> list[Process]:
