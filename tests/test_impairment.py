@@ -205,6 +205,13 @@ def test_built_in_profiles_load():
     assert load_profile("heavy").max_delay_ticks == 20
 
 
+def test_a_shipped_profile_file_loads_from_any_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    profile = load_profile("experiments/profiles/paper_disturbance_round2.toml")
+    disturbance = dict(profile.models)["gaussian_disturbance"]
+    assert disturbance.rounds == (2,) and disturbance.variance == 0.05
+
+
 def test_a_bad_profile_names_the_key(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text('[[model]]\nkind = "delay"\nprobability = 1.5\n')
