@@ -6,7 +6,7 @@ linearly without its index (which a killed recorder never wrote) and keeps every
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -61,7 +61,7 @@ class Recording:
         recorder judges them), and the count of the others by reason: what replay computes from."""
         gate = RecordAdmission(run, robots, tick_s=None)
         kept = [sample for sample in self.samples if gate.judge(sample[1], sample[2]).message is not None]
-        return Recording(kept, self.decoded_messages, self.truncated, self.reader_error), dict(gate.refused)
+        return replace(self, samples=kept), dict(gate.refused)
 
     def link_decisions(self, expected_run: int | None = None) -> np.ndarray:
         """Every reported link decision, with its tick: fields tick, sender, receiver, round, fate, delay, age."""

@@ -162,5 +162,6 @@ def test_a_recording_cut_short_says_why_its_reader_stopped(router, tmp_path):
     publish_ticks(session, seconds=0.5)
     recorder.send_signal(signal.SIGTERM)
     recorder.communicate(timeout=DRAIN_S + 30)
+    finished = read_recording(whole)
     assert cut.truncated and cut.reader_error != ""
-    assert not read_recording(whole).truncated and read_recording(whole).reader_error == ""
+    assert not finished.truncated and finished.reader_error == ""
