@@ -547,13 +547,14 @@ def test_idle_connections_before_and_during_start_up_do_not_stall_the_run(tmp_pa
     import threading
     from bus.session import free_tcp_endpoint
     settings = {"checkpoint": str(CHECKPOINT), "robots": 4, "backend": "kinematic", "ticks": 120, "record": True}
-    twin = run_cosim(None, dict(settings, run="idle_twin"), out=open(os.devnull, "w"), runs_root=tmp_path)
+    patient = patient_experiment(tmp_path / "experiment")  # a late command on a busy machine changes what a run computes
+    twin = run_cosim(patient, dict(settings, run="idle_twin"), out=open(os.devnull, "w"), runs_root=tmp_path)
     endpoint = free_tcp_endpoint()
     stop, held = threading.Event(), []
     holder = threading.Thread(target=lambda: held.extend(hold_idle_connections(endpoint, 200, stop)), daemon=True)
     holder.start()  # before the router listens: the connections land as soon as it does
     try:
-        attacked = run_cosim(None, dict(settings, run="idle_twin", bus={"router": endpoint}), out=open(os.devnull, "w"),
+        attacked = run_cosim(patient, dict(settings, run="idle_twin", bus={"router": endpoint}), out=open(os.devnull, "w"),
                              runs_root=tmp_path / "attacked")
     finally:
         stop.set()
@@ -561,6 +562,7 @@ def test_idle_connections_before_and_during_start_up_do_not_stall_the_run(tmp_pa
         for connection in held:
             connection.close()
     assert len(held) == 200 and attacked["problems"] == [], attacked["problems"]
+    assert attacked["deadline_misses"] == 0  # no member stalled for a patient deadline (30 s)
     for key in ("success_rate", "collisions", "travel_distance_mean_m", "final_distance_mean_m", "link_fates"):
         assert attacked[key] == twin[key], key
 

@@ -14,7 +14,7 @@ from agents.launcher import load_experiment, run_cosim
 from agents.sweep import load_study, run_study
 from configuration import ConfigError
 from controllers.checkpoint import save_checkpoint
-from tests.conftest import random_actor
+from tests.conftest import patient_experiment, random_actor
 
 ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
 COMPARED = ("success_rate", "collisions", "boundary_errors", "actuator_overruns", "deadline_misses",
@@ -46,8 +46,9 @@ def assert_same_metrics(fast: dict, full: dict, tolerance: float) -> None:
 def test_fast_mode_equals_the_multi_process_run_in_the_kinematic_world(tmp_path, checkpoint, robots, profile, seed):
     settings = {"checkpoint": str(checkpoint), "robots": robots, "profile": profile, "seed": seed, "backend": "kinematic",
                 "ticks": 60, "record": False}
-    config, _ = load_experiment(None, dict(settings))
-    full = run_cosim(None, dict(settings, run=f"agree-{robots}-{profile}-{seed}"), out=open(os.devnull, "w"), runs_root=tmp_path)
+    patient = patient_experiment(tmp_path / "experiment")  # a late command on a busy machine would change the full run
+    config, _ = load_experiment(patient, dict(settings))
+    full = run_cosim(patient, dict(settings, run=f"agree-{robots}-{profile}-{seed}"), out=open(os.devnull, "w"), runs_root=tmp_path)
     assert_same_metrics(run_fast(config), full, tolerance=1e-6)
 
 
@@ -55,8 +56,9 @@ def test_fast_mode_equals_the_multi_process_run_in_the_kinematic_world(tmp_path,
 def test_fast_mode_equals_the_multi_process_run_with_pybullet(tmp_path, checkpoint):
     settings = {"checkpoint": str(checkpoint), "robots": 4, "profile": "paper", "seed": 3, "backend": "pybullet",
                 "ticks": 60, "record": False}
-    config, _ = load_experiment(None, dict(settings))
-    full = run_cosim(None, dict(settings, run="agree-pybullet"), out=open(os.devnull, "w"), runs_root=tmp_path)
+    patient = patient_experiment(tmp_path / "experiment")  # a late command on a busy machine would change the full run
+    config, _ = load_experiment(patient, dict(settings))
+    full = run_cosim(patient, dict(settings, run="agree-pybullet"), out=open(os.devnull, "w"), runs_root=tmp_path)
     assert_same_metrics(run_fast(config), full, tolerance=1e-6)  # PyBullet is deterministic for the same calls
 
 
