@@ -2,16 +2,18 @@
 
 Per robot: travel distance (m, path length of its centre), time to goal (s, the first tick from
 which it stays within 0.075 m of its goal to the end; None if it never settles), success (within
-0.075 m at the end), boundary errors and deadline misses (the world's accounting). Per team: the
+0.075 m at the end), how it ended (``end``: settled, stuck beside a robot, stuck alone or still moving:
+agents/unsettled.py), boundary errors and deadline misses (the world's accounting). Per team: the
 success rate, the mean time to goal censored at the horizon (a robot that never settles counts the run's
-length, so that a team that leaves robots behind does not look fast), how many were censored, and the
-mean over the robots that settled; collisions (the Robotarium's too-close pair-ticks: pairs whose centres, shifted
-0.025 m forward, are within 0.135 m, counted per tick) and the longest time one pair stayed too close without a
-break (``longest_too_close_s``, from the poses after each tick, every robot counted: a jam, which the count cannot
-tell from many brief passes), the same pair-ticks split by encounter (``too_close_at_goal``, ``_head_on``,
-``_same_way``, ``_crossing``, ``_stalled``: agents/encounters.py), the minimum separation (the smallest distance
-between two robots' centres over the run), boundary errors, deadline misses, failed robots, the links' fates
-(counts per fate from every agent's link reports) and what the barrier certificates did
+length, so that a team that leaves robots behind does not look fast), how many were censored, the
+mean over the robots that settled, and how many of those that never settled ended stuck beside another robot or
+alone (``robots_stuck_beside_a_robot``, ``robots_stuck_alone``); collisions (the Robotarium's too-close pair-ticks:
+pairs whose centres, shifted 0.025 m forward, are within 0.135 m, counted per tick) and the longest time one pair
+stayed too close without a break (``longest_too_close_s``, from the poses after each tick, every robot counted: a
+jam, which the count cannot tell from many brief passes), the same pair-ticks split by encounter
+(``too_close_at_goal``, ``_head_on``, ``_same_way``, ``_crossing``, ``_stalled``: agents/encounters.py), the minimum
+separation (the smallest distance between two robots' centres over the run), boundary errors, deadline misses,
+failed robots, the links' fates (counts per fate from every agent's link reports) and what the barrier certificates did
 (controllers/robot_runtime.BarrierRecord: interventions, their mean size, stops; None where the run
 does not know, as in a replay).
 """
@@ -21,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.encounters import too_close_encounters
+from agents.unsettled import robot_ends, stuck_counts
 from bus import codec
 from bus.recording import Recording
 from controllers.robot_runtime import GOAL_REACHED_M
@@ -33,11 +36,12 @@ def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float)
     distance = np.linalg.norm(poses[:, :, :2] - goals[None], axis=-1)
     within = distance < GOAL_REACHED_M
     settled = settled_steps(within)
+    ends = robot_ends(poses, settled >= 0, control_period_s)
     rows = []
     for i in range(poses.shape[1]):
         rows.append({"robot": i, "travel_distance_m": float(steps[:, i].sum()),
                      "time_to_goal_s": None if settled[i] < 0 else int(settled[i]) * control_period_s,
-                     "final_distance_m": float(distance[-1, i]), "success": bool(within[-1, i])})
+                     "final_distance_m": float(distance[-1, i]), "success": bool(within[-1, i]), "end": ends[i]})
     return rows
 
 
@@ -70,6 +74,7 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         "time_to_goal_mean_s": float(np.mean(censored)) if censored else None,
         "time_to_goal_censored": len(robots) - len(times),
         "time_to_goal_arrived_mean_s": float(np.mean(times)) if times else None,
+        **stuck_counts([r["end"] for r in robots]),
         "final_distance_mean_m": float(np.mean([r["final_distance_m"] for r in robots])),
         "link_fates": dict(sorted(link_fates.items())),
         **(barrier or {"barrier_interventions": None, "barrier_mean_change_m_s": None, "barrier_stops": None}),

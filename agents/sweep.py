@@ -33,6 +33,7 @@ profile, the paper's figures) and, with ``[parameter]``, ``vs_parameter.png``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import csv
 import json
 import math
@@ -45,6 +46,7 @@ from pathlib import Path
 from typing import TextIO
 
 from agents.encounters import ENCOUNTER_KEYS
+from agents.unsettled import STUCK_KEYS
 from agents.scheduler import run_jobs
 from configuration.provenance import ProvenanceClock
 from bus.impairment.profile_files import load_profile
@@ -53,13 +55,13 @@ from configuration.progress import Progress
 from configuration.toml_files import parse_toml
 from world.contract import WorldConfig
 
-ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance_m", "success", "boundary_errors",
-                 "deadline_misses", "failed")
+ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance_m", "success", "end",
+                 "boundary_errors", "deadline_misses", "failed")
 TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_errors", "deadline_misses",
                 "travel_distance_mean_m", "time_to_goal_mean_s", "time_to_goal_censored", "final_distance_mean_m",
-                "barrier_interventions", "barrier_mean_change_m_s", *ENCOUNTER_KEYS)
+                "barrier_interventions", "barrier_mean_change_m_s", *ENCOUNTER_KEYS, *STUCK_KEYS)
 COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "time_to_goal_censored",
-                 *ENCOUNTER_KEYS)
+                 *ENCOUNTER_KEYS, *STUCK_KEYS)
 """Team metrics that count events per run."""
 TAIL_COLUMNS = ("collisions", "longest_too_close_s")
 """Team metrics whose median run and worst run the summary also gives (``<key>_median``, ``<key>_worst``): a few runs'
@@ -294,7 +296,7 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
             cell, metrics = entry["cell"], entry["metrics"]
             for robot in metrics["per_robot"]:
                 writer.writerow((cell["checkpoint"], cell["robots"], cell["profile_label"], cell["parameter_value"],
-                                 cell["seed"], *(robot[c] for c in ROBOT_COLUMNS), metrics["collisions"]))
+                                 cell["seed"], *(robot.get(c) for c in ROBOT_COLUMNS), metrics["collisions"]))
     groups: dict[tuple, list[dict]] = {}
     for entry in finished:
         cell = entry["cell"]
@@ -348,13 +350,21 @@ def median_and_worst_text(row: dict, key: str, digits: int) -> str:
     return f"{median:.{digits}f} / {worst:.{digits}f}"
 
 
-def encounters_text(row: dict, key: str, digits: int) -> str:
-    """The mean too-close pair-ticks per run of every encounter class (agents/encounters.py), 'a / h / s / c / x' in
-    ``ENCOUNTER_KEYS``' order (``key`` is not used), or '-' where the runs did not record them."""
-    means = [row.get(k) for k in ENCOUNTER_KEYS]
-    if any(mean is None or math.isnan(mean) for mean in means):
-        return "-"
-    return " / ".join(f"{mean:.{digits}f}" for mean in means)
+def means_text(keys: tuple[str, ...]) -> Callable[[dict, str, int], str]:
+    """A cell of the mean per run of each of ``keys``, 'a / b / ...' in their order (the row key is not used), or '-'
+    where the runs did not record them all."""
+    def text(row: dict, key: str, digits: int) -> str:
+        means = [row.get(k) for k in keys]
+        if any(mean is None or math.isnan(mean) for mean in means):
+            return "-"
+        return " / ".join(f"{mean:.{digits}f}" for mean in means)
+    return text
+
+
+encounters_text = means_text(ENCOUNTER_KEYS)
+"""The too-close pair-ticks per run of every encounter class (agents/encounters.py), 'a / h / s / c / x'."""
+stuck_text = means_text(STUCK_KEYS)
+"""The robots per run that ended stuck off their goals, beside another robot and alone (agents/unsettled.py)."""
 
 
 MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
@@ -366,6 +376,7 @@ MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
                     ("min separation (m)", "min_separation_m", 3, estimate_text),
                     ("time to goal, censored (s)", "time_to_goal_mean_s", 1, estimate_text),
                     ("robots never settled", "time_to_goal_censored", 1, estimate_text),
+                    ("of them stuck: beside a robot / alone", "robots_stuck_beside_a_robot", 1, stuck_text),
                     ("travel distance (m)", "travel_distance_mean_m", 2, estimate_text),
                     ("certificate interventions", "barrier_interventions", 0, estimate_text),
                     ("mean change (m/s)", "barrier_mean_change_m_s", 3, estimate_text))

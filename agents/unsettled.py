@@ -1,0 +1,44 @@
+"""How the robots that never settle end a run: stuck in place, beside another robot or alone, or still moving.
+
+"Robots never settled" (agents/metrics.py) says how many robots missed their goals, not why. A robot that never
+settled is **stuck** when its centre moved less than STUCK_DISPLACEMENT_M, net, over the run's last STUCK_WINDOW_S (it
+may jitter in place), and is **stuck beside a robot** when another robot's centre is within BESIDE_M of its own at the
+end: a robot held off its goal by a neighbour in its way, often one resting on its own goal, which a potential field
+without a way around leaves there for good (docs/findings/keeping-apart.md, "Why the robots that never settle miss").
+A robot that never settled and is not stuck is still on its way, or circling its goal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+STUCK_WINDOW_S = 10.0
+"""The end of the run over which a stuck robot's net displacement is taken (the whole run if shorter)."""
+STUCK_DISPLACEMENT_M = 0.05
+"""A robot that moved less than this, net, over the last STUCK_WINDOW_S is stuck (two thirds of the goal radius)."""
+BESIDE_M = 0.3
+"""Centre to centre: two GTernals 0.11 m in radius with 0.08 m between them."""
+ENDS = ("settled", "stuck_beside_a_robot", "stuck_alone", "moving")
+"""How a robot ends a run, the first that holds: it settled on its goal (it has a time to goal); it never settled and is
+stuck with another robot within BESIDE_M; stuck with none; it never settled and still moves."""
+STUCK_KEYS = ("robots_stuck_beside_a_robot", "robots_stuck_alone")
+"""The team metrics' keys: how many robots of the run ended stuck, beside a robot and alone."""
+
+
+def robot_ends(poses: np.ndarray, settled: np.ndarray, control_period_s: float) -> list[str]:
+    """poses (T + 1, n, 3) from the start, ``settled`` (n,) bool (the robot has a time to goal) -> each robot's end,
+    one of ``ENDS``."""
+    poses = np.asarray(poses, dtype=float)
+    window = min(poses.shape[0] - 1, max(1, round(STUCK_WINDOW_S / control_period_s)))
+    final = poses[-1, :, :2]
+    net = np.linalg.norm(final - poses[-1 - window, :, :2], axis=-1)
+    apart = np.linalg.norm(final[:, None] - final[None], axis=-1)
+    np.fill_diagonal(apart, np.inf)
+    beside = (apart < BESIDE_M).any(axis=1)
+    return ["settled" if settled[i] else "moving" if net[i] >= STUCK_DISPLACEMENT_M
+            else "stuck_beside_a_robot" if beside[i] else "stuck_alone" for i in range(poses.shape[1])]
+
+
+def stuck_counts(ends: list[str]) -> dict[str, int]:
+    """The team metrics of ``STUCK_KEYS`` from the robots' ends."""
+    return {key: ends.count(key.removeprefix("robots_")) for key in STUCK_KEYS}
