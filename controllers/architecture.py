@@ -97,12 +97,15 @@ class PolicyArchitecture:
     so every length the policy sees, stay exact; 1: the training time)."""
     observed_point_m: float = field(default=0.0, metadata=bounds(0.0, 0.2))
     """Deployed on unicycles, the distance ahead of a robot's centre, along its heading, of the point whose position
-    the policy is given as q (0: the centre). The planar velocity drives the point ``projection_m`` (0.05 m) ahead
-    (controllers/unicycle_mapping.py), so with observed_point_m = 0.05 the policy observes the point it moves, as
-    the Robotarium's ``uni_to_si_states`` gives a single-integrator law the points it drives, and the closed loop is
-    the one it was trained in; with 0 it sees the centre, which moves otherwise whenever the robot turns
-    (docs/findings/keeping-apart.md, "The point the policy drives"). Training ignores it: VMAS's robots are points,
-    and the unicycle scenarios of training/unicycle_drive.py give the policy the centre."""
+    the policy is given as q (0: the centre). A robot whose policy observes a point drives that same point with its
+    planar velocity (controllers/unicycle_mapping.py, controllers/robot_runtime.py), so the policy observes the point
+    it moves, as the Robotarium's ``uni_to_si_states`` gives a single-integrator law the points it drives, and the
+    closed loop is the one it was trained in; with 0 it sees the centre, which moves otherwise whenever the robot
+    turns, and the velocity drives the point ``projection_m`` (0.05 m) ahead (docs/findings/keeping-apart.md, "The
+    point the policy drives"). The centre rests observed_point_m behind the goal, so the nearer the point, the more
+    of the 0.075 m that counts as settled is left ("The point the candidate observes, not its messages"). Training
+    ignores it: VMAS's robots are points, and the unicycle scenarios of training/unicycle_drive.py give the policy
+    the centre."""
     interaction_graph: str = field(default="disk", metadata=choices(*INTERACTION_GRAPHS))
     """Which robots within r_comm make N^i: "disk", all of them (paper Sec. III); "thinned", the link i-j only
     where no robot within r_comm of both i and j is nearer to i than j is, or nearer to j than i is. The

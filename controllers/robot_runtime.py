@@ -5,7 +5,7 @@ what it imports. Per world tick t (0.033 s; world/contract.py), a :class:`RobotR
 
 - every ``period_ticks`` ticks (the policy's step, ``time_scale`` x dt, over the world's tick: 3 for
   robotarium_navigation) runs a **policy step**: its state x^i = [q^i, m v^i, g^i, 0] (q from the tick's pose: the point
-  ``observed_point_m`` ahead of its centre, controllers/architecture.py; v the planar
+  ``observed_point_m`` ahead of its centre, which its velocity then drives, controllers/architecture.py; v the planar
   velocity it integrates itself), the three rounds of controllers/three_rounds.py, each round's
   messages through a **delivery** (``Delivery``: the impairment layer's receiving end,
   bus/impairment/receiver.py, passed in so that controllers never imports bus), the mean action
@@ -179,12 +179,16 @@ class RobotRuntime:
     def __init__(self, policy: PolicyRuntime, robot: int, control_period_s: float = CONTROL_PERIOD_S,
                  projection_m: float = DEFAULT_PROJECTION_M, barrier_certificate: bool = False,
                  r_comm_m: float | None = None):
-        """``r_comm_m``: the radius the deliveries use, needed by a policy on the thinned interaction graph."""
+        """``r_comm_m``: the radius the deliveries use, needed by a policy on the thinned interaction graph.
+        ``projection_m``: how far ahead of the centre the point is that the planar velocity drives, for a policy that
+        observes its centre; a policy that observes a point (``observed_point_m`` > 0) drives that same point, so that
+        the closed loop is the one it was trained in whatever the distance."""
         check_radius(policy, r_comm_m)
         self.policy, self.robot, self.r_comm_m = policy, int(robot), r_comm_m
         self.model = PlanarModel(policy.mass_kg, policy.drag_per_step, policy.dt_s, policy.max_speed_m_s)
         self.period_ticks = policy_period_ticks(policy.dt_s * policy.time_scale, control_period_s)
-        self.projection_m, self.barrier_certificate = projection_m, barrier_certificate
+        self.projection_m = policy.observed_point_m if policy.observed_point_m > 0.0 else projection_m
+        self.barrier_certificate = barrier_certificate
         self.velocity_m_s = np.zeros(2)
         self.command = np.zeros(2)
         """The unicycle command [v (m/s), w (rad/s)] of the last policy step, before the certificate."""

@@ -119,17 +119,35 @@ def test_a_robot_observing_its_driven_point_gives_the_policy_that_point_as_q(tmp
     np.testing.assert_allclose(q_point, poses[0, :2] + 0.05 * np.array([np.cos(0.4), np.sin(0.4)]))
 
 
+@pytest.mark.parametrize("observed", [0.02, 0.05])
+def test_a_robot_observing_a_point_moves_that_point_with_the_policys_velocity(tmp_path, observed):
+    """The unicycle command moves the observed point, lateral part included, with the planar velocity the policy
+    integrated (in the world's time): the closed loop the policy was trained in, at any observed distance."""
+    folder = write_classical_checkpoint(tmp_path / "pd", observed_point_m=observed)
+    robot = RobotRuntime(PolicyRuntime.load(folder / "weights.npz"), 0)
+    pose = np.array([[0.1, -0.2, 0.7]])
+    robot.policy_step(pose, np.array([0.1, 0.4]), lambda round_index, outgoing: {})  # the goal off to one side
+    linear, angular = robot.command
+    heading = np.array([np.cos(0.7), np.sin(0.7)])
+    point_velocity = linear * heading + angular * observed * np.array([-heading[1], heading[0]])
+    wanted = robot.velocity_m_s / robot.policy.time_scale
+    assert np.linalg.norm(wanted) > 1e-3 and abs(heading[0] * wanted[1] - heading[1] * wanted[0]) > 1e-4  # it must turn
+    np.testing.assert_allclose(point_velocity, wanted, rtol=0, atol=1e-9)
+
+
 def test_a_pd_robot_settles_on_its_goal_the_point_it_observes(tmp_path):
-    """observed_point_m 0.05: the point its velocity drives ends on the goal; 0: the centre does, 0.05 m behind it."""
+    """observed_point_m 0.05: the point its velocity drives ends on the goal; 0: the centre does, 0.05 m behind it;
+    0.02: the robot drives the point it observes, 0.02 m ahead, onto the goal, its centre 0.02 m behind."""
     goal = np.array([[0.4, 0.3]])
     miss_m = {}
-    for observed in (0.0, 0.05):
+    for observed in (0.0, 0.02, 0.05):
         folder = write_classical_checkpoint(tmp_path / f"pd_{observed}", observed_point_m=observed)
         team = TeamRuntime(PolicyRuntime.load(folder / "weights.npz"), [Perfect()])
         world = KinematicWorld(1)
         poses = world.reset(np.array([[-0.5, -0.2, 2.5]])).poses
         for tick in range(1800):
             poses = world.step(team.tick(tick, poses, goal)).poses
-        miss_m[observed] = [float(np.linalg.norm(projected_points(poses, d)[0] - goal[0])) for d in (0.0, 0.05)]
-    assert miss_m[0.05][1] < 1e-3 and abs(miss_m[0.05][0] - 0.05) < 1e-3
-    assert miss_m[0.0][0] < 1e-3 and abs(miss_m[0.0][1] - 0.05) < 1e-3
+        miss_m[observed] = [float(np.linalg.norm(projected_points(poses, d)[0] - goal[0])) for d in (0.0, 0.02, 0.05)]
+    assert miss_m[0.05][2] < 1e-3 and abs(miss_m[0.05][0] - 0.05) < 1e-3
+    assert miss_m[0.02][1] < 1e-3 and abs(miss_m[0.02][0] - 0.02) < 1e-3
+    assert miss_m[0.0][0] < 1e-3 and abs(miss_m[0.0][2] - 0.05) < 1e-3
