@@ -46,8 +46,8 @@ from pathlib import Path
 from typing import TextIO
 
 from agents.encounters import ENCOUNTER_KEYS
-from agents.unsettled import STUCK_KEYS
 from agents.scheduler import run_jobs
+from agents.unsettled import STUCK_KEYS
 from configuration.provenance import ProvenanceClock
 from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping

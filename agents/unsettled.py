@@ -4,7 +4,8 @@
 settled is **stuck** when its centre moved less than STUCK_DISPLACEMENT_M, net, over the run's last STUCK_WINDOW_S (it
 may jitter in place), and is **stuck beside a robot** when another robot's centre is within BESIDE_M of its own at the
 end: a robot held off its goal by a neighbour in its way, often one resting on its own goal, which a potential field
-without a way around leaves there for good (docs/findings/keeping-apart.md, "Why the robots that never settle miss").
+without a way around leaves there for good (docs/findings/keeping-apart.md, "The point the candidate observes, not
+its messages", where the robots that never settle end).
 A robot that never settled and is not stuck is still on its way, or circling its goal.
 """
 
