@@ -38,12 +38,11 @@ import argparse
 import faulthandler
 import json
 import os
-import queue
 import signal
 import sys
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 
 import zenoh
@@ -191,32 +190,41 @@ DRAIN_S = 20.0
 
 
 class WriteQueue:
-    """Samples with their verdicts, from the bus's thread to the writer, bounded in bytes."""
+    """Samples with their verdicts, from the bus's thread to the writer, bounded in bytes.
+
+    It waits on a ``threading.Condition``, never on ``queue.SimpleQueue.get(timeout=...)``: in CPython before 3.13 that
+    call blocks for good once a signal handler has run past its timeout (it recomputes a negative timeout, which means
+    "forever"), so a recorder whose SIGTERM came while its queue was empty went deaf and was killed with its file
+    unfinished (tests/test_recorder.py holds the wait against such a signal)."""
 
     def __init__(self, max_bytes: int):
-        self.items: queue.SimpleQueue = queue.SimpleQueue()
+        self.items: deque[tuple[tuple, int]] = deque()
         self.max_bytes, self.bytes, self.overflow = max_bytes, 0, 0
-        self.lock = threading.Lock()
+        self.ready = threading.Condition()
 
     def put(self, item: tuple, size: int) -> None:
-        with self.lock:
+        with self.ready:
             if self.bytes + size > self.max_bytes:
                 self.overflow += 1
                 return
             self.bytes += size
-        self.items.put((item, size))
+            self.items.append((item, size))
+            self.ready.notify()
 
     def get(self, timeout_s: float) -> tuple | None:
-        try:
-            item, size = self.items.get(timeout=timeout_s)
-        except queue.Empty:
-            return None
-        with self.lock:
+        """The oldest sample, waiting at most ``timeout_s`` for one (a signal handler may run meanwhile); None if none."""
+        with self.ready:
+            if not self.items and timeout_s > 0:
+                self.ready.wait(timeout_s)
+            if not self.items:
+                return None
+            item, size = self.items.popleft()
             self.bytes -= size
-        return item
+            return item
 
     def __len__(self) -> int:
-        return self.items.qsize()
+        with self.ready:
+            return len(self.items)
 
 
 def end_the_recording(session: zenoh.Session, run: str) -> None:

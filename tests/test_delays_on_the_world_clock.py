@@ -123,6 +123,7 @@ def cosim_decisions(tmp_path: Path, experiment: Path, checkpoint: Path, profile:
     metrics = run_cosim(experiment, {**settings(checkpoint, profile), "run": "delays"},
                         out=open(os.devnull, "w"), runs_root=tmp_path / "cosim")
     assert metrics["deadline_misses"] == 0 and "missing" not in metrics["link_fates"], metrics
+    assert metrics["problems"] == [], (metrics["problems"], metrics["recording"])
     run_dir = Path(metrics["run_dir"])
     recorded = read_recording(run_dir / "run.mcap").link_decisions(codec.run_id("delays"))
     rows = sorted((int(d["tick"]), int(d["round"]), int(d["sender"]), int(d["receiver"]), codec.FATES[int(d["fate"])],

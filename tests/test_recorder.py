@@ -165,3 +165,40 @@ def test_a_recording_cut_short_says_why_its_reader_stopped(router, tmp_path):
     finished = read_recording(whole)
     assert cut.truncated and cut.reader_error != ""
     assert not finished.truncated and finished.reader_error == ""
+
+
+SIGNALLED_WAIT = """
+import signal, sys, threading, time
+from bus.recorder import WriteQueue
+TIMEOUT_S, HANDLER_S = 0.2, 0.4
+def handler(signum, frame):  # outlasts the wait's timeout, as a handler descheduled on a busy machine does
+    end = time.monotonic() + HANDLER_S
+    while time.monotonic() < end:
+        pass
+signal.signal(signal.SIGUSR1, handler)
+main, go = threading.main_thread().ident, threading.Event()
+def signaller():
+    while True:
+        go.wait()
+        go.clear()
+        time.sleep(TIMEOUT_S / 2)
+        signal.pthread_kill(main, signal.SIGUSR1)
+threading.Thread(target=signaller, daemon=True).start()
+queue, signalled_waits = WriteQueue(1024), 0
+for trial in range(20):
+    go.set()
+    started = time.monotonic()
+    assert queue.get(TIMEOUT_S) is None
+    signalled_waits += time.monotonic() - started >= HANDLER_S  # the handler ran inside the wait
+    if signalled_waits:
+        break
+print(signalled_waits)
+"""
+
+
+def test_a_recorder_waiting_on_an_empty_queue_still_returns_when_a_signal_handler_outlasts_the_wait():
+    """What left a recorder deaf to its SIGTERM at the end of a run (CPython's SimpleQueue.get before 3.13 then blocks
+    for good): the wait ends, and the main loop can see the signal. A wait that never ends fails on the timeout."""
+    done = subprocess.run([sys.executable, "-c", SIGNALLED_WAIT], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) >= 1, "no trial had the signal come during the wait"
