@@ -13,6 +13,7 @@ import numpy as np
 
 from agents.experiment import ExperimentConfig
 from agents.metrics import team_metrics
+from agents.unsettled import held_seconds
 from bus.impairment import ImpairmentLayer, LinkDecision, load_profile
 from bus.impairment.receiver import LinkReceiver, total_fates
 from controllers.robot_runtime import BarrierRecord, TeamRuntime, load_checkpoint_policy
@@ -57,7 +58,9 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
     finally:
         backend.close()
     barrier = BarrierRecord.total([robot.barrier for robot in team.robots]).as_metrics()
+    held_s = held_seconds([robot.barrier for robot in team.robots], world_config.control_period_s)
     metrics = team_metrics(np.array(poses), goals, world_config.control_period_s, accounting.as_dict(), [],
-                           total_fates(links), barrier if config.barrier_certificate else None)
+                           total_fates(links), barrier if config.barrier_certificate else None,
+                           held_s if config.barrier_certificate else None)
     metrics["mode"] = "fast"
     return metrics

@@ -28,6 +28,7 @@ from agents.experiment import ExperimentConfig
 from agents.failure import RunFailed
 from agents.metrics import metrics_from_recording, team_metrics
 from agents.trajectory_plot import plot_trajectories
+from agents.unsettled import held_seconds
 from controllers.robot_runtime import BarrierRecord, load_checkpoint_policy
 from bus import codec
 from bus.access import RunAccess
@@ -333,8 +334,12 @@ class Launcher:
         world = np.load(world_result)
         report = json.loads(str(world["report"]))
         barrier = BarrierRecord.total([BarrierRecord(**s["barrier"]) for s in agent_summaries]).as_metrics()
+        held_s = np.zeros(config.robots)  # a robot without a summary (its agent died) is not known to be held
+        for summary in agent_summaries:
+            held_s[summary["robot"]] = held_seconds([summary["barrier"]], control_period_s)[0]
         metrics = team_metrics(world["poses"], world["goals"], control_period_s, report["accounting"],
-                               report["failed_robots"], link_fates, barrier if config.barrier_certificate else None)
+                               report["failed_robots"], link_fates, barrier if config.barrier_certificate else None,
+                               held_s if config.barrier_certificate else None)
         metrics["run_dir"] = str(self.run_dir)
         kept = ("robot", "ticks", "rejected", "barrier", "inbox_drops", "unsafe_steps", "contradicted_final_reports",
                 "torch_loaded", "max_rss_mb", "network")

@@ -14,7 +14,7 @@ jam, which the count cannot tell from many brief passes), the same pair-ticks sp
 (``too_close_at_goal``, ``_head_on``, ``_same_way``, ``_crossing``, ``_stalled``: agents/encounters.py), the minimum
 separation (the smallest distance between two robots' centres over the run), boundary errors, deadline misses,
 failed robots, the links' fates (counts per fate from every agent's link reports) and what the barrier certificates did
-(controllers/robot_runtime.BarrierRecord: interventions, their mean size, stops; None where the run
+(controllers/robot_runtime.BarrierRecord: interventions, their mean size, stops, holds; None where the run
 does not know, as in a replay).
 """
 
@@ -30,13 +30,14 @@ from controllers.robot_runtime import GOAL_REACHED_M
 from world.accounting import longest_too_close_ticks, min_separation_m, settled_steps
 
 
-def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float) -> list[dict]:
-    """poses (T + 1, n, 3) and goals (n, 2) -> one dict per robot."""
+def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float,
+                  held_s: np.ndarray | None = None) -> list[dict]:
+    """poses (T + 1, n, 3) and goals (n, 2) -> one dict per robot; ``held_s``: agents/unsettled.robot_ends's."""
     steps = np.linalg.norm(np.diff(poses[:, :, :2], axis=0), axis=-1)
     distance = np.linalg.norm(poses[:, :, :2] - goals[None], axis=-1)
     within = distance < GOAL_REACHED_M
     settled = settled_steps(within)
-    ends = robot_ends(poses, settled >= 0, control_period_s)
+    ends = robot_ends(poses, settled >= 0, control_period_s, held_s)
     rows = []
     for i in range(poses.shape[1]):
         rows.append({"robot": i, "travel_distance_m": float(steps[:, i].sum()),
@@ -46,9 +47,11 @@ def robot_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float)
 
 
 def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, accounting: dict,
-                 failed_robots: list[int], link_fates: dict[str, int], barrier: dict | None = None) -> dict:
-    """``barrier``: BarrierRecord.as_metrics() of the whole team, None when unknown."""
-    robots = robot_metrics(poses, goals, control_period_s)
+                 failed_robots: list[int], link_fates: dict[str, int], barrier: dict | None = None,
+                 held_s: np.ndarray | None = None) -> dict:
+    """``barrier``: BarrierRecord.as_metrics() of the whole team, None when unknown; ``held_s`` (n,): how long the
+    certificate had held each robot at the end (agents/unsettled.held_seconds), None when no certificate ran."""
+    robots = robot_metrics(poses, goals, control_period_s, held_s)
     for row in robots:
         i = row["robot"]
         row["boundary_errors"] = accounting.get("per_robot_boundary", [0] * len(robots))[i]
@@ -77,7 +80,8 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
         **stuck_counts([r["end"] for r in robots]),
         "final_distance_mean_m": float(np.mean([r["final_distance_m"] for r in robots])),
         "link_fates": dict(sorted(link_fates.items())),
-        **(barrier or {"barrier_interventions": None, "barrier_mean_change_m_s": None, "barrier_stops": None}),
+        **(barrier or {"barrier_interventions": None, "barrier_mean_change_m_s": None, "barrier_stops": None,
+                       "barrier_holds": None}),
         "per_robot": robots,
     }
 

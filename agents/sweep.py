@@ -59,9 +59,9 @@ ROBOT_COLUMNS = ("robot", "travel_distance_m", "time_to_goal_s", "final_distance
                  "boundary_errors", "deadline_misses", "failed")
 TEAM_COLUMNS = ("success_rate", "collisions", "min_separation_m", "boundary_errors", "deadline_misses",
                 "travel_distance_mean_m", "time_to_goal_mean_s", "time_to_goal_censored", "final_distance_mean_m",
-                "barrier_interventions", "barrier_mean_change_m_s", *ENCOUNTER_KEYS, *STUCK_KEYS)
-COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "time_to_goal_censored",
-                 *ENCOUNTER_KEYS, *STUCK_KEYS)
+                "barrier_interventions", "barrier_mean_change_m_s", "barrier_holds", *ENCOUNTER_KEYS, *STUCK_KEYS)
+COUNT_COLUMNS = ("collisions", "boundary_errors", "deadline_misses", "barrier_interventions", "barrier_holds",
+                 "time_to_goal_censored", *ENCOUNTER_KEYS, *STUCK_KEYS)
 """Team metrics that count events per run."""
 TAIL_COLUMNS = ("collisions", "longest_too_close_s")
 """Team metrics whose median run and worst run the summary also gives (``<key>_median``, ``<key>_worst``): a few runs'
@@ -351,20 +351,22 @@ def median_and_worst_text(row: dict, key: str, digits: int) -> str:
 
 
 def means_text(keys: tuple[str, ...]) -> Callable[[dict, str, int], str]:
-    """A cell of the mean per run of each of ``keys``, 'a / b / ...' in their order (the row key is not used), or '-'
-    where the runs did not record them all."""
+    """A cell of the mean per run of each of ``keys``, 'a / b / ...' in their order (the row key is not used), '-' for
+    one the runs did not record, and only '-' where they recorded none."""
     def text(row: dict, key: str, digits: int) -> str:
         means = [row.get(k) for k in keys]
-        if any(mean is None or math.isnan(mean) for mean in means):
+        missing = [mean is None or math.isnan(mean) for mean in means]
+        if all(missing):
             return "-"
-        return " / ".join(f"{mean:.{digits}f}" for mean in means)
+        return " / ".join("-" if absent else f"{mean:.{digits}f}" for mean, absent in zip(means, missing))
     return text
 
 
 encounters_text = means_text(ENCOUNTER_KEYS)
 """The too-close pair-ticks per run of every encounter class (agents/encounters.py), 'a / h / s / c / x'."""
 stuck_text = means_text(STUCK_KEYS)
-"""The robots per run that ended stuck off their goals, beside another robot and alone (agents/unsettled.py)."""
+"""The robots per run that ended stuck off their goals, beside another robot, alone and held by the certificate
+(agents/unsettled.py)."""
 
 
 MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
@@ -376,7 +378,8 @@ MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
                     ("min separation (m)", "min_separation_m", 3, estimate_text),
                     ("time to goal, censored (s)", "time_to_goal_mean_s", 1, estimate_text),
                     ("robots never settled", "time_to_goal_censored", 1, estimate_text),
-                    ("of them stuck: beside a robot / alone", "robots_stuck_beside_a_robot", 1, stuck_text),
+                    ("of them stuck: beside a robot / alone / held by the certificate", "robots_stuck_beside_a_robot", 1,
+                     stuck_text),
                     ("travel distance (m)", "travel_distance_mean_m", 2, estimate_text),
                     ("certificate interventions", "barrier_interventions", 0, estimate_text),
                     ("mean change (m/s)", "barrier_mean_change_m_s", 3, estimate_text))

@@ -145,6 +145,12 @@ def unpack_round2(payload: Payload) -> Round2Message | None:
 
 BARRIER_TOLERANCE_M_S = 1e-6
 """A tick on which the certificate moved the command's point velocity by more than this is an intervention."""
+HOLD_WANTED_M_S = 0.03
+"""A tick on which the policy's command asks the certificate's point for at least this speed..."""
+HOLD_SHARE = 0.25
+"""...and the certificate sends it at most this share of it is a tick on which the certificate **held** the robot: what
+a deadlock of the certificate looks like (a robot pressing towards a neighbour in its way, its command's part towards
+the neighbour taken away, nothing left to go round it by)."""
 
 
 @dataclass
@@ -157,16 +163,33 @@ class BarrierRecord:
     """Sum over those ticks of the change of that point's velocity."""
     stops: int = 0
     """Ticks on which no safe command existed and the robot was stopped."""
+    holds: int = 0
+    """Ticks on which it held the robot (HOLD_WANTED_M_S, HOLD_SHARE)."""
+    held_since_free: int = 0
+    """Ticks it has held the robot since the robot last moved as its command asked (a tick on which the command asked
+    for at least HOLD_WANTED_M_S and got more than HOLD_SHARE of it); ticks asking for less count neither way. At a
+    run's end: how long a robot has been held, for agents/unsettled.py."""
 
     def as_metrics(self) -> dict:
         mean = self.change_sum_m_s / self.interventions if self.interventions else None
-        return {"barrier_interventions": self.interventions, "barrier_mean_change_m_s": mean, "barrier_stops": self.stops}
+        return {"barrier_interventions": self.interventions, "barrier_mean_change_m_s": mean, "barrier_stops": self.stops,
+                "barrier_holds": self.holds}
+
+    def count_hold(self, wanted_m_s: float, sent_m_s: float) -> None:
+        """A tick on which the command asked the certificate's point for ``wanted_m_s`` and it sent ``sent_m_s``."""
+        if wanted_m_s < HOLD_WANTED_M_S:
+            return
+        if sent_m_s <= HOLD_SHARE * wanted_m_s:
+            self.holds += 1
+            self.held_since_free += 1
+        else:
+            self.held_since_free = 0
 
     @classmethod
     def total(cls, records: Sequence["BarrierRecord"]) -> "BarrierRecord":
-        """The records of a team, summed."""
-        return cls(sum(r.interventions for r in records), sum(r.change_sum_m_s for r in records),
-                   sum(r.stops for r in records))
+        """The records of a team, summed (``held_since_free``, a robot's own, is left 0)."""
+        return cls(interventions=sum(r.interventions for r in records), change_sum_m_s=sum(r.change_sum_m_s for r in records),
+                   stops=sum(r.stops for r in records), holds=sum(r.holds for r in records))
 
 
 Exchange = Callable[[int, Outgoing], Mapping[int, Payload]]
@@ -261,6 +284,7 @@ class RobotRuntime:
             self.barrier.interventions += 1
             self.barrier.change_sum_m_s += change
         self.barrier.stops += not ok
+        self.barrier.count_hold(float(np.hypot(*wanted)), float(np.hypot(*safe)))
 
 
 CERTIFICATES = ("shares", "joint")

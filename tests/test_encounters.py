@@ -80,4 +80,5 @@ def test_a_summary_row_without_encounters_writes_a_dash():
 
     recorded = {key: float(i) for i, key in enumerate(ENCOUNTER_KEYS)}
     assert encounters_text(recorded, "too_close_at_goal", 0) == "0 / 1 / 2 / 3 / 4"
-    assert encounters_text({**recorded, "too_close_stalled": float("nan")}, "too_close_at_goal", 0) == "-"
+    assert encounters_text({**recorded, "too_close_stalled": float("nan")}, "too_close_at_goal", 0) == "0 / 1 / 2 / 3 / -"
+    assert encounters_text({key: float("nan") for key in recorded}, "too_close_at_goal", 0) == "-"

@@ -1,10 +1,17 @@
 """How robots that never settle end a run (agents/unsettled.py), on paths written out: stuck beside a robot, stuck
-alone, or still moving."""
+alone, held by the certificate, or still moving; and a certificate's deadlock in fast mode."""
+
+import math
 
 import numpy as np
+import pytest
 
+from agents.fast_run import run_fast
+from agents.launcher import load_experiment
 from agents.metrics import team_metrics
-from agents.unsettled import STUCK_DISPLACEMENT_M, STUCK_WINDOW_S
+from agents.unsettled import HELD_FOR_S, STUCK_DISPLACEMENT_M, STUCK_WINDOW_S
+from controllers.classical_checkpoint import write_classical_checkpoint
+from controllers.robot_runtime import HOLD_SHARE, HOLD_WANTED_M_S, BarrierRecord
 
 PERIOD_S = 0.033
 TICKS = round(2 * STUCK_WINDOW_S / PERIOD_S)
@@ -17,8 +24,8 @@ def held(*xys) -> np.ndarray:
     return poses
 
 
-def ends(poses: np.ndarray, goals) -> list[str]:
-    metrics = team_metrics(poses, np.asarray(goals, dtype=float), PERIOD_S, {}, [], {})
+def ends(poses: np.ndarray, goals, held_s=None) -> list[str]:
+    metrics = team_metrics(poses, np.asarray(goals, dtype=float), PERIOD_S, {}, [], {}, held_s=held_s)
     return [robot["end"] for robot in metrics["per_robot"]]
 
 
@@ -61,6 +68,63 @@ def test_the_team_counts_its_stuck_robots():
 
 def test_a_summary_row_writes_its_stuck_robots_or_a_dash():
     from agents.sweep import stuck_text
-    row = {"robots_stuck_beside_a_robot": 1.25, "robots_stuck_alone": 0.5}
-    assert stuck_text(row, "robots_stuck_beside_a_robot", 1) == "1.2 / 0.5"
-    assert stuck_text({**row, "robots_stuck_alone": float("nan")}, "robots_stuck_beside_a_robot", 1) == "-"
+    row = {"robots_stuck_beside_a_robot": 1.25, "robots_stuck_alone": 0.5, "robots_held_by_the_certificate": 2.0}
+    assert stuck_text(row, "robots_stuck_beside_a_robot", 1) == "1.2 / 0.5 / 2.0"
+    assert stuck_text({**row, "robots_held_by_the_certificate": float("nan")}, "", 1) == "1.2 / 0.5 / -"
+    assert stuck_text({key: float("nan") for key in row}, "robots_stuck_beside_a_robot", 1) == "-"
+
+
+def test_a_stuck_robot_the_certificate_has_held_long_enough_is_held_by_the_certificate():
+    poses = held((0.0, 0.0), (0.2, 0.0))
+    goals = [(0.5, 0.0), (0.2, 0.0)]
+    assert ends(poses, goals, held_s=[HELD_FOR_S, 0.0]) == ["held_by_the_certificate", "settled"]
+    assert ends(poses, goals, held_s=[0.9 * HELD_FOR_S, 0.0])[0] == "stuck_beside_a_robot"
+
+
+def test_a_robot_held_but_still_moving_is_moving():
+    poses = held((0.0, 0.0), (0.2, 0.0))
+    poses[:, 0, 0] = np.linspace(-1.5, 0.0, TICKS + 1)
+    assert ends(poses, [(0.5, 0.0), (0.2, 0.0)], held_s=[2 * HELD_FOR_S, 0.0])[0] == "moving"
+
+
+def test_a_hold_counts_ticks_asking_to_move_and_getting_little_and_a_free_tick_ends_it():
+    record = BarrierRecord()
+    wanted = 2 * HOLD_WANTED_M_S
+    for _ in range(3):
+        record.count_hold(wanted, 0.9 * HOLD_SHARE * wanted)
+    record.count_hold(0.5 * HOLD_WANTED_M_S, 0.0)  # asking for little: neither held nor free
+    assert (record.holds, record.held_since_free) == (3, 3)
+    record.count_hold(wanted, 1.1 * HOLD_SHARE * wanted)
+    assert (record.holds, record.held_since_free) == (3, 0)
+    assert BarrierRecord.total([record, record]).as_metrics()["barrier_holds"] == 6
+
+
+HEAD_ON_AT_REST = """
+checkpoint = "{checkpoint}"
+robots = 2
+profile = "perfect"
+barrier_certificate = {barrier}
+[world]
+backend = "kinematic"
+ticks = {ticks}
+starts = [-0.6, 0.0, 0.0, 0.0, 0.0, 0.0]
+goals = [0.6, 0.0, 0.0, 0.0]
+"""
+"""Robot 1 rests on its goal at the centre, on robot 0's straight way to its own, both heading along it: PD to the goal
+drives robot 0 straight at robot 1, and the certificate, taking away the part of its command towards robot 1, leaves it
+nothing to go round by (exactly in line; a resting robot turned across the line lets it slide past, as crowds often do)."""
+
+
+@pytest.mark.parametrize("certificate", [True, False])
+def test_a_robot_driven_straight_at_one_at_rest_is_held_by_the_certificate_and_passes_without_it(tmp_path, certificate):
+    checkpoint = write_classical_checkpoint(tmp_path / "pd", separation_gain=0.0)
+    ticks = math.ceil((2 * STUCK_WINDOW_S) / 0.033)
+    experiment = tmp_path / "head_on.toml"
+    experiment.write_text(HEAD_ON_AT_REST.format(checkpoint=checkpoint, barrier=str(certificate).lower(), ticks=ticks))
+    metrics = run_fast(load_experiment(experiment, {})[0])
+    robot_ends = [robot["end"] for robot in metrics["per_robot"]]
+    if certificate:
+        assert robot_ends == ["held_by_the_certificate", "settled"]
+        assert metrics["robots_held_by_the_certificate"] == 1 and metrics["barrier_holds"] >= HELD_FOR_S / 0.033
+    else:  # the kinematic world has no bodies: robot 0 drives through robot 1 to its goal
+        assert robot_ends == ["settled", "settled"] and metrics["robots_held_by_the_certificate"] == 0
