@@ -54,7 +54,8 @@ def test_robotarium_team_reward_gives_every_robot_the_teams_progress_and_its_own
                                                    ("robotarium_navigation_team_crossing_crowded", True),
                                                    ("robotarium_navigation_team_crossing_crowded_no_contact", False),
                                                    ("robotarium_navigation_team_crossing_crowded_bodies", False),
-                                                   ("robotarium_navigation_team_crossing_crowded_gripping", False)])
+                                                   ("robotarium_navigation_team_crossing_crowded_gripping", False),
+                                                   ("robotarium_navigation_team_crossing_crowded_disc_gripping", True)])
 def test_overlapping_robots_at_rest_are_pushed_apart_only_where_robots_collide(scenario, pushed_apart):
     env = placed(scenario, [[0.0, 0.0], [0.15, 0.0]], [[0.0, 0.5], [0.15, 0.5]])
     for _ in range(5):
@@ -111,7 +112,8 @@ def test_touching_robots_keep_only_their_moves_along_the_line_of_centres():
 
 
 @pytest.mark.parametrize("scenario,gets_past", [("robotarium_navigation_team_crossing_crowded_bodies", True),
-                                               ("robotarium_navigation_team_crossing_crowded_gripping", False)])
+                                               ("robotarium_navigation_team_crossing_crowded_gripping", False),
+                                               ("robotarium_navigation_team_crossing_crowded_disc_gripping", False)])
 def test_a_robot_pushed_at_a_glance_into_one_at_rest_slides_past_it_only_where_contacts_do_not_grip(scenario,
                                                                                                    gets_past):
     """Robot 1 pushes at full force along x into robot 0, whose centre is 0.03 m to the side (benchmarks/
@@ -236,3 +238,17 @@ def test_a_robot_observed_by_its_driven_point_is_on_its_goal_only_within_the_rea
     assert point.scenario.reached_goal()[0].tolist() == [True, False]
     progress = -0.02 - 0.04 + 1.0
     assert point.scenario.team_reward()[0].tolist() == pytest.approx([progress, progress], abs=1e-6)
+
+
+def test_gripping_discs_hold_a_robot_pushed_at_a_glance_where_the_certificate_would_about_0_22_m_and_charge_it():
+    """As the glancing push above with the whole 0.11 m-radius discs gripping: robot 1 is held at the discs' touch, not
+    the bodies', and pays the overlap every step it presses."""
+    env = placed("robotarium_navigation_team_crossing_crowded_disc_gripping", [[0.0, 0.03], [-0.4, 0.0]],
+                 [[0.0, 0.03], [1.0, 0.0]])
+    gaps = []
+    for _ in range(40):
+        step = env.step(torch.tensor([[[0.0, 0.0], [1.0, 0.0]]]))
+        gaps.append(float(torch.linalg.vector_norm(step.states[0, 0, :2] - step.states[0, 1, :2])))
+    assert min(gaps) > 0.17 and gaps[-1] < 0.23
+    assert float(step.states[0, 1, 0]) < float(step.states[0, 0, 0])
+    assert bool(env.scenario.overlapping_pairs()[0, 0, 1])

@@ -264,3 +264,12 @@ class GrippingContacts:
 class RobotariumNavigationTeamCrossingCrowdedGripping(GrippingContacts, RobotariumNavigationTeamCrossingCrowdedBodies):
     """robotarium_navigation_team_crossing_crowded_bodies whose touching robots cannot slide along each other
     (:class:`GrippingContacts`)."""
+
+
+class RobotariumNavigationTeamCrossingCrowdedDiscGripping(GrippingContacts, RobotariumNavigationTeamCrossingCrowded):
+    """robotarium_navigation_team_crossing_crowded whose 0.11 m-radius discs, touching at 0.22 m, cannot slide along each
+    other (:class:`GrippingContacts`): a robot pressed into another is held where the barrier certificate holds a
+    deployed one (centres about 0.2 m apart: the 0.17 m safety distance of the points 0.03 m ahead), and charged the
+    -5 per overlap every step it stays, until it backs away and goes round. Deployed behind the certificate the learned
+    teams' unsettled robots are held exactly so, pressing at full speed towards a neighbour resting on its goal
+    (docs/findings/keeping-apart.md, "The certificate holds the learned team's unsettled robots")."""
