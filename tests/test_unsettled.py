@@ -6,8 +6,10 @@ import math
 import numpy as np
 import pytest
 
+import os
+
 from agents.fast_run import run_fast
-from agents.launcher import load_experiment
+from agents.launcher import load_experiment, run_cosim
 from agents.metrics import team_metrics
 from agents.unsettled import HELD_FOR_S, STUCK_DISPLACEMENT_M, STUCK_WINDOW_S
 from controllers.classical_checkpoint import write_classical_checkpoint
@@ -104,9 +106,11 @@ checkpoint = "{checkpoint}"
 robots = 2
 profile = "perfect"
 barrier_certificate = {barrier}
+round_deadline_s = 30.0
 [world]
 backend = "kinematic"
 ticks = {ticks}
+command_deadline_s = 30.0
 starts = [-0.6, 0.0, 0.0, 0.0, 0.0, 0.0]
 goals = [0.6, 0.0, 0.0, 0.0]
 """
@@ -115,16 +119,32 @@ drives robot 0 straight at robot 1, and the certificate, taking away the part of
 nothing to go round by (exactly in line; a resting robot turned across the line lets it slide past, as crowds often do)."""
 
 
+def head_on_at_rest(folder, certificate: bool):
+    """The experiment file of HEAD_ON_AT_REST for PD to the goal, 2 STUCK_WINDOW_S long (patient deadlines, as
+tests/conftest.py's: a busy machine only slows the co-simulation)."""
+    checkpoint = write_classical_checkpoint(folder / "pd", separation_gain=0.0)
+    ticks = math.ceil((2 * STUCK_WINDOW_S) / 0.033)
+    experiment = folder / "head_on.toml"
+    experiment.write_text(HEAD_ON_AT_REST.format(checkpoint=checkpoint, barrier=str(certificate).lower(), ticks=ticks))
+    return experiment
+
+
 @pytest.mark.parametrize("certificate", [True, False])
 def test_a_robot_driven_straight_at_one_at_rest_is_held_by_the_certificate_and_passes_without_it(tmp_path, certificate):
-    checkpoint = write_classical_checkpoint(tmp_path / "pd", separation_gain=0.0)
-    ticks = math.ceil((2 * STUCK_WINDOW_S) / 0.033)
-    experiment = tmp_path / "head_on.toml"
-    experiment.write_text(HEAD_ON_AT_REST.format(checkpoint=checkpoint, barrier=str(certificate).lower(), ticks=ticks))
-    metrics = run_fast(load_experiment(experiment, {})[0])
+    metrics = run_fast(load_experiment(head_on_at_rest(tmp_path, certificate), {})[0])
     robot_ends = [robot["end"] for robot in metrics["per_robot"]]
     if certificate:
         assert robot_ends == ["held_by_the_certificate", "settled"]
         assert metrics["robots_held_by_the_certificate"] == 1 and metrics["barrier_holds"] >= HELD_FOR_S / 0.033
     else:  # the kinematic world has no bodies: robot 0 drives through robot 1 to its goal
         assert robot_ends == ["settled", "settled"] and metrics["robots_held_by_the_certificate"] == 0
+
+
+@pytest.mark.integration  # a co-simulation of 600 ticks: make test-all
+def test_the_cosimulation_finds_the_same_robot_held_from_its_agents_records(tmp_path):
+    """The agents' BarrierRecords reach the launcher's metrics: the same ends as fast mode's."""
+    experiment = head_on_at_rest(tmp_path, certificate=True)
+    metrics = run_cosim(experiment, {"run": "held"}, out=open(os.devnull, "w"), runs_root=tmp_path / "cosim")
+    assert metrics["problems"] == [], metrics["problems"]
+    assert [robot["end"] for robot in metrics["per_robot"]] == ["held_by_the_certificate", "settled"]
+    assert metrics["robots_held_by_the_certificate"] == 1 and metrics["barrier_holds"] > 0
