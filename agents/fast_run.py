@@ -13,7 +13,6 @@ import numpy as np
 
 from agents.experiment import ExperimentConfig
 from agents.metrics import team_metrics
-from agents.unsettled import held_seconds
 from bus.impairment import ImpairmentLayer, LinkDecision, load_profile
 from bus.impairment.receiver import LinkReceiver, total_fates
 from controllers.robot_runtime import BarrierRecord, TeamRuntime, load_checkpoint_policy
@@ -57,10 +56,11 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
             link_log += [d for receiver in links for d in receiver.take_decisions()]
     finally:
         backend.close()
-    barrier = BarrierRecord.total([robot.barrier for robot in team.robots]).as_metrics()
-    held_s = held_seconds([robot.barrier for robot in team.robots], world_config.control_period_s)
+    barrier = held_s = None
+    if config.barrier_certificate:
+        barrier = BarrierRecord.total([robot.barrier for robot in team.robots]).as_metrics()
+        held_s = np.array([robot.barrier.held_for_s(world_config.control_period_s) for robot in team.robots])
     metrics = team_metrics(np.array(poses), goals, world_config.control_period_s, accounting.as_dict(), [],
-                           total_fates(links), barrier if config.barrier_certificate else None,
-                           held_s if config.barrier_certificate else None)
+                           total_fates(links), barrier, held_s)
     metrics["mode"] = "fast"
     return metrics

@@ -28,7 +28,6 @@ from agents.experiment import ExperimentConfig
 from agents.failure import RunFailed
 from agents.metrics import metrics_from_recording, team_metrics
 from agents.trajectory_plot import plot_trajectories
-from agents.unsettled import held_seconds
 from controllers.robot_runtime import BarrierRecord, load_checkpoint_policy
 from bus import codec
 from bus.access import RunAccess
@@ -333,13 +332,15 @@ class Launcher:
                     link_fates[fate] = link_fates.get(fate, 0) + count
         world = np.load(world_result)
         report = json.loads(str(world["report"]))
-        barrier = BarrierRecord.total([BarrierRecord(**s["barrier"]) for s in agent_summaries]).as_metrics()
-        held_s = np.zeros(config.robots)  # a robot without a summary (its agent died) is not known to be held
-        for summary in agent_summaries:
-            held_s[summary["robot"]] = held_seconds([summary["barrier"]], control_period_s)[0]
+        records = {s["robot"]: BarrierRecord(**s["barrier"]) for s in agent_summaries}
+        barrier = held_s = None
+        if config.barrier_certificate:
+            barrier = BarrierRecord.total(list(records.values())).as_metrics()
+            held_s = np.zeros(config.robots)  # a robot without a summary (its agent died) is not known to be held
+            for robot, record in records.items():
+                held_s[robot] = record.held_for_s(control_period_s)
         metrics = team_metrics(world["poses"], world["goals"], control_period_s, report["accounting"],
-                               report["failed_robots"], link_fates, barrier if config.barrier_certificate else None,
-                               held_s if config.barrier_certificate else None)
+                               report["failed_robots"], link_fates, barrier, held_s)
         metrics["run_dir"] = str(self.run_dir)
         kept = ("robot", "ticks", "rejected", "barrier", "inbox_drops", "unsafe_steps", "contradicted_final_reports",
                 "torch_loaded", "max_rss_mb", "network")

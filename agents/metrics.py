@@ -50,7 +50,7 @@ def team_metrics(poses: np.ndarray, goals: np.ndarray, control_period_s: float, 
                  failed_robots: list[int], link_fates: dict[str, int], barrier: dict | None = None,
                  held_s: np.ndarray | None = None) -> dict:
     """``barrier``: BarrierRecord.as_metrics() of the whole team, None when unknown; ``held_s`` (n,): how long the
-    certificate had held each robot at the end (agents/unsettled.held_seconds), None when no certificate ran."""
+    certificate had held each robot at the end (BarrierRecord.held_for_s), None when no certificate ran."""
     robots = robot_metrics(poses, goals, control_period_s, held_s)
     for row in robots:
         i = row["robot"]

@@ -55,9 +55,3 @@ def robot_ends(poses: np.ndarray, settled: np.ndarray, control_period_s: float,
 def stuck_counts(ends: list[str]) -> dict[str, int]:
     """The team metrics of ``STUCK_KEYS`` from the robots' ends."""
     return {key: ends.count(key.removeprefix("robots_")) for key in STUCK_KEYS}
-
-
-def held_seconds(records: list, control_period_s: float) -> np.ndarray:
-    """(n,) how long the certificate had held each robot at the end, from the robots' BarrierRecords (or their dicts)."""
-    return np.array([(r["held_since_free"] if isinstance(r, dict) else r.held_since_free) * control_period_s
-                     for r in records], dtype=float)

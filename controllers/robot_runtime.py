@@ -175,6 +175,10 @@ class BarrierRecord:
         return {"barrier_interventions": self.interventions, "barrier_mean_change_m_s": mean, "barrier_stops": self.stops,
                 "barrier_holds": self.holds}
 
+    def held_for_s(self, control_period_s: float) -> float:
+        """How long, at ``control_period_s`` a tick, it has held the robot since the robot last moved as asked."""
+        return self.held_since_free * control_period_s
+
     def count_hold(self, wanted_m_s: float, sent_m_s: float) -> None:
         """A tick on which the command asked the certificate's point for ``wanted_m_s`` and it sent ``sent_m_s``."""
         if wanted_m_s < HOLD_WANTED_M_S:
