@@ -252,3 +252,33 @@ def test_gripping_discs_hold_a_robot_pushed_at_a_glance_where_the_certificate_wo
     assert min(gaps) > 0.17 and gaps[-1] < 0.23
     assert float(step.states[0, 1, 0]) < float(step.states[0, 0, 0])
     assert bool(env.scenario.overlapping_pairs()[0, 0, 1])
+
+
+def test_a_neighbour_in_the_way_rests_on_its_goal_on_another_robots_path_in_about_three_tenths_of_the_episodes():
+    env = TeamEnv("robotarium_navigation_team_crossing_crowded_disc_gripping_in_the_way", n_robots=4, num_envs=1000,
+                  seed=5)
+    states = env.reset().states
+    starts, goals = states[..., 0:2], states[..., 4:6]
+    resting = torch.isclose(starts[:, 0], goals[:, 0], atol=1e-6).all(dim=-1)
+    assert 240 <= int(resting.sum()) <= 340, int(resting.sum())  # about 0.29 of 1000 (sd 14)
+    path = goals[resting, 1] - starts[resting, 1]
+    length = torch.linalg.vector_norm(path, dim=-1)
+    offset = starts[resting, 0] - starts[resting, 1]
+    along = (offset * path).sum(dim=-1) / length.square()
+    sideways = (offset[:, 0] * path[:, 1] - offset[:, 1] * path[:, 0]).abs() / length
+    assert float(length.min()) >= 1.0 and float(sideways.max()) <= 0.05 + 1e-6
+    assert 0.3 - 1e-6 <= float(along.min()) and float(along.max()) <= 0.7 + 1e-6
+    assert float((torch.cdist(starts, starts) + torch.eye(4) * 10).min()) >= 0.3 - 1e-6
+    assert float((torch.cdist(goals, goals) + torch.eye(4) * 10).min()) >= 0.25 - 1e-6
+    assert bool((goals.abs() <= torch.tensor([1.4, 0.7]) + 1e-6).all())
+
+
+def test_a_neighbour_in_the_way_leaves_the_parents_draw_of_the_other_robots_unchanged():
+    """The parent's random draws come first and in the same order, so at the first reset robots 1-3 start and aim where
+    crossing_crowded_disc_gripping's same seed puts them."""
+    parent, child = (TeamEnv(name, n_robots=4, num_envs=200, seed=7).scenario.team_state()
+                     for name in ("robotarium_navigation_team_crossing_crowded_disc_gripping",
+                                  "robotarium_navigation_team_crossing_crowded_disc_gripping_in_the_way"))
+    assert torch.equal(parent[:, 1:], child[:, 1:])
+    moved = ~torch.isclose(parent[:, 0], child[:, 0]).all(dim=-1)
+    assert int(moved.sum()) > 20

@@ -96,13 +96,17 @@ class GoalTeamScenario(TeamScenario, BaseScenario):
     # ----- placement -------------------------------------------------------------------------
     def reset_world_at(self, env_index: int | None = None) -> None:
         batch = self.world.batch_dim if env_index is None else 1
-        n = len(self.world.agents)
-        starts = sample_separated(batch, n, self.start_half_extent_m, self.start_separation_m)
-        goals = self.sample_goals(starts)
+        starts, goals = self.sample_starts_and_goals(batch, len(self.world.agents))
         for i, (robot, goal) in enumerate(zip(self.world.agents, self.world.landmarks)):
             robot.set_pos(starts[:, i].to(self.world.device), batch_index=env_index)
             robot.set_vel(torch.zeros(batch, 2, device=self.world.device), batch_index=env_index)
             goal.set_pos(goals[:, i].to(self.world.device), batch_index=env_index)
+
+    def sample_starts_and_goals(self, batch: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Starts and goals (B, n, 2) of the ``batch`` environments being reset: starts uniform in the start box and apart,
+        then :meth:`sample_goals` for them."""
+        starts = sample_separated(batch, n, self.start_half_extent_m, self.start_separation_m)
+        return starts, self.sample_goals(starts)
 
     def sample_goals(self, starts_m: torch.Tensor) -> torch.Tensor:
         """Goals (B, n, 2) for the starts (B, n, 2) of the environments being reset: uniform in the goal box, apart."""

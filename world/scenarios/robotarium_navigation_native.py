@@ -273,3 +273,49 @@ class RobotariumNavigationTeamCrossingCrowdedDiscGripping(GrippingContacts, Robo
     -5 per overlap every step it stays, until it backs away and goes round. Deployed behind the certificate the learned
     teams' unsettled robots are held exactly so, pressing at full speed towards a neighbour resting on its goal
     (docs/findings/keeping-apart.md, "The certificate holds the learned team's unsettled robots")."""
+
+
+class NeighbourInTheWay:
+    """A robot resting on its goal in another's way, in about 0.29 of the episodes: robot 0 starts on its goal, placed on
+    robot 1's straight path (0.3-0.7 of the way along it, up to ``in_the_way_offset_m`` to either side).
+
+    Deployed at n = 16 the learned teams' jams and misses are a robot in transit against a neighbour resting on its goal
+    (docs/findings/keeping-apart.md, "What the knots are", "Gripping discs in training"), where the gated pair energy of
+    the one at rest is off and only the robot in transit can go round. Four robots over the arena meet so rarely; here
+    every such episode has one. ``in_the_way_share`` of the episodes whose robot 1 travels ``in_the_way_path_m`` or more
+    and whose moved robot 0 keeps the parent's separations from every other start and goal are changed (4 robots on
+    crossing_crowded's draws: about 0.29 of all), so the others stay the parent's draw
+    (crossing, crowded or uniform). The policy is the same for every robot, so which two are chosen does not matter.
+    Mix in front of a goal scenario."""
+
+    in_the_way_share = 0.7
+    in_the_way_path_m = 1.0
+    in_the_way_offset_m = 0.05
+
+    def sample_starts_and_goals(self, batch: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        starts, goals = super().sample_starts_and_goals(batch, n)
+        if n < 2:
+            return starts, goals
+        path = goals[:, 1] - starts[:, 1]
+        length = torch.linalg.vector_norm(path, dim=-1, keepdim=True)
+        along = path / length.clamp_min(1e-9)
+        sideways = torch.stack([-along[:, 1], along[:, 0]], dim=-1)
+        fraction = 0.3 + 0.4 * torch.rand(batch, 1)
+        offset = (torch.rand(batch, 1) * 2 - 1) * self.in_the_way_offset_m
+        spot = starts[:, 1] + fraction * path + offset * sideways
+        start_gaps = torch.linalg.vector_norm(starts[:, 1:] - spot[:, None], dim=-1).amin(dim=-1)
+        goal_gaps = torch.linalg.vector_norm(goals[:, 1:] - spot[:, None], dim=-1).amin(dim=-1)
+        inside = (spot.abs() <= torch.tensor(self.goal_half_extent_m)).all(dim=-1)
+        chosen = ((torch.rand(batch) < self.in_the_way_share) & (length[:, 0] >= self.in_the_way_path_m) & inside
+                  & (start_gaps >= self.start_separation_m) & (goal_gaps >= self.goal_separation_m))
+        starts[chosen, 0] = spot[chosen]
+        goals[chosen, 0] = spot[chosen]
+        return starts, goals
+
+
+class RobotariumNavigationTeamCrossingCrowdedDiscGrippingInTheWay(NeighbourInTheWay,
+                                                                 RobotariumNavigationTeamCrossingCrowdedDiscGripping):
+    """robotarium_navigation_team_crossing_crowded_disc_gripping where about 0.29 of the episodes have a
+    robot resting on its goal in another's way (:class:`NeighbourInTheWay`): gripping discs hold the one in transit
+    where it presses, so it is charged until it goes round."""
+
