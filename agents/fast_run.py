@@ -30,9 +30,10 @@ def team_links(profile: str, seed: int, r_comm_m: float, n_robots: int, deadline
 
 
 def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_M,
-             link_log: list[LinkDecision] | None = None) -> dict:
+             link_log: list[LinkDecision] | None = None, pose_log: list[np.ndarray] | None = None) -> dict:
     """The team metrics of the experiment (the same keys as the co-simulation's metrics.json); every link decision
-    is appended to ``link_log`` when one is given."""
+    is appended to ``link_log`` when one is given, and the poses (n, 3) of every tick, the start first, to
+    ``pose_log``."""
     world_config = config.world_config()
     n = config.robots
     starts, goals = initial_layout(world_config)
@@ -60,6 +61,8 @@ def run_fast(config: ExperimentConfig, projection_m: float = DEFAULT_PROJECTION_
     if config.barrier_certificate:
         barrier = BarrierRecord.total([robot.barrier for robot in team.robots]).as_metrics()
         held_s = np.array([robot.barrier.held_for_s(world_config.control_period_s) for robot in team.robots])
+    if pose_log is not None:
+        pose_log += poses
     metrics = team_metrics(np.array(poses), goals, world_config.control_period_s, accounting.as_dict(), [],
                            total_fates(links), barrier, held_s)
     metrics["mode"] = "fast"
