@@ -282,3 +282,31 @@ def test_a_neighbour_in_the_way_leaves_the_parents_draw_of_the_other_robots_unch
     assert torch.equal(parent[:, 1:], child[:, 1:])
     moved = ~torch.isclose(parent[:, 0], child[:, 0]).all(dim=-1)
     assert int(moved.sum()) > 20
+
+
+def swapping_episodes(states: torch.Tensor, n: int) -> torch.Tensor:
+    """(B,) bool: every robot starts on one circle about the midpoint of all the starts and goals, evenly spaced, and
+    aims at the point opposite."""
+    starts, goals = states[..., 0:2], states[..., 4:6]
+    centre = starts.mean(dim=1, keepdim=True)
+    radii = torch.linalg.vector_norm(starts - centre, dim=-1)
+    angles = torch.sort(torch.atan2(*(starts - centre).unbind(-1)[::-1]), dim=-1).values
+    gaps = torch.diff(angles, dim=-1)
+    opposite = torch.isclose(goals, 2 * centre - starts, atol=1e-5).all(dim=-1).all(dim=-1)
+    return opposite & torch.isclose(radii, radii[:, :1], atol=1e-5).all(dim=-1) & torch.isclose(
+        gaps, torch.full_like(gaps, 2 * math.pi / n), atol=1e-4).all(dim=-1)
+
+
+@pytest.mark.parametrize("n", [4, 8])
+def test_a_swap_starts_the_whole_team_on_a_circle_aiming_across_it_in_about_three_tenths_of_the_episodes(n):
+    env = TeamEnv("robotarium_navigation_team_crossing_crowded_disc_gripping_swap", n_robots=n, num_envs=1000, seed=5)
+    states = env.reset().states
+    swapping = swapping_episodes(states, n)
+    assert 250 <= int(swapping.sum()) <= 350, int(swapping.sum())  # 0.3 of 1000 (sd 14.5)
+    starts, goals = states[swapping, :, 0:2], states[swapping, :, 4:6]
+    radius = torch.linalg.vector_norm(starts[:, 0] - starts.mean(dim=1), dim=-1)
+    assert 0.4 - 1e-5 <= float(radius.min()) and float(radius.max()) <= 0.6 + 1e-5
+    everything = states[..., [0, 1, 4, 5]].reshape(1000, n, 2, 2).transpose(1, 2).reshape(-1, n, 2)
+    assert bool((everything.abs() <= torch.tensor([1.4, 0.7]) + 1e-5).all())
+    assert float((torch.cdist(starts, starts) + torch.eye(n) * 10).min()) >= 0.3 - 1e-5
+    assert float((torch.cdist(goals, goals) + torch.eye(n) * 10).min()) >= 0.25 - 1e-5

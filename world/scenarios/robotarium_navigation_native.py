@@ -15,6 +15,8 @@ every length the policy sees, are exact; the robot only takes longer to cover th
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from world.gternal import ROBOT_RADIUS_M as GTERNAL_BODY_RADIUS_M
@@ -318,4 +320,37 @@ class RobotariumNavigationTeamCrossingCrowdedDiscGrippingInTheWay(NeighbourInThe
     """robotarium_navigation_team_crossing_crowded_disc_gripping where about 0.29 of the episodes have a
     robot resting on its goal in another's way (:class:`NeighbourInTheWay`): gripping discs hold the one in transit
     where it presses, so it is charged until it goes round."""
+
+
+class SwapCircleGoals:
+    """All robots swapping through a point, in a share of the episodes: the team starts evenly on a circle (radius
+    ``swap_radius_m`` or the least that keeps the starts ``start_separation_m`` apart, random phase, centre anywhere
+    the circle fits in the goal box), each robot's goal the point opposite its start.
+
+    Deployed, the learned teams' misses at n = 16 are knots of robots in transit meeting from all sides (the replay of
+    docs/findings/keeping-apart.md, "Knots of robots in transit"), and benchmarks/way_round.py's swap of 6 and 8 robots
+    from a circle of 0.5 m is where a learned team deadlocks behind the certificate while PD + separation gets through.
+    crossing's swap mirrors starts drawn over the whole arena, so its robots meet spread out and in turn; here every
+    robot meets every other at once. Mix in front of a goal scenario."""
+
+    swap_share = 0.3
+    swap_radius_m = (0.4, 0.6)
+
+    def sample_starts_and_goals(self, batch: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        starts, goals = super().sample_starts_and_goals(batch, n)
+        least = self.start_separation_m / (2 * math.sin(math.pi / n)) if n > 1 else 0.0
+        low, high = max(self.swap_radius_m[0], least), max(self.swap_radius_m[1], least)
+        radius = low + (high - low) * torch.rand(batch, 1)
+        room = (torch.tensor(self.goal_half_extent_m) - radius).clamp_min(0.0)  # (B, 2)
+        centre = (torch.rand(batch, 2) * 2 - 1) * room
+        angles = torch.rand(batch, 1) * 2 * math.pi + 2 * math.pi * torch.arange(n) / n
+        offsets = radius[..., None] * torch.stack([torch.cos(angles), torch.sin(angles)], dim=-1)
+        chosen = (torch.rand(batch) < self.swap_share)[:, None, None]
+        return torch.where(chosen, centre[:, None] + offsets, starts), torch.where(chosen, centre[:, None] - offsets, goals)
+
+
+class RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwap(SwapCircleGoals,
+                                                             RobotariumNavigationTeamCrossingCrowdedDiscGripping):
+    """robotarium_navigation_team_crossing_crowded_disc_gripping where 0.3 of the episodes are a swap of the whole team
+    through one point (:class:`SwapCircleGoals`), on gripping discs."""
 
