@@ -10,8 +10,8 @@ certificate. Each checkpoint runs as the studies run it (its own observed point,
 And the knot: ``SWAP_ROBOTS`` robots evenly on a circle of radius 0.5 m (a robot at angle 0.1 rad off the x axis, so
 that no start is exactly mirrored through a wall's axis), each heading for the point opposite, all meeting at the
 centre: the antipodal swap of the collision-avoidance literature, in which a reciprocal controller deadlocks.
-Printed per case: how robot 0 ends (agents/unsettled.py's ends) and its time to goal, how far robot 1 was pushed off
-its goal at the end, the minimum separation, the too-close pair-ticks (< 0.135 m: the Robotarium's) and the longest
+Printed per case: how robot 0 ends (agents/unsettled.py's ends) and its time to goal, how far robot 1 gave way (its
+farthest from its start), the minimum separation, the too-close pair-ticks (< 0.135 m: the Robotarium's) and the longest
 stretch too close; for the knot, how many robots settle and the team's censored mean time to goal.
 """
 
@@ -62,12 +62,16 @@ goals = {goals}
 """
 
 
-def way_round(checkpoint: Path, offset_m: float, heading_rad: float, certificate: bool, folder: Path) -> dict:
-    """The fast run's metrics of the meeting."""
+def way_round(checkpoint: Path, offset_m: float, heading_rad: float, certificate: bool,
+              folder: Path) -> tuple[dict, float]:
+    """The fast run's metrics of the meeting, and how far robot 1 gave way (its farthest from its start, m)."""
     experiment = folder / "way_round.toml"
     experiment.write_text(EXPERIMENT.format(checkpoint=checkpoint.resolve(), certificate=str(certificate).lower(),
                                             ticks=TICKS, offset=offset_m, heading=heading_rad))
-    return run_fast(load_experiment(experiment, {})[0])
+    poses: list[np.ndarray] = []
+    metrics = run_fast(load_experiment(experiment, {})[0], pose_log=poses)
+    rester = np.array([pose[1, :2] for pose in poses])
+    return metrics, float(np.linalg.norm(rester - rester[0], axis=1).max())
 
 
 def swap(checkpoint: Path, robots: int, certificate: bool, folder: Path) -> dict:
@@ -89,17 +93,17 @@ def main() -> None:
     record = BenchmarkRecord.from_arguments(__file__, __doc__, args.out)
     table = record.table("Robot 0 crossing to a goal past robot 1, resting on its own in the way (PyBullet, 59.4 s)",
                          ["checkpoint", "certificate", "offset (m)", "robot 1 facing", "robot 0 ends", "time to goal (s)",
-                          "robot 1 pushed (m)", "min separation (m)", "too-close pair-ticks", "longest too close (s)"])
+                          "robot 1 gave way (m)", "min separation (m)", "too-close pair-ticks", "longest too close (s)"])
     with tempfile.TemporaryDirectory() as scratch:
         for checkpoint in args.checkpoint:
             for certificate in (False, True):
                 for offset in OFFSETS_M:
                     for facing, heading in HEADINGS.items():
-                        metrics = way_round(checkpoint, offset, heading, certificate, Path(scratch))
-                        mover, rester = metrics["per_robot"]
+                        metrics, gave_way_m = way_round(checkpoint, offset, heading, certificate, Path(scratch))
+                        mover = metrics["per_robot"][0]
                         arrived = mover["time_to_goal_s"]
                         table.row(str(checkpoint), "on" if certificate else "off", f"{offset:.2f}", facing, mover["end"],
-                                  "-" if arrived is None else f"{arrived:.1f}", f"{rester['final_distance_m']:.3f}",
+                                  "-" if arrived is None else f"{arrived:.1f}", f"{gave_way_m:.3f}",
                                   f"{metrics['min_separation_m']:.3f}", str(metrics["collisions"]),
                                   f"{metrics['longest_too_close_s']:.1f}")
     knot = record.table(f"Robots swapping through the centre from a circle of radius {SWAP_RADIUS_M} m (PyBullet, 59.4 s)",
