@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -38,51 +37,32 @@ SWAP_ROBOTS = (4, 6, 8)
 SWAP_RADIUS_M = 0.5
 DEFAULT_CHECKPOINTS = (Path("checkpoints/robotarium_learned_avoidance"), Path("checkpoints/pd_separation"))
 
-EXPERIMENT = """
-checkpoint = "{checkpoint}"
-robots = 2
-profile = "perfect"
-barrier_certificate = {certificate}
-[world]
-backend = "pybullet"
-ticks = {ticks}
-starts = [-0.8, 0.0, 0.0, 0.0, {offset}, {heading}]
-goals = [0.8, 0.0, 0.0, {offset}]
-"""
-SWAP = """
-checkpoint = "{checkpoint}"
-robots = {robots}
-profile = "perfect"
-barrier_certificate = {certificate}
-[world]
-backend = "pybullet"
-ticks = {ticks}
-starts = {starts}
-goals = {goals}
-"""
+def deployed(checkpoint: Path, starts: np.ndarray, goals: np.ndarray, certificate: bool,
+             pose_log: list[np.ndarray] | None = None) -> dict:
+    """The fast run's metrics of ``checkpoint``'s team from ``starts`` (n, 3) to ``goals`` (n, 2), perfect messages,
+    PyBullet, ``TICKS`` ticks; the poses of every tick appended to ``pose_log`` when one is given."""
+    robots = len(starts)
+    world = {"backend": "pybullet", "ticks": TICKS, "n_robots": robots, "starts": np.ravel(starts).tolist(),
+             "goals": np.ravel(goals).tolist()}
+    config, _ = load_experiment(None, {"checkpoint": str(checkpoint), "robots": robots, "profile": "perfect",
+                                       "barrier_certificate": certificate, "world": world})
+    return run_fast(config, pose_log=pose_log)
 
 
-def way_round(checkpoint: Path, offset_m: float, heading_rad: float, certificate: bool,
-              folder: Path) -> tuple[dict, float]:
+def way_round(checkpoint: Path, offset_m: float, heading_rad: float, certificate: bool) -> tuple[dict, float]:
     """The fast run's metrics of the meeting, and how far robot 1 gave way (its farthest from its start, m)."""
-    experiment = folder / "way_round.toml"
-    experiment.write_text(EXPERIMENT.format(checkpoint=checkpoint.resolve(), certificate=str(certificate).lower(),
-                                            ticks=TICKS, offset=offset_m, heading=heading_rad))
     poses: list[np.ndarray] = []
-    metrics = run_fast(load_experiment(experiment, {})[0], pose_log=poses)
+    metrics = deployed(checkpoint, np.array([[-0.8, 0.0, 0.0], [0.0, offset_m, heading_rad]]),
+                       np.array([[0.8, 0.0], [0.0, offset_m]]), certificate, poses)
     rester = np.array([pose[1, :2] for pose in poses])
     return metrics, float(np.linalg.norm(rester - rester[0], axis=1).max())
 
 
-def swap(checkpoint: Path, robots: int, certificate: bool, folder: Path) -> dict:
+def swap(checkpoint: Path, robots: int, certificate: bool) -> dict:
     """The fast run's metrics of ``robots`` robots swapping through the centre, each facing its goal."""
     angles = 0.1 + 2 * math.pi * np.arange(robots) / robots
     starts = np.column_stack([SWAP_RADIUS_M * np.cos(angles), SWAP_RADIUS_M * np.sin(angles), angles + math.pi])
-    experiment = folder / "swap.toml"
-    experiment.write_text(SWAP.format(checkpoint=checkpoint.resolve(), robots=robots, certificate=str(certificate).lower(),
-                                      ticks=TICKS, starts=np.round(starts, 6).ravel().tolist(),
-                                      goals=np.round(-starts[:, :2], 6).ravel().tolist()))
-    return run_fast(load_experiment(experiment, {})[0])
+    return deployed(checkpoint, starts, -starts[:, :2], certificate)
 
 
 def main() -> None:
@@ -94,30 +74,28 @@ def main() -> None:
     table = record.table("Robot 0 crossing to a goal past robot 1, resting on its own in the way (PyBullet, 59.4 s)",
                          ["checkpoint", "certificate", "offset (m)", "robot 1 facing", "robot 0 ends", "time to goal (s)",
                           "robot 1 gave way (m)", "min separation (m)", "too-close pair-ticks", "longest too close (s)"])
-    with tempfile.TemporaryDirectory() as scratch:
-        for checkpoint in args.checkpoint:
-            for certificate in (False, True):
-                for offset in OFFSETS_M:
-                    for facing, heading in HEADINGS.items():
-                        metrics, gave_way_m = way_round(checkpoint, offset, heading, certificate, Path(scratch))
-                        mover = metrics["per_robot"][0]
-                        arrived = mover["time_to_goal_s"]
-                        table.row(str(checkpoint), "on" if certificate else "off", f"{offset:.2f}", facing, mover["end"],
-                                  "-" if arrived is None else f"{arrived:.1f}", f"{gave_way_m:.3f}",
-                                  f"{metrics['min_separation_m']:.3f}", str(metrics["collisions"]),
-                                  f"{metrics['longest_too_close_s']:.1f}")
+    for checkpoint in args.checkpoint:
+        for certificate in (False, True):
+            for offset in OFFSETS_M:
+                for facing, heading in HEADINGS.items():
+                    metrics, gave_way_m = way_round(checkpoint, offset, heading, certificate)
+                    mover = metrics["per_robot"][0]
+                    arrived = mover["time_to_goal_s"]
+                    table.row(str(checkpoint), "on" if certificate else "off", f"{offset:.2f}", facing, mover["end"],
+                              "-" if arrived is None else f"{arrived:.1f}", f"{gave_way_m:.3f}",
+                              f"{metrics['min_separation_m']:.3f}", str(metrics["collisions"]),
+                              f"{metrics['longest_too_close_s']:.1f}")
     knot = record.table(f"Robots swapping through the centre from a circle of radius {SWAP_RADIUS_M} m (PyBullet, 59.4 s)",
                         ["checkpoint", "certificate", "robots", "settled", "time to goal, censored (s)", "min separation (m)",
                          "too-close pair-ticks", "longest too close (s)"])
-    with tempfile.TemporaryDirectory() as scratch:
-        for checkpoint in args.checkpoint:
-            for certificate in (False, True):
-                for robots in SWAP_ROBOTS:
-                    metrics = swap(checkpoint, robots, certificate, Path(scratch))
-                    settled = sum(r["end"] == "settled" for r in metrics["per_robot"])
-                    knot.row(str(checkpoint), "on" if certificate else "off", str(robots), f"{settled}/{robots}",
-                             f"{metrics['time_to_goal_mean_s']:.1f}", f"{metrics['min_separation_m']:.3f}",
-                             str(metrics["collisions"]), f"{metrics['longest_too_close_s']:.1f}")
+    for checkpoint in args.checkpoint:
+        for certificate in (False, True):
+            for robots in SWAP_ROBOTS:
+                metrics = swap(checkpoint, robots, certificate)
+                settled = sum(r["end"] == "settled" for r in metrics["per_robot"])
+                knot.row(str(checkpoint), "on" if certificate else "off", str(robots), f"{settled}/{robots}",
+                         f"{metrics['time_to_goal_mean_s']:.1f}", f"{metrics['min_separation_m']:.3f}",
+                         str(metrics["collisions"]), f"{metrics['longest_too_close_s']:.1f}")
     record.finish()
 
 

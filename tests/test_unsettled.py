@@ -153,7 +153,7 @@ def test_the_cosimulation_finds_the_same_robot_held_from_its_agents_records(tmp_
 def test_a_fast_run_hands_back_the_poses_of_every_tick_from_the_start(tmp_path):
     poses = []
     metrics = run_fast(load_experiment(head_on_at_rest(tmp_path, certificate=False), {})[0], pose_log=poses)
-    assert len(poses) == math.ceil((2 * STUCK_WINDOW_S) / 0.033) + 1 and poses[0].shape == (2, 3)
+    assert len(poses) == math.ceil((2 * STUCK_WINDOW_S) / PERIOD_S) + 1 and poses[0].shape == (2, 3)
     assert poses[0][:, :2].tolist() == [[-0.6, 0.0], [0.0, 0.0]]
     final_distance = np.linalg.norm(poses[-1][0, :2] - np.array([0.6, 0.0]))
     assert final_distance == pytest.approx(metrics["per_robot"][0]["final_distance_m"])
