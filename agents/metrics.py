@@ -2,12 +2,13 @@
 
 Per robot: travel distance (m, path length of its centre), time to goal (s, the first tick from
 which it stays within 0.075 m of its goal to the end; None if it never settles), success (within
-0.075 m at the end), how it ended (``end``: settled, stuck beside a robot, stuck alone or still moving:
+0.075 m at the end), how it ended (``end``: settled, held by the certificate, stuck beside a robot, at a wall or
+alone, or still moving:
 agents/unsettled.py), boundary errors and deadline misses (the world's accounting). Per team: the
 success rate, the mean time to goal censored at the horizon (a robot that never settles counts the run's
 length, so that a team that leaves robots behind does not look fast), how many were censored, the
 mean over the robots that settled, and how many of those that never settled ended stuck beside another robot or
-alone (``robots_stuck_beside_a_robot``, ``robots_stuck_alone``); collisions (the Robotarium's too-close pair-ticks:
+alone (``robots_stuck_beside_a_robot``, ``robots_stuck_alone``, ``robots_stuck_at_a_wall``); collisions (the Robotarium's too-close pair-ticks:
 pairs whose centres, shifted 0.025 m forward, are within 0.135 m, counted per tick) and the longest time one pair
 stayed too close without a break (``longest_too_close_s``, from the poses after each tick, every robot counted: a
 jam, which the count cannot tell from many brief passes), the same pair-ticks split by encounter

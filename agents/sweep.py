@@ -365,8 +365,8 @@ def means_text(keys: tuple[str, ...]) -> Callable[[dict, str, int], str]:
 encounters_text = means_text(ENCOUNTER_KEYS)
 """The too-close pair-ticks per run of every encounter class (agents/encounters.py), 'a / h / s / c / x'."""
 stuck_text = means_text(STUCK_KEYS)
-"""The robots per run that ended stuck off their goals, beside another robot, alone and held by the certificate
-(agents/unsettled.py)."""
+"""The robots per run that ended stuck off their goals, beside another robot, alone, held by the certificate and at a
+wall (agents/unsettled.py)."""
 
 
 MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
@@ -378,7 +378,7 @@ MARKDOWN_COLUMNS = (("success rate", "success_rate", 2, estimate_text),
                     ("min separation (m)", "min_separation_m", 3, estimate_text),
                     ("time to goal, censored (s)", "time_to_goal_mean_s", 1, estimate_text),
                     ("robots never settled", "time_to_goal_censored", 1, estimate_text),
-                    ("of them stuck: beside a robot / alone / held by the certificate", "robots_stuck_beside_a_robot", 1,
+                    ("of them stuck: beside a robot / alone / held by the certificate / at a wall", "robots_stuck_beside_a_robot", 1,
                      stuck_text),
                     ("travel distance (m)", "travel_distance_mean_m", 2, estimate_text),
                     ("certificate interventions", "barrier_interventions", 0, estimate_text),

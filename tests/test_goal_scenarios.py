@@ -310,3 +310,24 @@ def test_a_swap_starts_the_whole_team_on_a_circle_aiming_across_it_in_about_thre
     assert bool((everything.abs() <= torch.tensor([1.4, 0.7]) + 1e-5).all())
     assert float((torch.cdist(starts, starts) + torch.eye(n) * 10).min()) >= 0.3 - 1e-5
     assert float((torch.cdist(goals, goals) + torch.eye(n) * 10).min()) >= 0.25 - 1e-5
+
+
+def test_the_swap_in_the_way_scenario_rests_a_robot_near_the_centre_of_about_a_third_of_its_swaps():
+    n = 4
+    env = TeamEnv("robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way", n_robots=n, num_envs=4000,
+                  seed=5)
+    states = env.reset().states
+    starts, goals = states[..., 0:2], states[..., 4:6]
+    resting = torch.isclose(starts[:, 0], goals[:, 0]).all(dim=-1)
+    others = states[:, 1:]
+    centre = (others[..., 0:2] + others[..., 4:6]).mean(dim=1) / 2
+    radii = torch.linalg.vector_norm(others[..., 0:2] - centre[:, None], dim=-1)
+    opposite = torch.isclose(others[..., 4:6], 2 * centre[:, None] - others[..., 0:2], atol=1e-5).all(dim=-1).all(dim=-1)
+    amid = resting & opposite & torch.isclose(radii, radii[:, :1], atol=1e-5).all(dim=-1)
+    whole = swapping_episodes(states, n)
+    assert 700 <= int(whole.sum()) <= 900, int(whole.sum())  # 0.3 x (1/2 + 1/2 x 0.3) of 4000 = 780 (sd 25)
+    assert 330 <= int(amid.sum()) <= 510, int(amid.sum())  # 0.3 x 1/2 x 0.7 of 4000 = 420 (sd 19)
+    assert float(radii[amid].min()) >= 0.5 - 1e-5  # robot 1's path is a diameter, at least in_the_way_path_m
+    from_centre = torch.linalg.vector_norm(starts[amid, 0] - centre[amid], dim=-1)
+    assert float(from_centre.max()) <= 0.4 * 0.6 + 0.05 + 1e-5  # 0.3-0.7 of the way along a diameter of at most 1.2 m
+    assert int((resting & ~amid).sum()) > 600  # the in-the-way draw on the parent's episodes stays

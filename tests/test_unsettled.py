@@ -1,5 +1,5 @@
-"""How robots that never settle end a run (agents/unsettled.py), on paths written out: stuck beside a robot, stuck
-alone, held by the certificate, or still moving; and a certificate's deadlock in fast mode."""
+"""How robots that never settle end a run (agents/unsettled.py), on paths written out: stuck beside a robot, at a
+wall or alone, held by the certificate, or still moving; and a certificate's deadlock in fast mode."""
 
 import math
 
@@ -11,7 +11,7 @@ import os
 from agents.fast_run import run_fast
 from agents.launcher import load_experiment, run_cosim
 from agents.metrics import team_metrics
-from agents.unsettled import HELD_FOR_S, STUCK_DISPLACEMENT_M, STUCK_WINDOW_S
+from agents.unsettled import AT_WALL_M, HELD_FOR_S, STUCK_DISPLACEMENT_M, STUCK_WINDOW_S
 from controllers.classical_checkpoint import write_classical_checkpoint
 from controllers.robot_runtime import HOLD_SHARE, HOLD_WANTED_M_S, BarrierRecord
 
@@ -53,6 +53,17 @@ def test_a_robot_still_on_its_way_at_the_end_is_moving():
     assert ends(poses, [(0.5, 0.0), (0.2, 0.0)])[0] == "moving"
 
 
+@pytest.mark.parametrize("centre", [(1.53, 0.3), (-0.4, -0.95)])
+def test_a_robot_standing_still_against_a_wall_with_no_robot_near_is_stuck_at_a_wall(centre):
+    poses = held(centre, (0.0, 0.0))
+    assert ends(poses, [(0.5, 0.0), (0.0, 0.0)]) == ["stuck_at_a_wall", "settled"]
+
+
+def test_a_robot_standing_still_a_little_further_from_the_wall_is_stuck_alone():
+    poses = held((-0.4, -1.0 + AT_WALL_M + 0.01), (0.0, 0.0))
+    assert ends(poses, [(0.5, 0.0), (0.0, 0.0)]) == ["stuck_alone", "settled"]
+
+
 def test_a_slow_creep_just_under_the_threshold_is_stuck_and_just_over_is_moving():
     window = round(STUCK_WINDOW_S / PERIOD_S)
     for net_m, end in ((0.9 * STUCK_DISPLACEMENT_M, "stuck_alone"), (1.1 * STUCK_DISPLACEMENT_M, "moving")):
@@ -62,17 +73,21 @@ def test_a_slow_creep_just_under_the_threshold_is_stuck_and_just_over_is_moving(
 
 
 def test_the_team_counts_its_stuck_robots():
-    poses = held((0.0, 0.0), (0.2, 0.0), (2.0, 2.0), (-2.0, -2.0))
-    metrics = team_metrics(poses, np.array([(0.5, 0.0), (0.2, 0.0), (2.5, 2.0), (-2.0, -2.0)]), PERIOD_S, {}, [], {})
-    assert (metrics["robots_stuck_beside_a_robot"], metrics["robots_stuck_alone"]) == (1, 1)
-    assert metrics["time_to_goal_censored"] == 2
+    poses = held((0.0, 0.0), (0.2, 0.0), (1.0, 0.5), (-1.0, -0.5), (-1.0, 0.95))
+    goals = np.array([(0.5, 0.0), (0.2, 0.0), (1.3, 0.5), (-1.0, -0.5), (-1.0, 0.5)])
+    metrics = team_metrics(poses, goals, PERIOD_S, {}, [], {})
+    assert (metrics["robots_stuck_beside_a_robot"], metrics["robots_stuck_alone"], metrics["robots_stuck_at_a_wall"]) == (
+        1, 1, 1)
+    assert metrics["time_to_goal_censored"] == 3
 
 
 def test_a_summary_row_writes_its_stuck_robots_or_a_dash():
     from agents.sweep import stuck_text
-    row = {"robots_stuck_beside_a_robot": 1.25, "robots_stuck_alone": 0.5, "robots_held_by_the_certificate": 2.0}
-    assert stuck_text(row, "robots_stuck_beside_a_robot", 1) == "1.2 / 0.5 / 2.0"
-    assert stuck_text({**row, "robots_held_by_the_certificate": float("nan")}, "", 1) == "1.2 / 0.5 / -"
+    row = {"robots_stuck_beside_a_robot": 1.25, "robots_stuck_alone": 0.5, "robots_held_by_the_certificate": 2.0,
+           "robots_stuck_at_a_wall": 0.25}
+    assert stuck_text(row, "robots_stuck_beside_a_robot", 1) == "1.2 / 0.5 / 2.0 / 0.2"
+    assert stuck_text({**row, "robots_held_by_the_certificate": float("nan")}, "", 1) == "1.2 / 0.5 / - / 0.2"
+    assert stuck_text({**row, "robots_stuck_at_a_wall": float("nan")}, "", 1) == "1.2 / 0.5 / 2.0 / -"
     assert stuck_text({key: float("nan") for key in row}, "robots_stuck_beside_a_robot", 1) == "-"
 
 

@@ -14,6 +14,7 @@ from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNa
                                                         RobotariumNavigationTeamCrossingCrowdedDiscGripping,
                                                         RobotariumNavigationTeamCrossingCrowdedDiscGrippingInTheWay,
                                                         RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwap,
+                                                        RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay,
                                                         RobotariumNavigationTeamCrossingCrowdedGripping,
                                                         RobotariumNavigationTeamCrossingCrowdedNoContact, RobotariumNavigationTeamCrossingCrowdedPoint,
                                                         RobotariumNavigationTeamCrossingKeepApart,
@@ -40,6 +41,8 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation_team_crossing_crowded_disc_gripping": RobotariumNavigationTeamCrossingCrowdedDiscGripping,
     "robotarium_navigation_team_crossing_crowded_disc_gripping_in_the_way": RobotariumNavigationTeamCrossingCrowdedDiscGrippingInTheWay,
     "robotarium_navigation_team_crossing_crowded_disc_gripping_swap": RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwap,
+    "robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way":
+        RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay,
     "robotarium_navigation_team_crossing_keep_apart": RobotariumNavigationTeamCrossingKeepApart,
     "robotarium_navigation_team_unicycle": RobotariumNavigationTeamUnicycle,
     "robotarium_navigation_team_crossing_unicycle": RobotariumNavigationTeamCrossingUnicycle,

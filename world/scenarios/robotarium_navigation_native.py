@@ -354,3 +354,15 @@ class RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwap(SwapCircleGoals,
     """robotarium_navigation_team_crossing_crowded_disc_gripping where 0.3 of the episodes are a swap of the whole team
     through one point (:class:`SwapCircleGoals`), on gripping discs."""
 
+
+
+class RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay(NeighbourInTheWay, SwapCircleGoals,
+                                                                     RobotariumNavigationTeamCrossingCrowdedDiscGripping):
+    """robotarium_navigation_team_crossing_crowded_disc_gripping with both kinds of meeting: 0.3 of the episodes a swap
+    of the whole team through one point (:class:`SwapCircleGoals`, drawn first), then a robot resting on its goal in
+    another's way (:class:`NeighbourInTheWay`) wherever it fits. In a swap of radius 0.5 m or more it fits near the
+    centre, so some swaps have robot 0 resting where the others cross; elsewhere it is the in-the-way draw.
+
+    Trained apart, the swap team gets out of a knot behind the certificate but keeps far off robots at rest and stops
+    short of goals beside them, and the in-the-way team passes robots at rest closely but deadlocks in the knot
+    (docs/findings/keeping-apart.md, "Knots of robots in transit")."""
