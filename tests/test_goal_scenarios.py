@@ -331,3 +331,39 @@ def test_the_swap_in_the_way_scenario_rests_a_robot_near_the_centre_of_about_a_t
     from_centre = torch.linalg.vector_norm(starts[amid, 0] - centre[amid], dim=-1)
     assert float(from_centre.max()) <= 0.4 * 0.6 + 0.05 + 1e-5  # 0.3-0.7 of the way along a diameter of at most 1.2 m
     assert int((resting & ~amid).sum()) > 600  # the in-the-way draw on the parent's episodes stays
+
+
+@pytest.mark.parametrize("scenario,slides", [("robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way", True),
+                                            ("robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way_walls",
+                                             False)])
+def test_a_robot_pressed_into_a_wall_at_a_slant_slides_along_it_only_where_walls_do_not_grip(scenario, slides):
+    """A robot driven down and to the right into the arena's bottom wall (y = -0.89 m, the centre's bound): VMAS's
+    clamp lets it slide to the right along the wall; gripping walls hold it, as the deployed arena holds a GTernal
+    pressed into it at a slant (agents/unsettled.py, stuck at a wall)."""
+    env = placed(scenario, [[-0.5, -0.85], [1.0, 0.5]], [[1.2, -0.4], [1.0, 0.5]])
+    for _ in range(20):
+        step = env.step(torch.tensor([[[0.5, -1.0], [0.0, 0.0]]]))
+    x, y = float(step.states[0, 0, 0]), float(step.states[0, 0, 1])
+    assert y == pytest.approx(-0.89, abs=1e-5)
+    assert (x > -0.3) == slides, x
+
+
+def test_a_robot_at_a_gripping_wall_leaves_it_when_it_drives_away():
+    env = placed("robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way_walls",
+                 [[-0.5, -0.85], [1.0, 0.5]], [[1.2, -0.4], [1.0, 0.5]])
+    for _ in range(10):
+        step = env.step(torch.tensor([[[0.5, -1.0], [0.0, 0.0]]]))
+    held_x = float(step.states[0, 0, 0])
+    for _ in range(20):
+        step = env.step(torch.tensor([[[1.0, 1.0], [0.0, 0.0]]]))
+    assert float(step.states[0, 0, 1]) > -0.8 and float(step.states[0, 0, 0]) > held_x + 0.1
+
+
+def test_walls_grip_only_the_robot_that_presses_into_them():
+    from world.scenarios.robotarium_navigation_native import grip_walls
+    previous = torch.tensor([[[1.49, 0.0], [1.49, 0.2], [0.0, 0.0]]])
+    positions = torch.tensor([[[1.49, 0.05], [1.48, 0.25], [0.02, 0.03]]])
+    velocities = torch.tensor([[[0.1, 0.5], [-0.1, 0.5], [0.2, 0.3]]])
+    kept, kept_velocities = grip_walls(previous, positions, velocities, (1.49, 0.89))
+    assert kept.flatten().tolist() == pytest.approx([1.49, 0.0, 1.48, 0.25, 0.02, 0.03], abs=1e-6)
+    assert kept_velocities.flatten().tolist() == pytest.approx([0.1, 0.0, -0.1, 0.5, 0.2, 0.3], abs=1e-6)

@@ -24,6 +24,7 @@ SCENARIO_NAMES = ("navigation", "robotarium_navigation", "robotarium_navigation_
                   "robotarium_navigation_team_crossing_crowded_disc_gripping_in_the_way",
                   "robotarium_navigation_team_crossing_crowded_disc_gripping_swap",
                   "robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way",
+                  "robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way_walls",
                   "robotarium_navigation_team_crossing_keep_apart",
                   "robotarium_navigation_team_unicycle",
                   "robotarium_navigation_team_crossing_unicycle", "reverse_transport", "sampling", "food_collection", "grassland", "adversarial")

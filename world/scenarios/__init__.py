@@ -15,6 +15,7 @@ from world.scenarios.robotarium_navigation_native import (RobotariumNavigationNa
                                                         RobotariumNavigationTeamCrossingCrowdedDiscGrippingInTheWay,
                                                         RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwap,
                                                         RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay,
+                                                        RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWayWalls,
                                                         RobotariumNavigationTeamCrossingCrowdedGripping,
                                                         RobotariumNavigationTeamCrossingCrowdedNoContact, RobotariumNavigationTeamCrossingCrowdedPoint,
                                                         RobotariumNavigationTeamCrossingKeepApart,
@@ -43,6 +44,8 @@ SCENARIOS: dict[str, type[TeamScenario]] = {
     "robotarium_navigation_team_crossing_crowded_disc_gripping_swap": RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwap,
     "robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way":
         RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay,
+    "robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way_walls":
+        RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWayWalls,
     "robotarium_navigation_team_crossing_keep_apart": RobotariumNavigationTeamCrossingKeepApart,
     "robotarium_navigation_team_unicycle": RobotariumNavigationTeamUnicycle,
     "robotarium_navigation_team_crossing_unicycle": RobotariumNavigationTeamCrossingUnicycle,

@@ -226,6 +226,24 @@ def grip_contacts(previous_m: torch.Tensor, positions_m: torch.Tensor, velocitie
     return previous_m + moves, velocities
 
 
+def grip_walls(previous_m: torch.Tensor, positions_m: torch.Tensor, velocities_m_s: torch.Tensor,
+               semidims_m: tuple[float | None, float | None]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The step's positions (B, n, 2) and velocities with every robot that presses into a wall keeping none of its move
+    or velocity along that wall: a robot on the bound of an axis (VMAS clamped it there) whose velocity points out of
+    the arena on that axis stays where it was on the other axis, with no velocity along it. Its velocity into the wall
+    stays, as VMAS keeps it and as a deployed robot's integrated velocity does. In a corner, pressing both walls, it
+    stands until its velocity turns inwards on one of them."""
+    positions, velocities = positions_m.clone(), velocities_m_s.clone()
+    for axis, bound in enumerate(semidims_m):
+        if bound is None:
+            continue
+        pressing = (positions_m[..., axis].abs() >= bound - 1e-6) & (velocities_m_s[..., axis] * positions_m[..., axis] > 0)
+        along = 1 - axis
+        positions[..., along] = torch.where(pressing, previous_m[..., along], positions[..., along])
+        velocities[..., along] = torch.where(pressing, torch.zeros_like(velocities[..., along]), velocities[..., along])
+    return positions, velocities
+
+
 class GrippingContacts:
     """Robots whose bodies, touching, cannot slide along each other, as deployed unicycles cannot.
 
@@ -235,7 +253,10 @@ class GrippingContacts:
     policy trained in VMAS learns that pushing gets through, and deployed it jams (docs/findings/keeping-apart.md,
     "Why the jams last"). Here, after VMAS's step, a robot touching another keeps only the part of its move and
     velocity along their line of centres (:func:`grip_contacts`): to get past it must back away and go around, and a
-    jam lasts, at -5 per step, until it does. Mix in front of :class:`GTernalBodies`."""
+    jam lasts, at -5 per step, until it does. Mix in front of :class:`GTernalBodies`.
+    With ``walls_grip`` (:class:`GrippingWalls`) the arena's walls hold a robot pressed into them as well."""
+
+    walls_grip = False
 
     def env_reset_world_at(self, env_index: int | None) -> None:
         super().env_reset_world_at(env_index)
@@ -252,10 +273,12 @@ class GrippingContacts:
     def post_step(self) -> None:
         positions, velocities = grip_contacts(self._previous_positions, self.positions(), self.velocities(),
                                               self.team[0].shape.radius)
-        bounds = [self.world.x_semidim, self.world.y_semidim]
+        bounds = (self.world.x_semidim, self.world.y_semidim)
         for axis, bound in enumerate(bounds):
             if bound is not None:
                 positions[..., axis] = positions[..., axis].clamp(-bound, bound)
+        if self.walls_grip:
+            positions, velocities = grip_walls(self._previous_positions, positions, velocities, bounds)
         for i, agent in enumerate(self.team):
             agent.set_pos(positions[:, i], batch_index=None)
             agent.set_vel(velocities[:, i], batch_index=None)
@@ -366,3 +389,20 @@ class RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay(NeighbourI
     Trained apart, the swap team gets out of a knot behind the certificate but keeps far off robots at rest and stops
     short of goals beside them, and the in-the-way team passes robots at rest closely but deadlocks in the knot
     (docs/findings/keeping-apart.md, "Knots of robots in transit")."""
+
+
+class GrippingWalls:
+    """Walls that hold a robot pressed into them (:func:`grip_walls`), as the deployed arena's walls hold a GTernal
+    pressed into them at a slant, its wheels and the wall's friction keeping it from sliding along. VMAS's walls clamp
+    the centre and keep the rest of the move, so a trained robot pushed to a wall by its neighbours slides along it to
+    its goal; deployed it stays (agents/unsettled.py, robots stuck at a wall: 0.4 per run at n = 16 for the first
+    training on swaps and robots resting in the way, docs/findings/keeping-apart.md, "Walls that hold"). Here, pressing
+    a wall costs the time it stands there, until its velocity turns away. Mix in front of :class:`GrippingContacts`."""
+
+    walls_grip = True
+
+
+class RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWayWalls(GrippingWalls,
+                                                                          RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay):
+    """robotarium_navigation_team_crossing_crowded_disc_gripping_swap_in_the_way whose walls hold a robot pressed into
+    them (:class:`GrippingWalls`)."""
