@@ -31,13 +31,13 @@ from __future__ import annotations
 
 import torch
 
+from world.gternal import ARENA_HALF_EXTENT_M, CONTROL_PERIOD_S
 from world.scenarios.goal_team import GoalTeamScenario
 from world.scenarios.team_scenario import RobotModel
 
-ROBOTARIUM_DT_S = 0.033
+ROBOTARIUM_DT_S = CONTROL_PERIOD_S
 POLICY_PERIOD_LOOPS = 3
 POLICY_DT_S = POLICY_PERIOD_LOOPS * ROBOTARIUM_DT_S
-ARENA_HALF_EXTENT_M = (1.6, 1.0)
 COLLISION_PENALTY = 5.0
 ON_GOAL_BONUS = 1.0
 MAX_SPEED_M_S = 0.15

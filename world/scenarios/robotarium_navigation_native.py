@@ -378,7 +378,6 @@ class RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwap(SwapCircleGoals,
     through one point (:class:`SwapCircleGoals`), on gripping discs."""
 
 
-
 class RobotariumNavigationTeamCrossingCrowdedDiscGrippingSwapInTheWay(NeighbourInTheWay, SwapCircleGoals,
                                                                      RobotariumNavigationTeamCrossingCrowdedDiscGripping):
     """robotarium_navigation_team_crossing_crowded_disc_gripping with both kinds of meeting: 0.3 of the episodes a swap
