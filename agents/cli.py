@@ -219,6 +219,23 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rank(args: argparse.Namespace) -> int:
+    from agents.rank import Slice, agreement, merged_slice_runs, pick, rank_checkpoints, ranking_text, slice_runs
+
+    where = Slice(args.robots, args.profile, args.certificate == "on")
+    runs = slice_runs(args.study, where, args.metric)
+    ranked = rank_checkpoints(runs, args.metric)
+    picked = pick(ranked, args.min_success)
+    against = agreement(runs, merged_slice_runs(args.against, where, args.metric), args.metric) if args.against else None
+    if args.json:
+        print(json.dumps({"metric": args.metric, "slice": where.__dict__, "min_success": args.min_success,
+                          "ranked": [r.__dict__ for r in ranked], "picked": picked.checkpoint if picked else None,
+                          "against": None if against is None else against.__dict__}))
+    else:
+        print(ranking_text(ranked, args.metric, picked, args.min_success, against))
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from agents.converge_table import load_study, run_converge_table, ship_trainings
 
@@ -471,6 +488,26 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=_positive_int, default=None, help="cells at once in fast mode (None: the cores)")
     sweep.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     sweep.set_defaults(handler=_sweep)
+
+    rank = _command(commands, "rank", "rank a finished study's checkpoints by one team figure and pick the best that "
+                                      "reaches a success floor; with --against, how far a second study ranks them alike",
+                    ["phmarl rank runs/sweep/learned_avoidance_kinematic_pick_screen --robots 16 --min-success 0.95",
+                     "phmarl rank runs/sweep/learned_avoidance_kinematic_proxy_screen --robots 16 "
+                     "--against runs/sweep/learned_avoidance_swap_in_the_way_screen runs/sweep/learned_avoidance_in_the_way_screen"])
+    rank.add_argument("study", type=Path, help="the folder of phmarl sweep")
+    rank.add_argument("--robots", type=_positive_int, required=True, help="the team size whose cells are ranked")
+    rank.add_argument("--profile", default="perfect", help="the impairment profile's label in the study")
+    rank.add_argument("--certificate", choices=("on", "off"), default="off", help="the cells with the certificate on or off")
+    rank.add_argument("--metric", default="collisions",
+                      help="a team figure of the cells: collisions (too-close pair-ticks), time_to_goal_mean_s, "
+                           "success_rate, ... (less is better except for success_rate and min_separation_m)")
+    rank.add_argument("--min-success", type=_non_negative_float, default=0.95,
+                      help="the pick is the best-ranked checkpoint whose mean success rate reaches this")
+    rank.add_argument("--against", type=Path, nargs="+", default=None,
+                      help="a second study of the same checkpoints (one folder or several, their cells taken together): "
+                           "its figure beside each and Spearman's rho")
+    rank.add_argument("--json", action="store_true", help="print the ranking as one JSON object on stdout")
+    rank.set_defaults(handler=_rank)
 
     reproduce = _command(commands, "reproduce", "reproduce a table of the paper: converge-table trains (or takes shipped) "
                                                 "pH-MARL, MLP, MSA and GSA on its three scenarios and writes Table converge_R "

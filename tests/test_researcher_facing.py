@@ -26,7 +26,7 @@ def subcommands() -> dict[str, argparse.ArgumentParser]:
 
 def test_every_subcommand_is_listed():
     assert set(subcommands()) == {"rollout", "train", "eval", "transfer", "cosim", "host", "bus-credentials", "ros2-driver",
-                                  "replay", "sweep", "reproduce", "report", "export", "rehearse", "classical", "checkpoints"}
+                                  "replay", "sweep", "rank", "reproduce", "report", "export", "rehearse", "classical", "checkpoints"}
 
 
 def test_the_readmes_tour_names_every_subcommand_and_links_a_page_that_exists():
