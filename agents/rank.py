@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.sweep import runs_and_mean
+
 HIGHER_IS_BETTER = frozenset({"success_rate", "min_separation_m"})
 """Team figures where more is better; for every other (too-close pair-ticks, time to goal, ...) less is."""
 
@@ -87,22 +89,13 @@ def merged_slice_runs(folders: list[Path], where: Slice, metric: str) -> dict[st
     return merged
 
 
-def _mean(values: list[float]) -> float:
-    values = [v for v in values if v is not None and not math.isnan(v)]
-    return sum(values) / len(values) if values else float("nan")
-
-
-def rank_checkpoints(runs: dict[str, dict[int, dict]], metric: str,
-                     seeds: set[int] | None = None) -> list[RankedCheckpoint]:
-    """The checkpoints best first by the mean of ``metric`` (over ``seeds`` only, when given); ties keep their names'
-    order."""
+def rank_checkpoints(runs: dict[str, dict[int, dict]], metric: str) -> list[RankedCheckpoint]:
+    """The checkpoints best first by the mean of ``metric`` over their runs; ties keep their names' order."""
     ranked = []
     for checkpoint, by_seed in runs.items():
-        kept = sorted(s for s in by_seed if seeds is None or s in seeds)
-        if not kept:
-            continue
-        ranked.append(RankedCheckpoint(checkpoint, len(kept), _mean([by_seed[s][metric] for s in kept]),
-                                       _mean([by_seed[s]["success_rate"] for s in kept]), tuple(kept)))
+        seeds = sorted(by_seed)
+        ranked.append(RankedCheckpoint(checkpoint, len(seeds), runs_and_mean([by_seed[s][metric] for s in seeds])[1],
+                                       runs_and_mean([by_seed[s]["success_rate"] for s in seeds])[1], tuple(seeds)))
     sign = -1.0 if metric in HIGHER_IS_BETTER else 1.0
     return sorted(ranked, key=lambda r: (math.isnan(r.value), sign * r.value if not math.isnan(r.value) else 0.0,
                                          r.checkpoint))
@@ -166,7 +159,7 @@ def agreement(first: dict[str, dict[int, dict]], second: dict[str, dict[int, dic
     paired = all(shared[c] for c in common)
 
     def means(runs: dict[str, dict[int, dict]]) -> dict[str, float]:
-        return {c: _mean([runs[c][s][metric] for s in sorted(shared[c] if paired else runs[c])]) for c in common}
+        return {c: runs_and_mean([runs[c][s][metric] for s in sorted(shared[c] if paired else runs[c])])[1] for c in common}
 
     mine, theirs = means(first), means(second)
     order = [r.checkpoint for r in rank_checkpoints({c: first[c] for c in common}, metric)]

@@ -232,7 +232,7 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
     return summary
 
 
-def _runs_and_mean(values: list[float | None]) -> tuple[list[float], float]:
+def runs_and_mean(values: list[float | None]) -> tuple[list[float], float]:
     """The runs that have the metric (None and NaN left out) and their mean (NaN for none)."""
     values = [v for v in values if v is not None and not math.isnan(v)]
     return values, (sum(values) / len(values) if values else float("nan"))
@@ -242,7 +242,7 @@ def t_interval(values: list[float | None]) -> tuple[float, float, float]:
     """(mean, low, high): the 95% Student's t interval of the mean (scipy's quantile); NaN bounds for < 2 values."""
     from scipy.stats import t
 
-    values, mean = _runs_and_mean(values)
+    values, mean = runs_and_mean(values)
     if len(values) < 2:
         return mean, float("nan"), float("nan")
     sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1))
@@ -256,7 +256,7 @@ def bootstrap_interval(values: list[float | None]) -> tuple[float, float, float]
     never reaches below zero; with few runs it is narrower than it should be, as percentile intervals are."""
     import numpy as np
 
-    values, mean = _runs_and_mean(values)
+    values, mean = runs_and_mean(values)
     if len(values) < 2:
         return mean, float("nan"), float("nan")
     runs = np.asarray(values, dtype=float)
@@ -267,7 +267,7 @@ def bootstrap_interval(values: list[float | None]) -> tuple[float, float, float]
 
 def median_and_worst(values: list[float | None]) -> tuple[float, float]:
     """The median run's value and the largest (NaN for no runs): a count's tail, which its mean and interval hide."""
-    values, _ = _runs_and_mean(values)
+    values, _ = runs_and_mean(values)
     return (statistics.median(values), max(values)) if values else (float("nan"), float("nan"))
 
 

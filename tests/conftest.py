@@ -35,6 +35,10 @@ def float64():
     torch.set_default_dtype(previous)
 
 
+ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
+"""A random policy's architecture on the Robotarium's dynamics: three 0.033 s loops per step, its drag, 0.15 m/s."""
+
+
 def random_actor(kind: str = "phmarl", seed: int = 0, **architecture) -> SquashedGaussianActor:
     torch.manual_seed(seed)
     return SquashedGaussianActor(PolicyArchitecture(kind=kind, **architecture)).to(torch.float64)

@@ -26,12 +26,11 @@ from controllers.checkpoint import load_checkpoint, save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
 from tests.busy_loops import BusyLoops
 from tests.crossing import write_crossing
-from tests.conftest import patient_experiment, random_actor
+from tests.conftest import ROBOTARIUM_DYNAMICS, patient_experiment, random_actor
 from tests.intruder import Intruder
 from world.contract import initial_layout
 
 ROOT = Path(__file__).resolve().parents[1]
-ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
 
 
 @pytest.fixture(scope="module")

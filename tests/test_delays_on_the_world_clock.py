@@ -27,12 +27,11 @@ from controllers.checkpoint import save_checkpoint
 from controllers.numpy_runtime import PolicyRuntime
 from robotarium_bridge.export import export_package
 from robotarium_bridge.rehearse import rehearse_package
-from tests.conftest import patient_experiment, random_actor
+from tests.conftest import ROBOTARIUM_DYNAMICS, patient_experiment, random_actor
 from world.contract import initial_layout
 
 pytestmark = pytest.mark.integration  # four implementations of a run, per delay: make test-all
 
-ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
 PERIOD_TICKS = 3
 TICKS = 43
 """15 policy steps (ticks 0, 3, ..., 42); the world's last tick, 43, starts none."""

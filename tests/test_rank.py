@@ -14,9 +14,8 @@ from agents.cli import main
 from agents.rank import Slice, agreement, average_ranks, merged_slice_runs, pick, rank_checkpoints, slice_runs, spearman_rho
 from agents.sweep import load_study, run_study
 from controllers.checkpoint import save_checkpoint
-from tests.conftest import random_actor
+from tests.conftest import ROBOTARIUM_DYNAMICS, random_actor
 
-ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
 METRIC = "travel_distance_mean_m"
 """Continuous, so three random policies give three different means."""
 

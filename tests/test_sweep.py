@@ -14,9 +14,8 @@ from agents.launcher import load_experiment, run_cosim
 from agents.sweep import load_study, run_study
 from configuration import ConfigError
 from controllers.checkpoint import save_checkpoint
-from tests.conftest import patient_experiment, random_actor
+from tests.conftest import ROBOTARIUM_DYNAMICS, patient_experiment, random_actor
 
-ROBOTARIUM_DYNAMICS = {"dt_s": 0.099, "drag_per_step": 0.2475, "max_speed_m_s": 0.15}
 COMPARED = ("success_rate", "collisions", "boundary_errors", "actuator_overruns", "deadline_misses",
             "travel_distance_mean_m", "final_distance_mean_m", "link_fates")
 
