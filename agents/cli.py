@@ -15,7 +15,7 @@ from pathlib import Path
 from agents.failure import RunFailed
 from configuration.progress import configure_logging, discard_broken_stream
 from configuration import project_path
-from controllers.architecture import INTERACTION_GRAPHS
+from controllers.architecture import INTERACTION_GRAPHS, PAIR_ENERGY_GRAPHS
 
 BROKEN_PIPE_EXIT = 141
 """The exit status of a command whose output's reader went away (128 + SIGPIPE, as a shell reports a writer killed by it)."""
@@ -89,7 +89,8 @@ def _transfer(args: argparse.Namespace) -> int:
     changes = {key: value for key, value in (("interaction_graph", args.interaction_graph),
                                              ("separation_gain", args.separation_gain),
                                              ("separation_distance_m", args.separation_distance),
-                                             ("observed_point_m", args.observed_point)) if value is not None}
+                                             ("observed_point_m", args.observed_point),
+                                             ("pair_energy_graph", args.pair_energy_graph)) if value is not None}
     folder = write_transferred_checkpoint(args.checkpoint, args.out, args.scenario, args.length_scale, args.r_comm,
                                           args.time_scale, changes)
     print(json.dumps({"checkpoint": str(folder)}) if args.json else f"wrote {folder}")
@@ -390,6 +391,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="d_s of the separation energy, m in the policy's units (None: the policy's)")
     transfer.add_argument("--observed-point", type=_non_negative_float, default=None,
                           help=f"{OBSERVED_POINT_HELP} (None: the policy's)")
+    transfer.add_argument("--pair-energy-graph", choices=PAIR_ENERGY_GRAPHS, default=None,
+                          help="the robots a learned pair energy sums over: linked (the interaction graph's neighbours) "
+                               "or heard (every robot within r_comm) (None: the policy's)")
     transfer.add_argument("--out", type=Path, required=True, help="the new checkpoint folder")
     transfer.add_argument("--json", action="store_true", help="print the folder as one JSON object on stdout")
     transfer.set_defaults(handler=_transfer)

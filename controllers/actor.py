@@ -104,7 +104,8 @@ class SquashedGaussianActor(nn.Module):
         """The squashed Gaussian on a prepared batch; ``noise`` xi (B, n, 2), None for the mean action."""
         states, adjacency = batch.states, batch.adjacency
         graph = {} if batch.hoods is None else {"hoods": batch.hoods}
-        separation = {"heard": batch.heard} if self.architecture.separation_gain > 0.0 else {}
+        a = self.architecture
+        separation = {"heard": batch.heard} if a.separation_gain > 0.0 or (a.pair_energy and a.pair_energy_graph == "heard") else {}
         disturbed = {} if batch.message_noise is None else {"noise": batch.message_noise}
         policy = self.mean(states, adjacency, create_graph=create_graph, **graph, **separation, **disturbed)
         log_std = self.log_std(self.std(states, adjacency, policy.mean, **graph))

@@ -36,8 +36,10 @@ POTENTIALS = ("plain", "goal_gated")
 INTERACTION_GRAPHS = ("disk", "thinned")
 INTERCONNECTIONS = ("coupled", "own")
 PAIR_ENERGY_GATES = ("none", "goal")
+PAIR_ENERGY_GRAPHS = ("linked", "heard")
 KINETIC_ENERGIES = ("learned", "physical")
-STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph", "observed_point_m")
+STAGE_CHANGEABLE_FIELDS = ("interconnection", "separation_gain", "separation_distance_m", "interaction_graph", "observed_point_m",
+                           "pair_energy_graph")
 """Fields that change how trained weights are used, not what they are: a training stage may change them on purpose
 (``sac.init_architecture_changes``)."""
 GRAPH_KINDS = ("phmarl", "gsa", "classical")
@@ -137,6 +139,14 @@ class PolicyArchitecture:
     g(e^i) = |e^i|^2 / (c^2 + |e^i|^2) (the gate of ``potential = "goal_gated"``): robots on their way push each
     other, and the team at rest on its goals stays an equilibrium, which an ungated pair energy breaks wherever
     two goals are nearer than its reach (robots then settle off their goals)."""
+    pair_energy_graph: str = field(default="linked", metadata=choices(*PAIR_ENERGY_GRAPHS))
+    """Which robots robot i's pair energy sums over: "linked", its neighbours N^i on the interaction graph, each pair's
+    share from H^j reaching i in j's round-2 message; "heard", every robot it heard in round 1 (the disk graph, also
+    where the interaction graph is thinned), each robot computing the whole pair's gradient, H^i's share and H^j's
+    (g(e^j) from j's round-1 state), from the round-1 states alone, as the separation energy does. On the disk graph
+    the two are the same law. On the thinned graph "linked" drops a neighbour whenever a third robot is nearer to
+    either end, so that in a knot of robots 0.12-0.2 m apart each one is linked to its nearest alone, or to none,
+    and pushed off it into the next (docs/findings/keeping-apart.md, "A graph that drops the robot beside you")."""
     kinetic_energy: str = field(default="learned", metadata=choices(*KINETIC_ENERGIES))
     """How the momenta enter H: "learned", the paper's, e^j = [q^j - g^j, p^j] in the quadratic form and the goal
     gates of every H^i that holds j; "physical", e^j = q^j - g^j there, and H^i holds robot i's own kinetic energy
@@ -171,6 +181,9 @@ class PolicyArchitecture:
         if self.kind not in ("phmarl", "classical") and (self.interconnection != "coupled" or self.separation_gain > 0.0):
             raise ConfigError(f"interconnection, separation_gain: port-Hamiltonian terms of kinds 'phmarl' and 'classical', "
                               f"not of {self.kind!r}; leave them at their defaults")
+        if self.pair_energy_graph != "linked" and not self.pair_energy:
+            raise ConfigError("pair_energy_graph: the graph of the learned pair energy; give pair_energy too, or leave it "
+                              "\"linked\"")
         if self.pair_energy_gate != "none" and not self.pair_energy:
             raise ConfigError("pair_energy_gate: gates the learned pair energy; give pair_energy too, or leave it \"none\"")
         if self.kind != "phmarl" and self.kinetic_energy != "learned":

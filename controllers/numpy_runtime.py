@@ -15,7 +15,9 @@ per-robot steps of the three-round protocol of paper Sec. IV-B, with dH/dx by it
 
 With ``pair_energy``, H^i holds a learned pairwise energy sum_{j != i} phi(|q^j - q^i|) (controllers/pair_energy.py; weighted by
 g(e^i) with ``pair_energy_gate = "goal"``),
-which enters dH^i/dx through the tokens' relative positions like the rest of H^i. With ``separation_gain`` k_s > 0
+which enters dH^i/dx through the tokens' relative positions like the rest of H^i; with ``pair_energy_graph = "heard"``
+it sums over every robot heard in round 1 instead, and the robot computes the pairs' whole gradient from the round-1
+states, as it does the separation energy's. With ``separation_gain`` k_s > 0
 the robot adds its own part of the separation energy's gradient,
 -2 k_s sum_j max(0, d_s - |q^i - q^j|) (q^i - q^j) / |q^i - q^j| over every robot it heard in round 1, to
 dH/dx^i (``separation_gradient``); with ``interconnection = "own"`` only [J]_ii enters mu^i. With
@@ -193,7 +195,8 @@ class NeighbourhoodTerms:
     z_j: np.ndarray  # (N, 4, 4): Z^J_ij
     hamiltonian: float  # H^i, the learned terms (the separation energy enters dH/dx^i only)
     dH_dx: np.ndarray  # (N, 4): dH^i/dx^j for (q^j, p^j)
-    separation_dH_dx: np.ndarray | None = None  # (4,): i's part of dH_sep/dx^i, from every robot it heard
+    heard_dH_dx: np.ndarray | None = None  # (4,): i's part of the heard-graph energies' dH/dx^i (separation, pair), from
+    # every robot it heard
 
     def message_to(self, neighbour: int) -> "Round2Message":
         """What robot i sends to neighbour j in round 2: {dH^i/dx^j, Z^R_ij, Z^J_ij}."""
@@ -244,6 +247,7 @@ class PolicyRuntime:
         self.observed_point_m = float(architecture.get("observed_point_m", 0.0))
         self.goal_gated = architecture.get("potential", "plain") == "goal_gated"
         self.pair_energy_goal_gated = architecture.get("pair_energy_gate", "none") == "goal"
+        self.pair_energy_heard = architecture.get("pair_energy_graph", "linked") == "heard"
         self.goal_gate_c2 = float(architecture.get("goal_gate_length", 1.0)) ** 2
         self.physical_kinetic = architecture.get("kinetic_energy", "learned") == "physical"
         self.thinned_graph = architecture.get("interaction_graph", "disk") == "thinned"
@@ -336,19 +340,20 @@ class PolicyRuntime:
                                states[:, STATE_BASE_DIM:]], axis=1)
 
     def neighbourhood_terms(self, ids: Sequence[int], states: np.ndarray,
-                            heard_positions_m: np.ndarray | None = None) -> NeighbourhoodTerms:
+                            heard_states: np.ndarray | None = None) -> NeighbourhoodTerms:
         """Round 1 of robot ``ids[0]``: ``states`` (N, d) are the round-1 messages of ``ids``, itself first.
 
-        ``heard_positions_m`` (M, 2), i's own first: every robot it heard, which the separation energy sums
-        over where the interaction graph is thinner than the disk; None: the positions in ``states``.
+        ``heard_states`` (M, d), i's own first: the round-1 messages of every robot it heard, which the separation
+        energy and a pair energy on the heard graph sum over where the interaction graph is thinner than the disk;
+        None: ``states``.
         """
         states = np.asarray(states, dtype=np.float64)
         if states.ndim != 2 or states.shape != (len(ids), self.state_dim):
             raise ValueError(f"states must have shape ({len(ids)}, {self.state_dim}), got {states.shape}")
+        heard = self.policy_units(states if heard_states is None else np.asarray(heard_states, dtype=np.float64))
         separation = None
         if self.separation_gain > 0.0:
-            heard = states[:, :POSITION_DIM] if heard_positions_m is None else np.asarray(heard_positions_m, dtype=np.float64)
-            separation = separation_gradient(heard * self.length_scale, self.separation_gain, self.separation_distance_m)
+            separation = separation_gradient(heard[:, :POSITION_DIM], self.separation_gain, self.separation_distance_m)
         states = self.policy_units(states)
         if self.kind == "classical":
             return self._classical_terms(ids, states, separation)
@@ -373,7 +378,8 @@ class PolicyRuntime:
         d_tokens = self.trunks["trunk_H"].backward(tape_h, np.concatenate([squared_error * dz_m, gate[:, None] * dz_u],
                                                                           axis=1))
         d_own_error = None  # through the pair energy's goal gate g(e^i)
-        if self.pair_energy is not None:  # sum_{j != i} phi(|q^j - q^i|), through the tokens' relative positions
+        if self.pair_energy is not None and not self.pair_energy_heard:  # sum_{j != i} phi(|q^j - q^i|), through the
+            # tokens' relative positions
             pair, d_pair = self.pair_energy(tokens[1:, :POSITION_DIM])
             pair_sum, own_gate = float(pair.sum()), 1.0
             if self.pair_energy_goal_gated:
@@ -393,8 +399,34 @@ class PolicyRuntime:
             own_momentum = states[0, POSITION_DIM:PHYSICAL_DIM]
             hamiltonian += float(own_momentum @ own_momentum) / (2.0 * self.mass_kg)
             dH_dx[0, POSITION_DIM:] += own_momentum / self.mass_kg
+        heard_gradient = separation
+        if self.pair_energy is not None and self.pair_energy_heard:
+            pair_energy, pair_gradient = self._heard_pair_terms(heard)
+            hamiltonian += pair_energy
+            heard_gradient = pair_gradient if heard_gradient is None else heard_gradient + pair_gradient
         return NeighbourhoodTerms(ids=tuple(ids), z_r=z_r, z_j=z_j.reshape(-1, PHYSICAL_DIM, PHYSICAL_DIM),
-                                  hamiltonian=hamiltonian, dH_dx=dH_dx, separation_dH_dx=separation)
+                                  hamiltonian=hamiltonian, dH_dx=dH_dx, heard_dH_dx=heard_gradient)
+
+    def _heard_pair_terms(self, heard: np.ndarray) -> tuple[float, np.ndarray]:
+        """``pair_energy_graph = "heard"``: from the round-1 states (M, d) of every robot i heard (policy units, i's own
+        first), H^i's pair share g(e^i) sum_j phi(d_ij) and the whole pairs' d/dx^i, H^i's share and each H^j's
+        (weight g(e^i) + g(e^j); 2 ungated), plus dg(e^i)/dx^i sum_j phi(d_ij): what the linked graph's reverse pass
+        and round-2 messages give on the disk graph."""
+        gradient = np.zeros(PHYSICAL_DIM)
+        if len(heard) < 2:
+            return 0.0, gradient
+        error = np.concatenate([heard[:, :POSITION_DIM] - heard[:, PHYSICAL_DIM:STATE_BASE_DIM],
+                                heard[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
+        if self.physical_kinetic:
+            error[:, POSITION_DIM:] = 0.0
+        phi, d_phi = self.pair_energy(heard[1:, :POSITION_DIM] - heard[0, :POSITION_DIM])  # d phi / d (q^j - q^i)
+        if not self.pair_energy_goal_gated:
+            gradient[:POSITION_DIM] = -2.0 * d_phi.sum(axis=0)
+            return float(phi.sum()), gradient
+        gates, d_gates = goal_gate((error * error).sum(axis=1), self.goal_gate_c2)
+        gradient[:POSITION_DIM] = -((gates[0] + gates[1:])[:, None] * d_phi).sum(axis=0)
+        gradient += 2.0 * float(phi.sum()) * d_gates[0] * error[0]
+        return float(gates[0] * phi.sum()), gradient
 
     def _classical_terms(self, ids: Sequence[int], states: np.ndarray, separation: np.ndarray | None) -> NeighbourhoodTerms:
         """Round 1 of the classical baselines (controllers/classical_policy.py): H^i = k_p |q^i - g^i|^2 / 2 + |p^i|^2 / 2m,
@@ -409,7 +441,7 @@ class PolicyRuntime:
         z_j = np.zeros((count, PHYSICAL_DIM, PHYSICAL_DIM))
         z_j[0, :POSITION_DIM, POSITION_DIM:] = np.eye(POSITION_DIM)
         return NeighbourhoodTerms(ids=tuple(ids), z_r=z_r, z_j=z_j, hamiltonian=0.5 * float(dH_dx[0] @ error),
-                                  dH_dx=dH_dx, separation_dH_dx=separation)
+                                  dH_dx=dH_dx, heard_dH_dx=separation)
 
     def port_blocks(self, terms: NeighbourhoodTerms, received: Mapping[int, Round2Message]) -> PortBlocks:
         """Round 2 of robot i = ``terms.ids[0]``: ``received[j]`` from each neighbour j (i's own is computed here)."""
@@ -418,8 +450,8 @@ class PolicyRuntime:
         ids = tuple(terms.ids[row] for row in rows)
         incoming = [terms.message_to(own)] + [received[j] for j in ids[1:]]
         dH_dx = np.sum([m.dH_dx for m in incoming], axis=0)
-        if terms.separation_dH_dx is not None:
-            dH_dx = dH_dx + terms.separation_dH_dx
+        if terms.heard_dH_dx is not None:
+            dH_dx = dH_dx + terms.heard_dH_dx
         z_r_pair = terms.z_r[rows] + np.array([m.z_r for m in incoming])  # Z^R_ij + Z^R_ji
         z_r_pair[0] = 0.0
         r_diag = np.zeros((len(ids), PHYSICAL_DIM))

@@ -28,7 +28,8 @@ Per robot i and neighbour j in N^i (the paper's equations, with the choices of
   hears (the disk graph): :func:`separation_gradient`.
 - With ``architecture.pair_energy``, H^i also holds a learned pairwise energy sum_{j != i} phi_theta(|q^j - q^i|)
   (:mod:`controllers.pair_energy`), whose gradient joins the tokens' relative-position part of the reverse pass;
-  with ``pair_energy_gate = "goal"`` that sum is weighted by robot i's own goal gate g(e^i).
+  with ``pair_energy_gate = "goal"`` that sum is weighted by robot i's own goal gate g(e^i). With
+  ``pair_energy_graph = "heard"`` it sums over every robot i hears instead (:meth:`PHMARLPolicy.heard_pair_terms`).
 - With ``architecture.kinetic_energy = "physical"``, e^j = q^j - g^j in the quadratic form and the gates, and H^i
   holds |p^i|^2 / 2m, so that dH/dp^i = p^i / m plus what reaches p^i through the tokens.
 - With ``architecture.interconnection = "own"``, J_ij = 0 for j != i (J_ii stays).
@@ -154,7 +155,7 @@ class PHMARLPolicy(nn.Module):
         hamiltonians = (z_m * squared_error).sum(dim=(-1, -2)) + gated.sum(dim=-1)
         d_pair = None  # d H^i_pair / d (q^j - q^i) per slot
         d_own_error = None  # d H^i_pair / d e^i through the pair energy's goal gate
-        if self.pair_energy is not None:
+        if self.pair_energy is not None and self.architecture.pair_energy_graph == "linked":
             others = hoods.others.to(z_h.dtype)
             pair, d_pair = self.pair_energy(tokens[..., Q])
             pair_sum = (pair * others).sum(dim=-1)
@@ -239,8 +240,8 @@ class PHMARLPolicy(nn.Module):
         """states (B, n, 6 + n_extra), adjacency (B, n, n) -> mean action mu (B, n, 2) and port terms.
 
         ``create_graph=True`` keeps dH/dx differentiable in the weights (training); False is inference.
-        ``heard`` (B, n, n): the disk graph the separation energy sums over where ``adjacency`` is a thinned
-        one; None: ``adjacency``. ``hoods``: the neighbourhoods of ``adjacency``, when the caller has them (checked
+        ``heard`` (B, n, n): the disk graph the separation energy and a pair energy on the heard graph sum over
+        where ``adjacency`` is a thinned one; None: ``adjacency``. ``hoods``: the neighbourhoods of ``adjacency``, when the caller has them (checked
         and laid out already, e.g. padded). ``noise``: what the network added to every message robot i received, in
         ``hoods``' slots (controllers/message_noise.py); None: every message as sent.
         """
@@ -249,13 +250,44 @@ class PHMARLPolicy(nn.Module):
         physical, context = split_state(states)
         terms, dH_dx = self.hamiltonian_gradient(physical, context, hoods, create_graph, noise)
         a = self.architecture
+        if heard is None:
+            heard = adjacency
         if a.separation_gain > 0.0:
-            if heard is None:
-                heard = adjacency
             dH_dx = dH_dx + separation_gradient(physical[..., :POSITION_DIM], heard, a.separation_gain, a.separation_distance_m)
+        hamiltonians = terms.hamiltonians
+        if self.pair_energy is not None and a.pair_energy_graph == "heard":
+            pair_energy, pair_gradient = self.heard_pair_terms(physical, context, heard)
+            hamiltonians, dH_dx = hamiltonians + pair_energy, dH_dx + pair_gradient
         flow = self.closed_loop_flow(terms, dH_dx)
         mean = flow[..., P] - self.model.open_loop_force(physical[..., P])
-        return PolicyOutput(mean=mean, dH_dx=dH_dx, hamiltonians=terms.hamiltonians)
+        return PolicyOutput(mean=mean, dH_dx=dH_dx, hamiltonians=hamiltonians)
+
+    def heard_pair_terms(self, physical: torch.Tensor, context: torch.Tensor,
+                         heard: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``pair_energy_graph = "heard"``: H^i's pair share g(e^i) sum_j phi(d_ij) over the robots j that i hears
+        (``heard`` (B, n, n), its diagonal ignored) and every robot's d/dx^i of the whole pair energy, (B, n) and
+        (B, n, 4): each pair weighted g(e^i) + g(e^j) (2 ungated, for H^i's share and H^j's), plus dg(e^i)/dx^i sum_j
+        phi(d_ij). Each robot computes it from round-1 states alone, as the numpy runtime does; on the disk graph it
+        is the linked graph's pair term, reverse pass and round-2 shares together. The states are those sent: message
+        noise (round 1) does not reach it, as it does not reach the separation energy."""
+        positions = physical[..., Q]
+        relative = positions.unsqueeze(-3) - positions.unsqueeze(-2)  # [i, j] = q^j - q^i
+        phi, d_phi = self.pair_energy(relative)
+        eye = torch.eye(positions.shape[-2], dtype=torch.bool, device=positions.device)
+        others = (heard & ~eye).to(phi.dtype)
+        phi, d_phi = phi * others, d_phi * others.unsqueeze(-1)
+        pair_sum = phi.sum(dim=-1)
+        if self.architecture.pair_energy_gate != "goal":
+            push = -2.0 * d_phi.sum(dim=-2)
+            return pair_sum, torch.cat([push, torch.zeros_like(push)], dim=-1)
+        error = error_state(physical, context[..., :POSITION_DIM])
+        if self.architecture.kinetic_energy == "physical":
+            error = torch.cat([error[..., Q], torch.zeros_like(error[..., P])], dim=-1)
+        gates, d_gates = goal_gate(error.square().sum(dim=-1), self.architecture.goal_gate_length ** 2)
+        weights = gates.unsqueeze(-1) + gates.unsqueeze(-2)  # [i, j] = g(e^i) + g(e^j)
+        push = -(weights.unsqueeze(-1) * d_phi).sum(dim=-2)
+        gradient = torch.cat([push, torch.zeros_like(push)], dim=-1) + (2.0 * pair_sum * d_gates).unsqueeze(-1) * error
+        return gates * pair_sum, gradient
 
     def port_matrices(self, states: torch.Tensor, adjacency: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The dense J_theta and R_theta of the team, (B, 4n, 4n), for inspection and tests."""

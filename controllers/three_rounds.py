@@ -99,11 +99,11 @@ class RobotRounds:
         received = self._accepted(1, received, lambda x: self._array_problem(x, (self.runtime.state_dim,), "state"))
         neighbours = sorted(received)
         states = np.array([self._state] + [received[j] for j in neighbours], dtype=np.float64)
-        heard_positions = states[:, :POSITION_DIM]
+        heard = states
         if self.runtime.thinned_graph:
             rows = [0] + linked_neighbours(states[:, :POSITION_DIM], self.r_comm_m)
             states, neighbours = states[rows], [neighbours[row - 1] for row in rows[1:]]
-        self._terms = self.runtime.neighbourhood_terms([self.robot_id, *neighbours], states, heard_positions)
+        self._terms = self.runtime.neighbourhood_terms([self.robot_id, *neighbours], states, heard)
         return {j: self._terms.message_to(j) for j in neighbours}
 
     def round3_message(self, received: Mapping[int, Round2Message]) -> np.ndarray:

@@ -18,6 +18,7 @@ from tests.test_fast_training_path import autograd_hamiltonian_gradient
 
 LEARNED = {"interconnection": "own", "potential": "goal_gated", "pair_energy": (8, 8)}
 GATES = ["none", "goal"]
+PAIR_GRAPHS = ["linked", "heard"]
 
 
 def trained_like(actor, seed: int = 0):
@@ -79,13 +80,14 @@ def test_a_learned_pair_energy_pushes_robots_and_agrees_with_autograd(float64, m
     assert float((written.dH_dx - actor.mean(states, adjacency).dH_dx).abs().max()) > 0.1
 
 
+@pytest.mark.parametrize("pair_graph", PAIR_GRAPHS)
 @pytest.mark.parametrize("gate", GATES)
 @pytest.mark.parametrize("graph", ["disk", "thinned"])
 @pytest.mark.parametrize("n_robots,seed", [(5, 0), (9, 1), (16, 2)])
-def test_a_policy_with_a_pair_energy_agrees_across_implementations(tmp_path, graph, n_robots, seed, gate):
+def test_a_policy_with_a_pair_energy_agrees_across_implementations(tmp_path, graph, n_robots, seed, gate, pair_graph):
     gate_length = 0.1 if seed == 1 else 1.0  # a short goal gate in one case of each graph and gate
     actor = trained_like(random_actor(seed=seed, interaction_graph=graph, pair_energy_gate=gate, goal_gate_length=gate_length,
-                                      **LEARNED), seed=seed)
+                                      pair_energy_graph=pair_graph, **LEARNED), seed=seed)
     save_checkpoint(tmp_path / "pair", actor)
     runtime = PolicyRuntime.load(tmp_path / "pair" / "weights.npz")
     states = random_states(n_robots, seed=10 * n_robots + seed + 600, half_width_m=0.6)
@@ -96,9 +98,11 @@ def test_a_policy_with_a_pair_energy_agrees_across_implementations(tmp_path, gra
     np.testing.assert_allclose(rounds.dH_dx, to_numpy(batched.dH_dx[0]), rtol=0, atol=1e-5)
 
 
-def test_a_robot_that_hears_nobody_feels_no_pair_energy(tmp_path):
-    """The pair term reaches robot i only through N^i: with every message lost its action is the isolated robot's."""
-    actor = trained_like(random_actor(**LEARNED))
+@pytest.mark.parametrize("pair_graph", PAIR_GRAPHS)
+def test_a_robot_that_hears_nobody_feels_no_pair_energy(tmp_path, pair_graph):
+    """The pair term reaches robot i only through what it hears: with every message lost its action is the isolated
+    robot's."""
+    actor = trained_like(random_actor(**LEARNED, pair_energy_graph=pair_graph))
     save_checkpoint(tmp_path / "pair", actor)
     runtime = PolicyRuntime.load(tmp_path / "pair" / "weights.npz")
     states = to_numpy(random_states(4, seed=3, half_width_m=0.2)[0])
@@ -108,6 +112,58 @@ def test_a_robot_that_hears_nobody_feels_no_pair_energy(tmp_path):
     alone = [team_rounds(runtime, states[[i]], np.ones((1, 1), dtype=bool)).mean[0] for i in range(4)]
     np.testing.assert_allclose(deaf.mean, np.array(alone), rtol=0, atol=1e-12)
     assert np.abs(heard.mean - deaf.mean).max() > 0.1
+
+
+@pytest.mark.parametrize("kinetic", ["learned", "physical"])
+@pytest.mark.parametrize("gate", GATES)
+def test_on_the_disk_graph_the_heard_pair_energy_is_the_linked_one(float64, gate, kinetic):
+    """pair_energy_graph "heard" computes each pair's whole gradient from round-1 states; on the disk graph that is the
+    linked graph's reverse pass and round-2 shares together: the same dH/dx, H^i and action (the linked one is held to
+    autograd above)."""
+    states = random_states(7, batch=3, seed=8, half_width_m=0.4)
+    adjacency = adjacency_from_positions(states[..., :2], 0.75)
+    outputs = []
+    for pair_graph in PAIR_GRAPHS:
+        actor = trained_like(random_actor(**LEARNED, pair_energy_gate=gate, kinetic_energy=kinetic, goal_gate_length=0.3,
+                                          pair_energy_graph=pair_graph))
+        outputs.append(actor.mean(states, adjacency))
+    linked, heard = outputs
+    for name in ("dH_dx", "mean", "hamiltonians"):
+        torch.testing.assert_close(getattr(heard, name), getattr(linked, name), rtol=0, atol=1e-10)
+
+
+def test_a_robot_screened_from_the_one_beside_it_is_still_pushed_off_it_on_the_heard_graph(tmp_path):
+    """Three robots in a row 0.15 m and 0.12 m apart: on the thinned graph robot 0 is linked to nobody (robot 2 is
+    nearer to robot 1 than robot 0 is). The linked pair energy leaves robot 0 as if alone; the heard one pushes it."""
+    states = np.zeros((3, 6))
+    states[:, 0] = [0.0, 0.15, 0.27]
+    states[:, 4] = states[:, 0] + 1.0  # goals 1 m ahead: the goal gates open
+    complete = np.ones((3, 3), dtype=bool)
+    pushed = {}
+    for pair_graph in PAIR_GRAPHS:
+        actor = trained_like(random_actor(**LEARNED, interaction_graph="thinned", pair_energy_gate="goal",
+                                          pair_energy_graph=pair_graph))
+        save_checkpoint(tmp_path / pair_graph, actor)
+        runtime = PolicyRuntime.load(tmp_path / pair_graph / "weights.npz")
+        team = team_rounds(runtime, states, complete, r_comm_m=0.75)
+        alone = team_rounds(runtime, states[[0]], np.ones((1, 1), dtype=bool), r_comm_m=0.75)
+        pushed[pair_graph] = np.abs(team.dH_dx[0] - alone.dH_dx[0]).max()
+    assert pushed["linked"] < 1e-12 and pushed["heard"] > 0.1
+
+
+def test_the_heard_pair_energy_trains_its_weights(float64):
+    actor = trained_like(random_actor(**LEARNED, interaction_graph="thinned", pair_energy_graph="heard"))
+    states = random_states(6, seed=4, half_width_m=0.3)
+    actor.mean(states, adjacency_from_positions(states[..., :2], 0.75)).mean.square().sum().backward()
+    assert float(actor.mean.pair_energy.layers[0].weight.grad.abs().max()) > 1e-6
+
+
+def test_a_pair_energy_graph_without_a_pair_energy_is_refused_naming_the_key():
+    from configuration import ConfigError, from_mapping
+    from controllers.architecture import PolicyArchitecture
+
+    with pytest.raises(ConfigError, match="pair_energy_graph"):
+        from_mapping(PolicyArchitecture, {"pair_energy_graph": "heard"})
 
 
 def test_a_goal_gated_pair_energy_leaves_a_team_at_rest_on_its_goals_unpushed(float64):
