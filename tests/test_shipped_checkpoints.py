@@ -21,11 +21,13 @@ SHIPPED = {"robotarium_navigation": ("robotarium_navigation", 0.099, 0.375, 0.28
            "robotarium_team_thinned": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
            "robotarium_separation": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
            "robotarium_separation_staged": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
-           "robotarium_learned_avoidance": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
+           "robotarium_learned_avoidance": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
+           "robotarium_learned_heard_pairs": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
 """name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_separation is the default (README): its
 own interconnection and a separation energy, on the thinned interaction graph, trained in one stage from scratch;
 robotarium_separation_staged the same law trained in three stages; robotarium_team_thinned the coupled candidate
-before them; robotarium_learned_avoidance the best policy whose keeping apart is learned."""
+before them; robotarium_learned_avoidance the first policy whose keeping apart is learned, robotarium_learned_heard_pairs
+the first such to keep apart at n = 16 (its pair energy on the heard graph)."""
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
