@@ -31,6 +31,7 @@ from configuration.benchmark_record import BenchmarkRecord, add_out_argument  # 
 from controllers.checkpoint import load_checkpoint  # noqa: E402
 from controllers.numpy_runtime import linked_neighbours  # noqa: E402
 from controllers.transfer import write_transferred_checkpoint  # noqa: E402
+from controllers.unicycle_mapping import projected_points  # noqa: E402
 from world.accounting import too_close_matrix  # noqa: E402
 
 ROBOTS = 16
@@ -50,8 +51,7 @@ def on_graph(checkpoint: Path, pair_energy_graph: str, folder: Path) -> Path:
 
 def observed_links(poses: np.ndarray, observed_point_m: float, r_comm_m: float) -> list[set[int]]:
     """Each robot's thinned-graph neighbours at one tick, from the points it observes (``observed_point_m`` ahead)."""
-    heading = np.stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])], axis=1)
-    points = poses[:, :2] + observed_point_m * heading
+    points = projected_points(poses, observed_point_m)
     links = []
     for i in range(len(points)):
         distance = np.linalg.norm(points - points[i], axis=1)

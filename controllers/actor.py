@@ -105,9 +105,10 @@ class SquashedGaussianActor(nn.Module):
         states, adjacency = batch.states, batch.adjacency
         graph = {} if batch.hoods is None else {"hoods": batch.hoods}
         a = self.architecture
-        separation = {"heard": batch.heard} if a.separation_gain > 0.0 or (a.pair_energy and a.pair_energy_graph == "heard") else {}
+        uses_heard = a.separation_gain > 0.0 or (a.pair_energy and a.pair_energy_graph == "heard")
+        heard = {"heard": batch.heard} if uses_heard else {}
         disturbed = {} if batch.message_noise is None else {"noise": batch.message_noise}
-        policy = self.mean(states, adjacency, create_graph=create_graph, **graph, **separation, **disturbed)
+        policy = self.mean(states, adjacency, create_graph=create_graph, **graph, **heard, **disturbed)
         log_std = self.log_std(self.std(states, adjacency, policy.mean, **graph))
         scale = self.architecture.action_scale
         pre_tanh = policy.mean if noise is None else policy.mean + log_std.exp() * noise

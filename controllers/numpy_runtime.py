@@ -333,6 +333,16 @@ class PolicyRuntime:
         scaled[..., :STATE_BASE_DIM] *= self.length_scale
         return scaled
 
+    def error_states(self, states: np.ndarray) -> np.ndarray:
+        """e^j = [q^j - g^j, p^j] (N, 4) of the states (N, d) in policy units, the coordinates of H^i's quadratic form and
+        of the goal gates; with ``kinetic_energy = "physical"`` the momenta are 0 there (they enter as i's own kinetic
+        energy)."""
+        error = np.concatenate([states[:, :POSITION_DIM] - states[:, PHYSICAL_DIM:STATE_BASE_DIM],
+                                states[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
+        if self.physical_kinetic:
+            error[:, POSITION_DIM:] = 0.0
+        return error
+
     def tokens(self, states: np.ndarray) -> np.ndarray:
         """t^{ij} for the neighbourhood ``states`` (N, d) with robot i first."""
         q = states[:, :POSITION_DIM]
@@ -363,10 +373,7 @@ class PolicyRuntime:
         z_h, tape_h = self.trunks["trunk_H"].forward(tokens)
         z_m, dz_m = _activate("softplus", z_h[:, :PHYSICAL_DIM])  # diag Z^M > 0
         z_u, dz_u = _activate("swish", z_h[:, PHYSICAL_DIM:])  # Z^U, bounded below
-        error = np.concatenate([states[:, :POSITION_DIM] - states[:, PHYSICAL_DIM:STATE_BASE_DIM],
-                                states[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
-        if self.physical_kinetic:  # e^j = q^j - g^j; the momenta enter as i's own kinetic energy, below
-            error[:, POSITION_DIM:] = 0.0
+        error = self.error_states(states)
         squared_error = error * error
         potentials = z_u.sum(axis=1)  # per neighbour
         gate, d_gate = np.ones(len(ids)), np.zeros(len(ids))  # the weight of j's potential, and its d/d|e^j|^2
@@ -415,14 +422,11 @@ class PolicyRuntime:
         gradient = np.zeros(PHYSICAL_DIM)
         if len(heard) < 2:
             return 0.0, gradient
-        error = np.concatenate([heard[:, :POSITION_DIM] - heard[:, PHYSICAL_DIM:STATE_BASE_DIM],
-                                heard[:, POSITION_DIM:PHYSICAL_DIM]], axis=1)
-        if self.physical_kinetic:
-            error[:, POSITION_DIM:] = 0.0
         phi, d_phi = self.pair_energy(heard[1:, :POSITION_DIM] - heard[0, :POSITION_DIM])  # d phi / d (q^j - q^i)
         if not self.pair_energy_goal_gated:
             gradient[:POSITION_DIM] = -2.0 * d_phi.sum(axis=0)
             return float(phi.sum()), gradient
+        error = self.error_states(heard)
         gates, d_gates = goal_gate((error * error).sum(axis=1), self.goal_gate_c2)
         gradient[:POSITION_DIM] = -((gates[0] + gates[1:])[:, None] * d_phi).sum(axis=0)
         gradient += 2.0 * float(phi.sum()) * d_gates[0] * error[0]

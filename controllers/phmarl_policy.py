@@ -117,6 +117,14 @@ class PHMARLPolicy(nn.Module):
         self.trunk_H = AttentionTrunk(a.token_dim, a.trunk_H.r, (*a.trunk_H.d_hidden, PHYSICAL_DIM + a.u_outputs), "identity")
         self.pair_energy = PairEnergy(a.pair_energy) if a.pair_energy else None
 
+    def error_states(self, physical: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """e^j = [q^j - g^j, p^j] (..., 4), the coordinates of H^i's quadratic form and of the goal gates; with
+        ``kinetic_energy = "physical"`` the momenta are 0 there (they enter H^i only as i's own kinetic energy)."""
+        error = error_state(physical, context)
+        if self.architecture.kinetic_energy == "physical":
+            error = torch.cat([error[..., Q], torch.zeros_like(error[..., P])], dim=-1)
+        return error
+
     def port_terms(self, physical: torch.Tensor, context: torch.Tensor, hoods: Neighbourhoods,
                    differentiable_blocks: bool = True) -> PortTerms:
         """Z^R, Z^J and H^i for every robot's neighbourhood (round 1 of the protocol, all robots at once).
@@ -140,10 +148,8 @@ class PHMARLPolicy(nn.Module):
         raw_m, raw_u = z_h[..., :PHYSICAL_DIM], z_h[..., PHYSICAL_DIM:]
         z_m = F.softplus(raw_m) * keep
         z_u = F.silu(raw_u) * keep
-        error = error_state(held[..., :PHYSICAL_DIM], held[..., PHYSICAL_DIM:])  # e^j in every slot
+        error = self.error_states(held[..., :PHYSICAL_DIM], held[..., PHYSICAL_DIM:])  # e^j in every slot
         physical_kinetic = self.architecture.kinetic_energy == "physical"
-        if physical_kinetic:  # e^j = q^j - g^j: the momenta enter H^i only as i's own kinetic energy, below
-            error = torch.cat([error[..., Q], torch.zeros_like(error[..., P])], dim=-1)
         squared_error = error.square()
         potentials = z_u.sum(dim=-1)
         gate = d_gate = None  # the goal gate g(e^j) and dg/d|e^j|^2
@@ -280,9 +286,7 @@ class PHMARLPolicy(nn.Module):
         if self.architecture.pair_energy_gate != "goal":
             push = -2.0 * d_phi.sum(dim=-2)
             return pair_sum, torch.cat([push, torch.zeros_like(push)], dim=-1)
-        error = error_state(physical, context[..., :POSITION_DIM])
-        if self.architecture.kinetic_energy == "physical":
-            error = torch.cat([error[..., Q], torch.zeros_like(error[..., P])], dim=-1)
+        error = self.error_states(physical, context)
         gates, d_gates = goal_gate(error.square().sum(dim=-1), self.architecture.goal_gate_length ** 2)
         weights = gates.unsqueeze(-1) + gates.unsqueeze(-2)  # [i, j] = g(e^i) + g(e^j)
         push = -(weights.unsqueeze(-1) * d_phi).sum(dim=-2)
