@@ -125,6 +125,7 @@ def _checkpoints(args: argparse.Namespace) -> int:
 
 
 def _cosim(args: argparse.Namespace) -> int:
+    from agents.experiment import DEFAULT_EXPERIMENT
     from agents.launcher import run_cosim
 
     overrides = {"robots": args.robots, "profile": args.profile, "seed": args.seed, "checkpoint": args.checkpoint,
@@ -132,7 +133,8 @@ def _cosim(args: argparse.Namespace) -> int:
                  "barrier_certificate": False if args.no_barrier_certificate else None}
     if args.run is not None:
         overrides["run"] = args.run
-    metrics = run_cosim(args.experiment, overrides, out=sys.stderr)
+    experiment = args.experiment if args.experiment is not None else Path(DEFAULT_EXPERIMENT)
+    metrics = run_cosim(experiment, overrides, out=sys.stderr)
     summary = {k: metrics[k] for k in ("run_dir", "robots", "ticks", "success_rate", "collisions", "boundary_errors",
                                        "deadline_misses", "failed_robots", "travel_distance_mean_m", "time_to_goal_mean_s",
                                        "final_distance_mean_m", "link_fates", "problems")}
@@ -336,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = _command(commands, "train", "train a policy with SAC from a TOML config (resumes an interrupted run)",
                      ["phmarl train experiments/train/navigation.toml               # VMAS navigation, minutes",
-                      "phmarl train experiments/train/robotarium_separation.toml     # the default policy's recipe, 20 min",
+                      "phmarl train experiments/train/robotarium_learned_heard_pairs.toml  # the default policy's recipe, about 20 min",
                       "phmarl train experiments/train/navigation_for_robotarium.toml  # the length-scaled policy's",
                       "tensorboard --logdir runs/train                                # its curves"])
     train.add_argument("config", type=Path, help="training config (experiments/train/*.toml)")
@@ -350,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     listing.set_defaults(handler=_checkpoints)
 
     evaluation = _command(commands, "eval", "evaluate a checkpoint at several team sizes",
-                          ["phmarl eval checkpoints/robotarium_separation --robots 4,8,12,16"])
+                          ["phmarl eval checkpoints/robotarium_learned_heard_pairs --robots 4,8,12,16"])
     evaluation.add_argument("checkpoint", type=project_path, help="checkpoint folder")
     evaluation.add_argument("--robots", type=_robot_list, default=[4, 8, 12, 16], help="team sizes, e.g. 4,8,12,16")
     evaluation.add_argument("--episodes", type=_positive_int, default=10, help="episodes per team size")
@@ -426,7 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "phmarl cosim experiments/cosim_default.toml --robots 16 --profile silent --backend kinematic",
                       "phmarl cosim --no-barrier-certificate --profile perfect"])
     cosim.add_argument("experiment", type=Path, nargs="?", default=None,
-                       help="experiment TOML (None: experiments/cosim_default.toml, the shipped robotarium_separation "
+                       help="experiment TOML (None: experiments/cosim_default.toml, the shipped robotarium_learned_heard_pairs "
                             "policy, 8 robots, paper profile)")
     cosim.add_argument("--robots", type=_positive_int, default=None, help="team size (None: the experiment's)")
     cosim.add_argument("--profile", default=None,
@@ -539,7 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
     report.set_defaults(handler=_report)
 
     export = _command(commands, "export", "write a Robotarium submission package (a flat folder of files, and a zip)",
-                      ["phmarl export checkpoints/robotarium_separation --robots 8 --impairment paper --out runs/robotarium/pkg8"])
+                      ["phmarl export checkpoints/robotarium_learned_heard_pairs --robots 8 --impairment paper --out runs/robotarium/pkg8"])
     export.add_argument("checkpoint", type=project_path, help="checkpoint folder of a pH-MARL policy")
     export.add_argument("--robots", type=_positive_int, required=True, help="team size, 1 to 20")
     export.add_argument("--impairment", default="perfect", help="impairment profile each robot's view goes through")

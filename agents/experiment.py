@@ -1,7 +1,7 @@
 """An experiment file: everything a co-simulation run needs, validated, with the default main job.
 
     run = "cosim"                                   # run name: the bus namespace (A-Z a-z 0-9 _ -)
-    checkpoint = "checkpoints/robotarium_separation"
+    checkpoint = "checkpoints/robotarium_learned_heard_pairs"
     robots = 8
     profile = "paper"                               # impairment profile: built-in name or TOML path
     seed = 0                                        # starts, goals and impairment decisions
@@ -35,7 +35,9 @@ from controllers.robot_runtime import deployment_r_comm_m
 from world.contract import WorldConfig
 from world.ros2_driver import Ros2Config
 
-DEFAULT_CHECKPOINT = "checkpoints/robotarium_separation"
+DEFAULT_CHECKPOINT = "checkpoints/robotarium_learned_heard_pairs"
+DEFAULT_EXPERIMENT = "experiments/cosim_default.toml"
+"""What ``phmarl cosim`` runs with no experiment file: the main job (README), the default policy for 1800 ticks."""
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
     name = "paper_comm_study"
     mode = "fast"                       # fast: one process per cell, the team in-process (agents/fast_run.py)
                                         # full: the multi-process co-simulation over Zenoh (agents/launcher.py)
-    checkpoints = ["checkpoints/robotarium_separation"]
+    checkpoints = ["checkpoints/robotarium_learned_heard_pairs"]
     robots = [4, 8, 12, 16]
     profiles = ["perfect", "paper"]     # built-in names or TOML files
     seeds = 10                          # seeds 0..9
@@ -83,7 +83,7 @@ class ParameterSweep:
 class StudyConfig:
     name: str = "study"
     mode: str = field(default="fast", metadata=choices("fast", "full"))
-    checkpoints: tuple[str, ...] = ("checkpoints/robotarium_separation",)
+    checkpoints: tuple[str, ...] = ("checkpoints/robotarium_learned_heard_pairs",)
     robots: tuple[int, ...] = field(default=(4, 8, 12, 16), metadata=bounds(1, 50, min_length=1))
     profiles: tuple[str, ...] = ("perfect", "paper")
     seeds: int = field(default=10, metadata=bounds(1, 100_000))

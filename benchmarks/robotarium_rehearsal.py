@@ -33,7 +33,7 @@ from robotarium_bridge.server_env import server_environment  # noqa: E402
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_separation"))
+    parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_learned_heard_pairs"))
     parser.add_argument("--profile", default="paper")
     parser.add_argument("--robots", type=int, nargs="*", default=[4, 8, 12, 16, 20])
     parser.add_argument("--workers", type=int, default=2, help="packages rehearsed at once (each its own process)")

@@ -64,7 +64,7 @@ def main() -> None:
     parser.add_argument("--real-rps", type=Path, required=True, help="the folder holding the real simulator's rps/")
     parser.add_argument("--robots", type=int, nargs="*", default=[4, 8])
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_separation"))
+    parser.add_argument("--checkpoint", type=Path, default=Path("checkpoints/robotarium_learned_heard_pairs"))
     add_out_argument(parser)
     args = parser.parse_args()
     environment = server_environment()

@@ -95,3 +95,13 @@ def test_every_shipped_training_recipe_is_a_valid_config(recipe):
     from training.training_config import SCENARIO_NAMES, TrainConfig
     config = load_toml(TrainConfig, ROOT / "experiments" / "train" / recipe)
     assert config.scenario.name in SCENARIO_NAMES and config.sac.total_steps > 0
+
+
+def test_the_main_job_runs_the_default_policy_for_as_long_as_a_robotarium_package():
+    """``phmarl cosim`` with no file runs experiments/cosim_default.toml: the default checkpoint, 1800 ticks (59.4 s)."""
+    from agents.experiment import DEFAULT_CHECKPOINT, DEFAULT_EXPERIMENT
+    from agents.launcher import load_experiment
+
+    config, _ = load_experiment(Path(DEFAULT_EXPERIMENT), {})
+    assert Path(config.checkpoint).name == Path(DEFAULT_CHECKPOINT).name
+    assert (config.robots, config.profile, config.world.ticks, config.world.backend) == (8, "paper", 1800, "pybullet")

@@ -64,7 +64,7 @@ def test_the_core_venv_has_none_of_the_heavy_libraries(core_python):
 
 
 def test_export_of_a_shipped_checkpoint_works_on_the_core_install(core_python, tmp_path):
-    done = run(core_python, "-m", "agents.cli", "export", "checkpoints/robotarium_separation", "--robots", "4", "--out",
+    done = run(core_python, "-m", "agents.cli", "export", "checkpoints/robotarium_learned_heard_pairs", "--robots", "4", "--out",
                str(tmp_path / "package"), "--json")
     assert done.returncode == 0, done.stderr[-2000:]
     config = json.loads((tmp_path / "package" / "policy_config.json").read_text())

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from agents.cli import main
+from agents.experiment import DEFAULT_CHECKPOINT
 from configuration import ConfigError
 from controllers.model_card import catalogue, read_card, shipped_checkpoints
 
@@ -28,7 +29,7 @@ def test_every_shipped_checkpoint_has_a_card_whose_recipes_exist(folder):
 
 def test_exactly_one_checkpoint_is_the_default_and_it_is_the_cosims():
     defaults = [row["name"] for row in catalogue(CHECKPOINTS) if row["role"] == "default"]
-    assert defaults == ["robotarium_separation"]
+    assert defaults == [Path(DEFAULT_CHECKPOINT).name] == ["robotarium_learned_heard_pairs"]
 
 
 def test_every_top_level_recipe_builds_a_shipped_checkpoint_or_is_named_as_not_one():

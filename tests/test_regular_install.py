@@ -45,7 +45,7 @@ def test_the_wheel_holds_every_module_and_data_file_a_run_needs(installed):
              "controllers.robot_runtime as c, json; from bus.impairment.profile_files import builtin_profiles; "
              "from configuration import project_path; "
              "print(json.dumps({'runtime': c.__file__, 'standin': r.__file__, 'profiles': builtin_profiles(), "
-             "'checkpoint': str(project_path('checkpoints/robotarium_separation'))}))")
+             "'checkpoint': str(project_path('checkpoints/robotarium_learned_heard_pairs'))}))")
     found = json.loads(subprocess.run([str(python), "-c", probe], cwd=installed, check=True, capture_output=True,
                                       text=True).stdout)
     assert all(str(installed) in found[key] for key in ("runtime", "standin", "checkpoint")), found

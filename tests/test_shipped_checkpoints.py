@@ -23,11 +23,12 @@ SHIPPED = {"robotarium_navigation": ("robotarium_navigation", 0.099, 0.375, 0.28
            "robotarium_separation_staged": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
            "robotarium_learned_avoidance": ("robotarium_navigation_native", 0.1, 1.0, 0.75),
            "robotarium_learned_heard_pairs": ("robotarium_navigation_native", 0.1, 1.0, 0.75)}
-"""name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_separation is the default (README): its
-own interconnection and a separation energy, on the thinned interaction graph, trained in one stage from scratch;
-robotarium_separation_staged the same law trained in three stages; robotarium_team_thinned the coupled candidate
-before them; robotarium_learned_avoidance the first policy whose keeping apart is learned, robotarium_learned_heard_pairs
-the first such to keep apart at n = 16 (its pair energy on the heard graph)."""
+"""name -> (scenario, dt_s, action_scale, deployment r_comm_m). robotarium_learned_heard_pairs is the default (README):
+the first policy with learned keeping apart to keep apart at n = 16 (its pair energy on the heard graph);
+robotarium_learned_avoidance the first policy whose keeping apart is learned; robotarium_separation the hybrid default
+before them, its own interconnection and a hand-written separation energy on the thinned interaction graph, trained in
+one stage from scratch; robotarium_separation_staged the same law trained in three stages; robotarium_team_thinned the
+coupled candidate before them."""
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -82,7 +83,7 @@ def test_a_shipped_coupled_policy_gives_its_neighbours_nearly_its_own_interconne
     assert interconnection_spread(PolicyRuntime.load(ROOT / "checkpoints" / name / "weights.npz")) < 0.05
 
 
-def test_the_default_policy_is_trained_from_scratch_and_deployed_with_a_stiffer_separation_than_it_trained_with():
+def test_the_hybrid_policy_is_trained_from_scratch_and_deployed_with_a_stiffer_separation_than_it_trained_with():
     """docs/findings/keeping-apart.md, "A robot's own interconnection": one stage from scratch (no training state, no checkpoint to start from), its own
     interconnection, and the separation gain raised from the trained 100 to 1000 J/m^2 at transfer."""
     checkpoint = load_checkpoint(ROOT / "checkpoints" / "robotarium_separation")
@@ -118,3 +119,16 @@ def test_the_learned_avoidance_policy_has_no_hand_set_inter_robot_term():
     assert architecture.separation_gain == 0.0 and architecture.pair_energy and architecture.pair_energy_gate == "goal"
     assert architecture.kinetic_energy == "physical" and architecture.interconnection == "own"
     assert architecture.observed_point_m == pytest.approx(0.05)
+
+
+def test_the_default_policy_has_no_hand_set_inter_robot_term_and_sums_its_pair_energy_over_every_robot_heard():
+    """issue "A pH-MARL policy that learns to keep apart", item 2: the default's keeping apart is learned, in training
+    and in deployment (no separation energy anywhere in its record), its pair energy on the heard graph, and its
+    baselines observe the point it observes."""
+    checkpoint = load_checkpoint(ROOT / "checkpoints" / "robotarium_learned_heard_pairs")
+    deployed, trained = checkpoint.architecture, checkpoint.config["derived_from"]["config"]["train"]["architecture"]
+    assert deployed.separation_gain == 0.0 and trained.get("separation_gain", 0.0) == 0.0
+    assert deployed.pair_energy and deployed.pair_energy_graph == trained["pair_energy_graph"] == "heard"
+    for baseline in ("pd", "pd_separation"):
+        observed = load_checkpoint(ROOT / "checkpoints" / baseline).architecture.observed_point_m
+        assert observed == pytest.approx(deployed.observed_point_m) == pytest.approx(0.02)
