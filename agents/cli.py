@@ -212,8 +212,10 @@ def _sweep(args: argparse.Namespace) -> int:
 
     study, text = load_study(args.study)
     folder = args.out or Path(os.environ.get("PHMARL_RUNS", "runs")) / "sweep" / study.name
-    command = " ".join(["phmarl sweep", str(args.study), *(["--out", str(args.out)] if args.out else [])])
-    result = run_study(study, text, folder, out=sys.stderr, workers=args.workers, command=command)
+    command = " ".join(["phmarl sweep", str(args.study), *(["--out", str(args.out)] if args.out else []),
+                        *(f"--reuse-cells {source}" for source in args.reuse_cells)])
+    result = run_study(study, text, folder, out=sys.stderr, workers=args.workers, command=command,
+                       reuse_from=tuple(args.reuse_cells))
     if args.json:
         print(json.dumps(result))
     else:
@@ -488,10 +490,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     sweep = _command(commands, "sweep", "run a study: team sizes x impairment profiles x seeds (x checkpoints)",
                      ["phmarl sweep experiments/paper_comm_study.toml",
-                      "phmarl sweep experiments/loss_threshold_study.toml --workers 2"])
+                      "phmarl sweep experiments/loss_threshold_study.toml --workers 2",
+                      "phmarl sweep experiments/paper_comm_study.toml --reuse-cells runs/sweep/perf_vs_dist_study"])
     sweep.add_argument("study", type=Path, help="study TOML (experiments/*_study.toml)")
     sweep.add_argument("--out", type=Path, default=None, help="study folder, resumed when it exists (None: runs/sweep/<name>)")
     sweep.add_argument("--workers", type=_positive_int, default=None, help="cells at once in fast mode (None: the cores)")
+    sweep.add_argument("--reuse-cells", type=Path, action="append", default=[], metavar="STUDY_DIR",
+                       help="another study's folder: its finished cells that are the same runs (same cell, weights' "
+                            "SHA-256, mode, world, radius and parameter) are copied, not run (repeatable)")
     sweep.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     sweep.set_defaults(handler=_sweep)
 

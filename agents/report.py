@@ -148,6 +148,8 @@ def _provenance_lines(run_dir: Path) -> list[str]:
         if unit in record and record[f"{unit}_run"] != record[unit]:
             ran = (f"; {record[f'{unit}_run']} of its {record[unit]} {unit} ran then, the others earlier or were "
                    f"shipped")
+    for source in record.get("cells_reused", []):
+        ran += f"; {source['cells']} copied from the identical cells of `{source['folder']}` (commit `{source['commit']}`)"
     changed = (f" (the checkout was at `{record['commit_at_finish']}` when it finished)" if "commit_at_finish" in record
                else "")
     return [f"- Command: `{record['command']}`", f"- Commit: `{record['commit']}`{changed}", f"- Machine: {record['machine']}",

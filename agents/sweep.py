@@ -38,6 +38,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import statistics
 import sys
 import time
@@ -48,7 +49,7 @@ from typing import TextIO
 from agents.encounters import ENCOUNTER_KEYS
 from agents.scheduler import run_jobs
 from agents.unsettled import STUCK_KEYS
-from configuration.provenance import ProvenanceClock
+from configuration.provenance import ProvenanceClock, read_provenance
 from bus.impairment.profile_files import load_profile
 from configuration import ConfigError, bounds, choices, from_mapping, project_path, to_mapping
 from configuration.progress import Progress
@@ -193,6 +194,41 @@ def run_cell(study: StudyConfig, cell: Cell, scratch: Path) -> dict:
     return Launcher(config, scratch / cell.key, out=open(os.devnull, "w")).run()
 
 
+CELL_SETTINGS = ("mode", "r_comm_m", "world", "parameter")
+"""What a cell's run depends on besides its own record (``Cell``) and its checkpoint's weights: a finished cell of
+another study with the same record, the same weights and these settings is the same run."""
+
+
+def weights_sha256(checkpoint: str) -> str | None:
+    """The SHA-256 of a checkpoint folder's weights, as its checkpoint.json records it (None: no record)."""
+    record = project_path(checkpoint) / "checkpoint.json"
+    return json.loads(record.read_text()).get("weights_sha256") if record.is_file() else None
+
+
+def reusable_cells(study: StudyConfig, cells: list[Cell], sources: list[Path]) -> dict[str, Path]:
+    """key -> the file of a finished cell in one of ``sources`` (other studies' folders) that is the run ``cells``
+    would make: the same cell record, the same weights (SHA-256, which the source cell must have recorded) and the same
+    ``CELL_SETTINGS``. The first source that has a cell gives it."""
+    ours = json.loads(json.dumps(to_mapping(study)))
+    shas = {checkpoint: weights_sha256(checkpoint) for checkpoint in study.checkpoints}
+    found: dict[str, Path] = {}
+    for source in map(Path, sources):
+        if not (source / "study.json").is_file():
+            raise ConfigError(f"--reuse-cells: {source} is not a study folder (no study.json)")
+        theirs = json.loads((source / "study.json").read_text())
+        if any(theirs.get(key) != ours.get(key) for key in CELL_SETTINGS):
+            continue
+        for cell in cells:
+            path = source / "cells" / f"{cell.key}.json"
+            if cell.key in found or not path.is_file():
+                continue
+            entry = json.loads(path.read_text())
+            if entry["cell"] == cell.__dict__ and shas[cell.checkpoint] is not None \
+                    and entry.get("weights_sha256") == shas[cell.checkpoint]:
+                found[cell.key] = path
+    return found
+
+
 def _cell_job(study_data: dict, cell: Cell, folder: str) -> tuple[Cell, dict, float]:
     started = time.perf_counter()
     metrics = run_cell(from_mapping(StudyConfig, study_data), cell, Path(folder) / "full_runs")
@@ -200,9 +236,11 @@ def _cell_job(study_data: dict, cell: Cell, folder: str) -> tuple[Cell, dict, fl
 
 
 def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = sys.stderr, workers: int | None = None,
-              command: str | None = None) -> dict:
+              command: str | None = None, reuse_from: tuple[Path, ...] = ()) -> dict:
     """Runs the study's unfinished cells and summarises them in ``folder``; ``provenance.json`` records ``command``
-    (None: ``phmarl sweep`` of the study file written there), the commit, the machine, the date and the wall time."""
+    (None: ``phmarl sweep`` of the study file written there), the commit, the machine, the date and the wall time.
+    ``reuse_from``: other studies' folders whose identical finished cells (``reusable_cells``) are copied, not run;
+    the provenance counts them by folder, with that folder's commit."""
     folder = Path(folder)
     clock = ProvenanceClock(command or f"phmarl sweep {folder / 'study.toml'}")
     (folder / "cells").mkdir(parents=True, exist_ok=True)
@@ -211,13 +249,19 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
     (folder / "study.json").write_text(json.dumps(to_mapping(study), indent=2) + "\n")
     cells = cells_of(study, folder)
     todo = [c for c in cells if not (folder / "cells" / f"{c.key}.json").exists()]
-    print(f"{study.name}: {len(cells)} cells, {len(cells) - len(todo)} already done, {len(todo)} to run "
-          f"({study.mode} mode)", file=out, flush=True)
+    reused = reusable_cells(study, todo, list(reuse_from))
+    for key, path in reused.items():
+        shutil.copyfile(path, folder / "cells" / f"{key}.json")
+    todo = [c for c in todo if c.key not in reused]
+    copied = f"; {len(reused)} copied from the identical cells of other studies" if reuse_from else ""
+    print(f"{study.name}: {len(cells)} cells, {len(cells) - len(todo) - len(reused)} already done, {len(todo)} to run "
+          f"({study.mode} mode){copied}", file=out, flush=True)
+    shas = {checkpoint: weights_sha256(checkpoint) for checkpoint in study.checkpoints}
     workers = 1 if study.mode == "full" else (workers or study.workers)
     bar = Progress(len(todo), study.name, "cell", stream=out)
 
     def record(cell: Cell, metrics: dict, seconds: float) -> None:
-        payload = {"cell": cell.__dict__, "metrics": metrics, "seconds": seconds}
+        payload = {"cell": cell.__dict__, "weights_sha256": shas[cell.checkpoint], "metrics": metrics, "seconds": seconds}
         partial = folder / "cells" / f"{cell.key}.json.partial"
         partial.write_text(json.dumps(payload) + "\n")
         partial.replace(folder / "cells" / f"{cell.key}.json")
@@ -228,7 +272,10 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
         run_jobs(_cell_job, [(study_data, cell, str(folder)) for cell in todo], lambda done: record(*done),
                  study.scheduler, workers)
     summary = summarise(study, folder)
-    clock.write(folder, cells=len(cells), cells_run=len(todo))
+    sources = [{"folder": str(source), "commit": (read_provenance(source) or {}).get("commit"),
+                "cells": sum(path.parent.parent == Path(source) for path in reused.values())} for source in reuse_from]
+    clock.write(folder, cells=len(cells), cells_run=len(todo),
+                **({"cells_reused": [s for s in sources if s["cells"]]} if reused else {}))
     return summary
 
 

@@ -205,3 +205,40 @@ def test_the_summary_shows_the_median_and_worst_run_of_the_too_close_pair_ticks(
     assert median_and_worst_text({"collisions_median": median, "collisions_worst": worst}, "collisions", 0) == "0 / 1500"
     assert median_and_worst_text({"collisions_median": float("nan"), "collisions_worst": float("nan")}, "collisions", 0) == "-"
 
+
+
+def study_with(tmp_path: Path, checkpoint: Path, name: str, old: str = "", new: str = ""):
+    """The tiny study in its own folder, with one setting changed."""
+    (tmp_path / name).mkdir()
+    path = write_study(tmp_path / name, checkpoint)
+    path.write_text(path.read_text().replace(old, new))
+    return load_study(path)
+
+
+def test_a_study_copies_another_studys_identical_cells_instead_of_running_them(tmp_path, checkpoint):
+    """--reuse-cells: the same cell, the same weights and the same world are the same run, so the copy is the run's
+    record, and the provenance says where it came from."""
+    source, _ = study_with(tmp_path, checkpoint, "a")
+    run_study(source, None, tmp_path / "source", out=open(os.devnull, "w"))
+    wider, text = study_with(tmp_path, checkpoint, "b", "seeds = 2", "seeds = 3")
+    log = tmp_path / "log.txt"
+    with log.open("w") as out:
+        run_study(wider, text, tmp_path / "wider", out=out, reuse_from=(tmp_path / "source",))
+    assert "0 already done, 4 to run (fast mode); 8 copied from the identical cells of other studies" in log.read_text()
+    name = f"{checkpoint.name}_n2_paper_s1.json"
+    assert (tmp_path / "wider" / "cells" / name).read_text() == (tmp_path / "source" / "cells" / name).read_text()
+    provenance = json.loads((tmp_path / "wider" / "provenance.json").read_text())
+    assert provenance["cells_run"] == 4 and [s["cells"] for s in provenance["cells_reused"]] == [8]
+
+
+def test_cells_of_another_world_or_of_unrecorded_weights_are_not_reused(tmp_path, checkpoint):
+    source, _ = study_with(tmp_path, checkpoint, "a")
+    run_study(source, None, tmp_path / "source", out=open(os.devnull, "w"))
+    longer, _ = study_with(tmp_path, checkpoint, "b", "ticks = 30", "ticks = 31")
+    from agents.sweep import cells_of, reusable_cells
+    assert reusable_cells(longer, cells_of(longer, tmp_path), [tmp_path / "source"]) == {}
+    for path in (tmp_path / "source" / "cells").glob("*.json"):  # as cells recorded before the weights' SHA-256
+        entry = json.loads(path.read_text())
+        del entry["weights_sha256"]
+        path.write_text(json.dumps(entry))
+    assert reusable_cells(source, cells_of(source, tmp_path), [tmp_path / "source"]) == {}
