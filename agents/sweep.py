@@ -338,12 +338,14 @@ def summarise(study: StudyConfig, folder: Path) -> dict:
                 if (folder / "cells" / f"{c.key}.json").exists()]
     with (folder / "results.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(("checkpoint", "robots", "profile", "parameter_value", "seed", *ROBOT_COLUMNS, "team_collisions"))
+        writer.writerow(("checkpoint", "robots", "profile", "parameter_value", "barrier_certificate", "seed", *ROBOT_COLUMNS,
+                         "team_collisions"))
         for entry in finished:
             cell, metrics = entry["cell"], entry["metrics"]
             for robot in metrics["per_robot"]:
                 writer.writerow((cell["checkpoint"], cell["robots"], cell["profile_label"], cell["parameter_value"],
-                                 cell["seed"], *(robot.get(c) for c in ROBOT_COLUMNS), metrics["collisions"]))
+                                 cell.get("barrier_certificate", True), cell["seed"], *(robot.get(c) for c in ROBOT_COLUMNS),
+                                 metrics["collisions"]))
     groups: dict[tuple, list[dict]] = {}
     for entry in finished:
         cell = entry["cell"]
@@ -462,15 +464,35 @@ INTERVAL_NAMES = {"success_rate": "bars: 95% Wilson interval (robots pooled)",
                   **{key: "bars: 95% bootstrap interval over runs" for key in COUNT_COLUMNS}}
 
 
-def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: Path, title: str) -> None:
-    """One panel per PLOT_PANELS metric, one line per series, asymmetric 95% error bars."""
+LINE_STYLES = ("-", "--", ":", "-.")
+
+
+def _series_styles(series: dict[str, list[dict]], line_of) -> dict[str, dict]:
+    """Each line's colour, line style and marker, the same in every panel. One controller: a colour per line. Several:
+    a colour per controller, a line style per ``line_of(row)`` (the profile, or the team size along a parameter), and
+    an open square for the runs without the certificate, so that no two lines look alike however many there are."""
+    firsts = {name: rows[0] for name, rows in series.items()}
+    controllers = list(dict.fromkeys(row["checkpoint"] for row in firsts.values()))
+    if len(controllers) == 1:
+        return {name: {"color": f"C{i % 10}", "marker": "o"} for i, name in enumerate(series)}
+    lines = list(dict.fromkeys(line_of(row) for row in firsts.values()))
+    return {name: {"color": f"C{controllers.index(row['checkpoint']) % 10}",
+                   "linestyle": LINE_STYLES[lines.index(line_of(row)) % len(LINE_STYLES)],
+                   **({"marker": "o"} if row.get("barrier_certificate", True) else {"marker": "s", "fillstyle": "none"})}
+            for name, row in firsts.items()}
+
+
+def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: Path, title: str,
+                 line_of=lambda row: row["profile"]) -> None:
+    """One panel per PLOT_PANELS metric, one line per series (styled by ``_series_styles``), asymmetric 95% error
+    bars."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import pyplot
 
     figure, axes = pyplot.subplots(2, 3, figsize=(14, 7))
-    colours = {name: f"C{i % 10}" for i, name in enumerate(series)}  # one colour per line in every panel
+    styles = _series_styles(series, line_of)
     for axis, (key, label) in zip(axes.ravel(), PLOT_PANELS):
         for name, rows in series.items():
             rows = [r for r in rows if r[key] is not None and not math.isnan(r[key])]
@@ -479,8 +501,7 @@ def _plot_panels(series: dict[str, list[dict]], x_key: str, x_label: str, path: 
             means = [r[key] for r in rows]
             errors = [[0 if math.isnan(r[f"{key}_low"]) else max(0.0, r[key] - r[f"{key}_low"]) for r in rows],
                       [0 if math.isnan(r[f"{key}_high"]) else max(0.0, r[f"{key}_high"] - r[key]) for r in rows]]
-            axis.errorbar([r[x_key] for r in rows], means, yerr=errors, marker="o", capsize=3, label=name,
-                          color=colours[name])
+            axis.errorbar([r[x_key] for r in rows], means, yerr=errors, capsize=3, label=name, **styles[name])
         axis.set_xlabel(x_label)
         axis.set_ylabel(label)
         axis.set_title(INTERVAL_NAMES.get(key, "bars: 95% t interval over runs"), fontsize=8)
@@ -513,4 +534,4 @@ def plot_vs_parameter(rows: list[dict], path: Path, sweep: ParameterSweep) -> No
     for row in sorted(swept, key=lambda r: r["parameter_value"]):
         series.setdefault(_series_label(row, several, swept=True), []).append(row)
     _plot_panels(series, "parameter_value", f"{sweep.model}.{sweep.name} ({sweep.profile})", path,
-                 f"{sweep.profile} with {sweep.model}.{sweep.name} swept")
+                 f"{sweep.profile} with {sweep.model}.{sweep.name} swept", line_of=lambda row: row["robots"])

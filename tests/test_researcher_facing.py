@@ -55,7 +55,7 @@ def test_every_option_of_every_subcommand_has_a_help_line_and_its_default(name):
 
 def test_train_examples_name_shipped_recipes():
     text = subcommands()["train"].format_help()
-    for recipe in ("experiments/train/navigation.toml", "experiments/train/robotarium_separation.toml",
+    for recipe in ("experiments/train/navigation.toml", "experiments/train/robotarium_learned_heard_pairs.toml",
                    "experiments/train/navigation_for_robotarium.toml"):
         assert recipe in text and (ROOT / recipe).is_file()
 

@@ -87,6 +87,7 @@ def test_study_writes_tidy_results_summary_and_plots(tmp_path, checkpoint):
     assert result["finished"] == result["cells"] == 2 * 2 * 2
     lines = (tmp_path / "out" / "results.csv").read_text().splitlines()
     assert len(lines) == 1 + 2 * (2 + 3) * 2  # one row per run and robot
+    assert lines[0].startswith("checkpoint,robots,profile,parameter_value,barrier_certificate,seed,")  # a run's whole cell
     for produced in ("study.toml", "summary.csv", "summary.md", "vs_team_size.png"):
         assert (tmp_path / "out" / produced).is_file(), produced
     assert {(row["profile"], row["robots"], row["runs"]) for row in result["summary"]} == {
@@ -242,3 +243,13 @@ def test_cells_of_another_world_or_of_unrecorded_weights_are_not_reused(tmp_path
         del entry["weights_sha256"]
         path.write_text(json.dumps(entry))
     assert reusable_cells(source, cells_of(source, tmp_path), [tmp_path / "source"]) == {}
+
+
+def test_no_two_lines_of_a_plot_look_alike_however_many_controllers_profiles_and_certificates():
+    from agents.sweep import _series_styles
+
+    series = {f"{c}-{p}-{b}": [{"checkpoint": c, "profile": p, "barrier_certificate": b, "robots": 4}]
+              for c in ("checkpoints/a", "checkpoints/b", "checkpoints/c") for p in ("perfect", "paper", "silent")
+              for b in (True, False)}
+    styles = _series_styles(series, lambda row: row["profile"])
+    assert len({tuple(sorted(style.items())) for style in styles.values()}) == len(series) == 18
