@@ -199,18 +199,20 @@ CELL_SETTINGS = ("mode", "r_comm_m", "world", "parameter")
 another study with the same record, the same weights and these settings is the same run."""
 
 
-def weights_sha256(checkpoint: str) -> str | None:
-    """The SHA-256 of a checkpoint folder's weights, as its checkpoint.json records it (None: no record)."""
-    record = project_path(checkpoint) / "checkpoint.json"
-    return json.loads(record.read_text()).get("weights_sha256") if record.is_file() else None
+def weights_sha256s(study: StudyConfig) -> dict[str, str | None]:
+    """checkpoint -> the SHA-256 of its weights that its checkpoint.json records (None: no record), which every cell
+    records beside its metrics."""
+    from controllers.robot_runtime import recorded_weights_sha256
+
+    return {checkpoint: recorded_weights_sha256(project_path(checkpoint)) for checkpoint in study.checkpoints}
 
 
-def reusable_cells(study: StudyConfig, cells: list[Cell], sources: list[Path]) -> dict[str, Path]:
+def reusable_cells(study: StudyConfig, cells: list[Cell], sources: list[Path],
+                   shas: dict[str, str | None]) -> dict[str, Path]:
     """key -> the file of a finished cell in one of ``sources`` (other studies' folders) that is the run ``cells``
-    would make: the same cell record, the same weights (SHA-256, which the source cell must have recorded) and the same
-    ``CELL_SETTINGS``. The first source that has a cell gives it."""
+    would make: the same cell record, the same weights (``shas``, from ``weights_sha256s``, which the source cell must
+    have recorded) and the same ``CELL_SETTINGS``. The first source that has a cell gives it."""
     ours = json.loads(json.dumps(to_mapping(study)))
-    shas = {checkpoint: weights_sha256(checkpoint) for checkpoint in study.checkpoints}
     found: dict[str, Path] = {}
     for source in map(Path, sources):
         if not (source / "study.json").is_file():
@@ -249,14 +251,14 @@ def run_study(study: StudyConfig, text: str | None, folder: Path, out: TextIO = 
     (folder / "study.json").write_text(json.dumps(to_mapping(study), indent=2) + "\n")
     cells = cells_of(study, folder)
     todo = [c for c in cells if not (folder / "cells" / f"{c.key}.json").exists()]
-    reused = reusable_cells(study, todo, list(reuse_from))
+    shas = weights_sha256s(study)
+    reused = reusable_cells(study, todo, list(reuse_from), shas)
     for key, path in reused.items():
         shutil.copyfile(path, folder / "cells" / f"{key}.json")
     todo = [c for c in todo if c.key not in reused]
     copied = f"; {len(reused)} copied from the identical cells of other studies" if reuse_from else ""
     print(f"{study.name}: {len(cells)} cells, {len(cells) - len(todo) - len(reused)} already done, {len(todo)} to run "
           f"({study.mode} mode){copied}", file=out, flush=True)
-    shas = {checkpoint: weights_sha256(checkpoint) for checkpoint in study.checkpoints}
     workers = 1 if study.mode == "full" else (workers or study.workers)
     bar = Progress(len(todo), study.name, "cell", stream=out)
 

@@ -360,11 +360,11 @@ class PolicyRuntime:
         states = np.asarray(states, dtype=np.float64)
         if states.ndim != 2 or states.shape != (len(ids), self.state_dim):
             raise ValueError(f"states must have shape ({len(ids)}, {self.state_dim}), got {states.shape}")
-        heard = self.policy_units(states if heard_states is None else np.asarray(heard_states, dtype=np.float64))
+        states = self.policy_units(states)
+        heard = states if heard_states is None else self.policy_units(np.asarray(heard_states, dtype=np.float64))
         separation = None
         if self.separation_gain > 0.0:
             separation = separation_gradient(heard[:, :POSITION_DIM], self.separation_gain, self.separation_distance_m)
-        states = self.policy_units(states)
         if self.kind == "classical":
             return self._classical_terms(ids, states, separation)
         tokens = self.tokens(states)

@@ -111,6 +111,12 @@ class CheckpointMismatch(ValueError):
     """A checkpoint's weights.npz is not the one its checkpoint.json was written with."""
 
 
+def recorded_weights_sha256(checkpoint: str | Path) -> str | None:
+    """The SHA-256 of weights.npz that a checkpoint folder's checkpoint.json records (None: no record, or none in it)."""
+    record = Path(checkpoint) / "checkpoint.json"
+    return json.loads(record.read_text()).get("weights_sha256") if record.is_file() else None
+
+
 def load_checkpoint_policy(checkpoint: str | Path) -> PolicyRuntime:
     """The numpy policy of a checkpoint folder, after checking weights.npz against checkpoint.json's
     ``weights_sha256`` (when the folder has one): a truncated, corrupted or swapped file is refused here."""
@@ -118,10 +124,10 @@ def load_checkpoint_policy(checkpoint: str | Path) -> PolicyRuntime:
     weights, record = folder / "weights.npz", folder / "checkpoint.json"
     if not weights.is_file():
         raise FileNotFoundError(f"checkpoint: {folder} has no weights.npz")
-    if record.is_file():
-        expected = json.loads(record.read_text()).get("weights_sha256")
+    expected = recorded_weights_sha256(folder)
+    if expected is not None:
         actual = hashlib.sha256(weights.read_bytes()).hexdigest()
-        if expected is not None and expected != actual:
+        if expected != actual:
             raise CheckpointMismatch(f"checkpoint: {weights}'s SHA-256 differs from weights_sha256 in {record}: the files "
                                      f"are not a pair (restore the checkpoint folder)")
     try:

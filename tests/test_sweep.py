@@ -236,13 +236,13 @@ def test_cells_of_another_world_or_of_unrecorded_weights_are_not_reused(tmp_path
     source, _ = study_with(tmp_path, checkpoint, "a")
     run_study(source, None, tmp_path / "source", out=open(os.devnull, "w"))
     longer, _ = study_with(tmp_path, checkpoint, "b", "ticks = 30", "ticks = 31")
-    from agents.sweep import cells_of, reusable_cells
-    assert reusable_cells(longer, cells_of(longer, tmp_path), [tmp_path / "source"]) == {}
+    from agents.sweep import cells_of, reusable_cells, weights_sha256s
+    assert reusable_cells(longer, cells_of(longer, tmp_path), [tmp_path / "source"], weights_sha256s(longer)) == {}
     for path in (tmp_path / "source" / "cells").glob("*.json"):  # as cells recorded before the weights' SHA-256
         entry = json.loads(path.read_text())
         del entry["weights_sha256"]
         path.write_text(json.dumps(entry))
-    assert reusable_cells(source, cells_of(source, tmp_path), [tmp_path / "source"]) == {}
+    assert reusable_cells(source, cells_of(source, tmp_path), [tmp_path / "source"], weights_sha256s(source)) == {}
 
 
 def test_no_two_lines_of_a_plot_look_alike_however_many_controllers_profiles_and_certificates():
